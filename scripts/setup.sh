@@ -1,0 +1,17 @@
+# Sourced by compare.sh and test.sh: make ./.venv with the project installed
+# (editable, with the test extras) and build Quadcopter.fmu. Idempotent: the
+# install is redone only when pyproject.toml changed, and the FMU build only
+# recompiles when a source changed.
+set -eu
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+VENV="$ROOT/.venv"
+if [ ! -x "$VENV/bin/python" ]; then
+    python3 -m venv "$VENV"
+fi
+STAMP="$VENV/.quadcosim-installed"
+if [ ! -f "$STAMP" ] || [ "$ROOT/pyproject.toml" -nt "$STAMP" ]; then
+    "$VENV/bin/python" -m pip install --quiet --upgrade pip
+    "$VENV/bin/python" -m pip install --quiet -e "$ROOT[test]"
+    touch "$STAMP"
+fi
+"$VENV/bin/quadcosim" build-fmu >/dev/null

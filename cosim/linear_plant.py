@@ -1,0 +1,389 @@
+"""Linearisation of the plant FMU through its FMI 2.0 ModelExchange interface.
+
+The matrices come from the same ``Quadcopter.fmu`` the co-simulation runs:
+``fmi2GetDirectionalDerivative`` gives the exact Jacobians, and central finite
+differences of ``fmi2GetDerivatives`` / ``fmi2GetReal`` check them. An
+independent analytic Jacobian of eq. (4) (:func:`analytic_jacobian`) is the
+reference the tests hold both against.
+
+State, input and output names are the contract of docs/architecture.md.
+"""
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: The twelve states of eq. (7), in the order of every matrix here.
+STATES = ("x", "y", "z", "phi", "theta", "psi",
+          "vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot")
+#: Rotor-speed inputs (rad/s).
+ROTOR_INPUTS = ("Omega1", "Omega2", "Omega3", "Omega4")
+#: Additive disturbance inputs on U1..U4 (N, N·m).
+DISTURBANCE_INPUTS = ("dU1", "dU2", "dU3", "dU4")
+#: All FMU inputs, in the order of :attr:`PlantLinearization.B`.
+INPUTS = ROTOR_INPUTS + DISTURBANCE_INPUTS
+#: Generalized inputs (N, N·m).
+GENERALIZED = ("U1", "U2", "U3", "U4")
+#: FMU outputs: the twelve states and the applied U1..U4.
+OUTPUTS = STATES + GENERALIZED
+#: Model parameters the analytic model needs (names as in the FMU).
+PARAMETER_NAMES = ("m", "g", "Ix", "Iy", "Iz", "l", "Ct", "Cd",
+                   "drag_x", "drag_y", "drag_z", "Omega_max")
+
+
+# --------------------------------------------------------------------------
+# Analytic model, eq. (2) and eq. (4) with the corrected y-term and drag
+# --------------------------------------------------------------------------
+
+def mixer(p: dict, omega) -> np.ndarray:
+    """Eq. (2): rotor speeds (clipped to [0, Omega_max]) to U1..U4."""
+    w = np.clip(np.asarray(omega, float), 0.0, p["Omega_max"]) ** 2
+    a = p["l"] / math.sqrt(2.0)
+    ct, cd = p["Ct"], p["Cd"]
+    return np.array([ct * w.sum(),
+                     a * ct * (w[0] + w[1] - w[2] - w[3]),
+                     a * ct * (w[0] - w[1] - w[2] + w[3]),
+                     cd * (-w[0] + w[1] - w[2] + w[3])])
+
+
+def mixer_jacobian(p: dict, omega) -> np.ndarray:
+    """dU/dOmega (4x4) of eq. (2); zero columns for a rotor at or beyond a limit."""
+    om = np.asarray(omega, float)
+    a = p["l"] / math.sqrt(2.0)
+    ct, cd = p["Ct"], p["Cd"]
+    M = np.array([[ct, ct, ct, ct],
+                  [a * ct, a * ct, -a * ct, -a * ct],
+                  [a * ct, -a * ct, -a * ct, a * ct],
+                  [-cd, cd, -cd, cd]])
+    inside = (om > 0.0) & (om < p["Omega_max"])
+    return M * (2.0 * om * inside)[None, :]
+
+
+def state_derivative(p: dict, x, U) -> np.ndarray:
+    """Right-hand side of eq. (4) (y-term corrected, linear drag) for the
+    state order :data:`STATES` and generalized inputs ``U`` (applied)."""
+    X, Y, Z, ph, th, ps, vx, vy, vz, dph, dth, dps = np.asarray(x, float)
+    U1, U2, U3, U4 = np.asarray(U, float)
+    m, g = p["m"], p["g"]
+    Ix, Iy, Iz = p["Ix"], p["Iy"], p["Iz"]
+    cf, sf, ct, st, cp, sp = (math.cos(ph), math.sin(ph), math.cos(th),
+                              math.sin(th), math.cos(ps), math.sin(ps))
+    return np.array([
+        vx, vy, vz, dph, dth, dps,
+        (cf * st * cp + sf * sp) * U1 / m - p["drag_x"] * vx / m,
+        (cf * st * sp - sf * cp) * U1 / m - p["drag_y"] * vy / m,
+        cf * ct * U1 / m - g - p["drag_z"] * vz / m,
+        dth * dps * (Iy - Iz) / Ix + U2 / Ix,
+        dph * dps * (Iz - Ix) / Iy + U3 / Iy,
+        dph * dth * (Ix - Iy) / Iz + U4 / Iz,
+    ])
+
+
+def analytic_jacobian(p: dict, x, omega, dU=(0.0, 0.0, 0.0, 0.0)):
+    """Analytic Jacobian of eq. (4) with the mixer of eq. (2).
+
+    Parameters
+    ----------
+    p : dict
+        Parameters by FMU name (:data:`PARAMETER_NAMES`).
+    x : array_like, 12
+        State in the order :data:`STATES`.
+    omega : array_like, 4
+        Rotor speeds (rad/s).
+    dU : array_like, 4
+        Additive disturbances on U1..U4.
+
+    Returns
+    -------
+    A : ndarray (12, 12)
+        d x' / d x.
+    B : ndarray (12, 8)
+        d x' / d (Omega1..4, dU1..4).
+    B_U : ndarray (12, 4)
+        d x' / d U (the generalized inputs as applied).
+    """
+    X, Y, Z, ph, th, ps, vx, vy, vz, dph, dth, dps = np.asarray(x, float)
+    U = mixer(p, omega) + np.asarray(dU, float)
+    U1 = U[0]
+    m = p["m"]
+    Ix, Iy, Iz = p["Ix"], p["Iy"], p["Iz"]
+    cf, sf, ct, st, cp, sp = (math.cos(ph), math.sin(ph), math.cos(th),
+                              math.sin(th), math.cos(ps), math.sin(ps))
+    A = np.zeros((12, 12))
+    for i in range(6):
+        A[i, 6 + i] = 1.0
+    # vx' = (cf st cp + sf sp) U1/m - drag_x vx/m
+    A[6, 3] = (-sf * st * cp + cf * sp) * U1 / m
+    A[6, 4] = (cf * ct * cp) * U1 / m
+    A[6, 5] = (-cf * st * sp + sf * cp) * U1 / m
+    A[6, 6] = -p["drag_x"] / m
+    # vy' = (cf st sp - sf cp) U1/m - drag_y vy/m
+    A[7, 3] = (-sf * st * sp - cf * cp) * U1 / m
+    A[7, 4] = (cf * ct * sp) * U1 / m
+    A[7, 5] = (cf * st * cp + sf * sp) * U1 / m
+    A[7, 7] = -p["drag_y"] / m
+    # vz' = cf ct U1/m - g - drag_z vz/m
+    A[8, 3] = -sf * ct * U1 / m
+    A[8, 4] = -cf * st * U1 / m
+    A[8, 8] = -p["drag_z"] / m
+    # rotational
+    A[9, 10] = dps * (Iy - Iz) / Ix
+    A[9, 11] = dth * (Iy - Iz) / Ix
+    A[10, 9] = dps * (Iz - Ix) / Iy
+    A[10, 11] = dph * (Iz - Ix) / Iy
+    A[11, 9] = dth * (Ix - Iy) / Iz
+    A[11, 10] = dph * (Ix - Iy) / Iz
+    B_U = np.zeros((12, 4))
+    B_U[6, 0] = (cf * st * cp + sf * sp) / m
+    B_U[7, 0] = (cf * st * sp - sf * cp) / m
+    B_U[8, 0] = cf * ct / m
+    B_U[9, 1] = 1.0 / Ix
+    B_U[10, 2] = 1.0 / Iy
+    B_U[11, 3] = 1.0 / Iz
+    B = np.hstack([B_U @ mixer_jacobian(p, omega), B_U])
+    return A, B, B_U
+
+
+def hover_rotor_speed(p: dict) -> float:
+    """Rotor speed (rad/s) at which four equal rotors carry m g."""
+    return math.sqrt(p["m"] * p["g"] / (4.0 * p["Ct"]))
+
+
+# --------------------------------------------------------------------------
+# Operating point and result
+# --------------------------------------------------------------------------
+
+@dataclass
+class OperatingPoint:
+    """A plant operating point: state (order :data:`STATES`), rotor speeds
+    and disturbances, with a label for the report."""
+
+    x: np.ndarray
+    omega: np.ndarray
+    dU: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    label: str = "hover"
+
+    def as_dict(self) -> dict:
+        return {"label": self.label,
+                "state": dict(zip(STATES, map(float, self.x))),
+                "inputs": dict(zip(INPUTS, map(float, np.concatenate([self.omega, self.dU]))))}
+
+
+def hover_point(p: dict, psi: float = 0.5, position=(0.0, 0.0, 0.0)) -> OperatingPoint:
+    """Hover at yaw ``psi`` (default: the spiral's 0.5 rad), all rates zero."""
+    x = np.zeros(12)
+    x[0:3] = position
+    x[5] = psi
+    om = np.full(4, hover_rotor_speed(p))
+    return OperatingPoint(x=x, omega=om, label=f"hover, psi = {psi:g} rad")
+
+
+@dataclass
+class PlantLinearization:
+    """A, B, C, D of the plant at one operating point.
+
+    ``B``/``D`` columns are :data:`INPUTS` (Omega1..4, dU1..4); ``C``/``D`` rows
+    are :data:`OUTPUTS`. ``B_fd`` etc. are the central finite-difference
+    counterparts, ``x_dot`` the state derivative at the point (zero at an
+    equilibrium).
+    """
+
+    point: OperatingPoint
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    A_fd: np.ndarray
+    B_fd: np.ndarray
+    C_fd: np.ndarray
+    D_fd: np.ndarray
+    x_dot: np.ndarray
+    y: np.ndarray
+    parameters: dict
+
+    @property
+    def max_fd_deviation(self) -> float:
+        """Largest |directional derivative - finite difference|, relative to
+        max(1, |entry|)."""
+        dev = 0.0
+        for exact, fd in ((self.A, self.A_fd), (self.B, self.B_fd),
+                          (self.C, self.C_fd), (self.D, self.D_fd)):
+            dev = max(dev, float(np.max(np.abs(exact - fd) / np.maximum(1.0, np.abs(exact)))))
+        return dev
+
+    def ss(self, name: str = "plant"):
+        """The plant as a ``control.StateSpace`` with named signals
+        (inputs Omega1..4, dU1..4; outputs the states and U1..U4)."""
+        import control
+        return control.ss(self.A, self.B, self.C, self.D, name=name,
+                          states=list(STATES), inputs=list(INPUTS), outputs=list(OUTPUTS))
+
+    def ss_generalized(self, allocation_jacobian: np.ndarray, name: str = "plant_U"):
+        """The plant driven by commanded U1..U4 through the allocation
+        block: B_U = B_Omega · dOmega/dU (``allocation_jacobian``, 4x4)."""
+        import control
+        J = np.asarray(allocation_jacobian, float)
+        B_U = self.B[:, :4] @ J
+        D_U = self.D[:, :4] @ J
+        return control.ss(self.A, B_U, self.C, D_U, name=name, states=list(STATES),
+                          inputs=list(GENERALIZED), outputs=list(OUTPUTS))
+
+
+# --------------------------------------------------------------------------
+# The FMU through fmpy's ModelExchange interface
+# --------------------------------------------------------------------------
+
+class ModelExchangePlant:
+    """The plant FMU instantiated for ModelExchange: evaluate derivatives,
+    outputs and directional derivatives at any (state, input) point.
+
+    Use as a context manager, or call :meth:`close`.
+    """
+
+    def __init__(self, fmu_path: str | Path | None = None, parameters: dict | None = None):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Model
+
+        if fmu_path is None:
+            import fmu as fmu_pkg
+            fmu_path = fmu_pkg.build_fmu()
+        self.fmu_path = Path(fmu_path)
+        self.md = read_model_description(str(self.fmu_path))
+        if self.md.modelExchange is None:
+            raise ValueError(f"{self.fmu_path} has no ModelExchange interface")
+        self._tmp = tempfile.mkdtemp(prefix="quadcosim-lin-")
+        unzip = extract(str(self.fmu_path), unzipdir=self._tmp)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        missing = [n for n in STATES + INPUTS + OUTPUTS if n not in self.vr]
+        if missing:
+            raise ValueError(f"{self.fmu_path}: variables missing: {missing}")
+        # States as the FMU orders them, mapped to our order.
+        fmu_states = [d.variable.derivative.name for d in self.md.derivatives]
+        if sorted(fmu_states) != sorted(STATES):
+            raise ValueError(f"FMU states {fmu_states} differ from {STATES}")
+        self._perm = [fmu_states.index(n) for n in STATES]  # ours -> FMU index
+        self._der_vr = [d.variable.valueReference for d in self.md.derivatives]
+        self._der_vr_ours = [self._der_vr[i] for i in self._perm]
+        self.directional_derivatives = bool(self.md.modelExchange.providesDirectionalDerivative)
+        self.parameters = {}
+        for v in self.md.modelVariables:
+            if v.name in PARAMETER_NAMES:
+                self.parameters[v.name] = float(v.start)
+        overrides = dict(parameters or {})
+        unknown = [k for k in overrides if k not in self.vr]
+        if unknown:
+            raise ValueError(f"unknown FMU parameters: {unknown}")
+        self.parameters.update({k: float(v) for k, v in overrides.items() if k in PARAMETER_NAMES})
+        self.fmu = FMU2Model(guid=self.md.guid, unzipDirectory=unzip,
+                             modelIdentifier=self.md.modelExchange.modelIdentifier,
+                             instanceName="linearize")
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        if overrides:
+            names = list(overrides)
+            self.fmu.setReal([self.vr[n] for n in names], [float(overrides[n]) for n in names])
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        while True:
+            res = self.fmu.newDiscreteStates()
+            needed = res[0] if isinstance(res, tuple) else getattr(res, "newDiscreteStatesNeeded", False)
+            if not needed:
+                break
+        self.fmu.enterContinuousTimeMode()
+        self.nx = len(self._der_vr)
+        import ctypes
+        from fmpy.fmi2 import fmi2Real
+        self._xbuf = (fmi2Real * self.nx)()
+        self._dxbuf = (fmi2Real * self.nx)()
+        self._ctypes = ctypes
+
+    # -- evaluation -------------------------------------------------------
+
+    def set_point(self, x, u) -> None:
+        """Set the state (our order) and the eight inputs."""
+        for i_ours, i_fmu in enumerate(self._perm):
+            self._xbuf[i_fmu] = float(x[i_ours])
+        self.fmu.setTime(0.0)
+        self.fmu.setContinuousStates(self._xbuf, self.nx)
+        self.fmu.setReal([self.vr[n] for n in INPUTS], [float(v) for v in u])
+
+    def derivatives(self, x, u) -> np.ndarray:
+        self.set_point(x, u)
+        self.fmu.getDerivatives(self._dxbuf, self.nx)
+        return np.array([self._dxbuf[i] for i in self._perm])
+
+    def outputs(self, x, u) -> np.ndarray:
+        self.set_point(x, u)
+        return np.array(self.fmu.getReal([self.vr[n] for n in OUTPUTS]))
+
+    def directional(self, x, u):
+        """A, B, C, D from fmi2GetDirectionalDerivative, one known at a time."""
+        self.set_point(x, u)
+        unknown = self._der_vr_ours + [self.vr[n] for n in OUTPUTS]
+        knowns = [self.vr[n] for n in STATES] + [self.vr[n] for n in INPUTS]
+        J = np.zeros((len(unknown), len(knowns)))
+        for j, k in enumerate(knowns):
+            J[:, j] = self.fmu.getDirectionalDerivative(unknown, [k], [1.0])
+        n = len(STATES)
+        return J[:n, :n], J[:n, n:], J[n:, :n], J[n:, n:]
+
+    def finite_differences(self, x, u, rel_step: float = 1e-6):
+        """A, B, C, D from central differences; step rel_step * max(1, |v|)."""
+        x = np.asarray(x, float)
+        u = np.asarray(u, float)
+        z0 = np.concatenate([x, u])
+        n = len(STATES)
+        cols_f, cols_g = [], []
+        for j in range(len(z0)):
+            h = rel_step * max(1.0, abs(z0[j]))
+            zp, zm = z0.copy(), z0.copy()
+            zp[j] += h
+            zm[j] -= h
+            cols_f.append((self.derivatives(zp[:n], zp[n:]) - self.derivatives(zm[:n], zm[n:])) / (2 * h))
+            cols_g.append((self.outputs(zp[:n], zp[n:]) - self.outputs(zm[:n], zm[n:])) / (2 * h))
+        F = np.array(cols_f).T
+        G = np.array(cols_g).T
+        return F[:, :n], F[:, n:], G[:, :n], G[:, n:]
+
+    def linearize(self, point: OperatingPoint) -> PlantLinearization:
+        u = np.concatenate([point.omega, point.dU])
+        A_fd, B_fd, C_fd, D_fd = self.finite_differences(point.x, u)
+        if self.directional_derivatives:
+            A, B, C, D = self.directional(point.x, u)
+        else:  # pragma: no cover - the project's FMU provides them
+            A, B, C, D = A_fd, B_fd, C_fd, D_fd
+        return PlantLinearization(point=point, A=A, B=B, C=C, D=D, A_fd=A_fd, B_fd=B_fd,
+                                  C_fd=C_fd, D_fd=D_fd, x_dot=self.derivatives(point.x, u),
+                                  y=self.outputs(point.x, u), parameters=dict(self.parameters))
+
+    # -- lifetime ---------------------------------------------------------
+
+    def close(self) -> None:
+        if getattr(self, "fmu", None) is not None:
+            try:
+                self.fmu.terminate()
+            except Exception:  # noqa: BLE001 - best effort on teardown
+                pass
+            self.fmu.freeInstance()
+            self.fmu = None
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def linearize_plant(point: OperatingPoint | None = None, fmu_path=None,
+                    parameters: dict | None = None) -> PlantLinearization:
+    """Linearise the plant FMU at ``point`` (default: hover at psi = 0.5 rad)."""
+    with ModelExchangePlant(fmu_path, parameters) as plant:
+        if point is None:
+            point = hover_point(plant.parameters)
+        return plant.linearize(point)

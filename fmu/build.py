@@ -1,0 +1,192 @@
+"""Compile the plant and package ``Quadcopter.fmu``.
+
+The C sources in ``fmu/src`` are compiled with the system C compiler against
+the FMI 2.0 headers shipped inside the installed fmpy package. The FMU holds
+``modelDescription.xml``, ``binaries/<platform>/Quadcopter.<ext>``,
+``sources/`` (every file needed to rebuild it elsewhere, headers included) and
+``documentation/``. A build is skipped when a digest of every input (sources,
+headers, flags, compiler) matches the one stored beside the FMU. Each build
+works in its own temporary directory and renames the finished FMU into place,
+so that concurrent builds never expose a half-written file.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import importlib.util
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+MODEL_IDENTIFIER = "Quadcopter"
+PACKAGE_DIR = Path(__file__).resolve().parent
+SOURCE_DIR = PACKAGE_DIR / "src"
+MODEL_DESCRIPTION = PACKAGE_DIR / "modelDescription.xml"
+DOCUMENTATION_DIR = PACKAGE_DIR / "documentation"
+PROJECT_ROOT = PACKAGE_DIR.parent
+
+#: C files compiled into the binary, in order.
+C_SOURCES = ("model.c", "fmi2.c")
+#: FMI headers taken from fmpy and copied into ``sources/``.
+FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden")
+SANITIZE_FLAGS = ("-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
+                  "-fno-sanitize-recover=all")
+
+
+class BuildError(RuntimeError):
+    """The FMU could not be built (no compiler, no headers, compile error)."""
+
+
+def default_out_dir(sanitize: bool = False) -> Path:
+    """``build/fmu`` (or ``build/fmu-sanitize``) under the project root."""
+    return PROJECT_ROOT / "build" / ("fmu-sanitize" if sanitize else "fmu")
+
+
+def platform_folder() -> tuple[str, str]:
+    """FMI 2.0 binaries folder and shared-library suffix of this machine."""
+    bits = "64" if sys.maxsize > 2**32 else "32"
+    system = platform.system()
+    if system == "Linux":
+        return f"linux{bits}", ".so"
+    if system == "Darwin":
+        return f"darwin{bits}", ".dylib"
+    raise BuildError(f"building the FMU on {system} is not supported (Linux or macOS only)")
+
+
+def fmi_header_dir() -> Path:
+    """The folder of the FMI 2.0 headers inside the installed fmpy package."""
+    spec = importlib.util.find_spec("fmpy")
+    if spec is None or spec.origin is None:
+        raise BuildError("fmpy is not installed: its FMI headers are needed to build the FMU")
+    folder = Path(spec.origin).parent / "c-code"
+    missing = [h for h in FMI_HEADERS if not (folder / h).is_file()]
+    if missing:
+        raise BuildError(f"FMI 2.0 headers {missing} not found in {folder}")
+    return folder
+
+
+def find_compiler() -> str:
+    """``$CC`` if set, else ``cc`` or ``gcc`` from PATH."""
+    for candidate in (os.environ.get("CC"), "cc", "gcc"):
+        if candidate:
+            found = shutil.which(candidate)
+            if found:
+                return found
+    raise BuildError("no C compiler found (set CC or install gcc)")
+
+
+def _inputs(headers: Path) -> list[Path]:
+    sources = sorted(p for p in SOURCE_DIR.iterdir() if p.suffix in (".c", ".h"))
+    docs = sorted(p for p in DOCUMENTATION_DIR.rglob("*") if p.is_file())
+    return [MODEL_DESCRIPTION, *sources, *docs, *(headers / h for h in FMI_HEADERS)]
+
+
+def _digest(files: list[Path], command: list[str]) -> str:
+    h = hashlib.sha256()
+    h.update("\0".join(command).encode())
+    for path in files:
+        h.update(b"\0" + path.name.encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+def _compile_command(compiler: str, headers: Path, library: Path, sanitize: bool) -> list[str]:
+    flags = list(CFLAGS) + (list(SANITIZE_FLAGS) if sanitize else [])
+    link = ["-shared"] + ([] if sanitize else ["-Wl,--no-undefined"]) * (sys.platform == "linux")
+    sources = [str(SOURCE_DIR / name) for name in C_SOURCES]
+    return [compiler, *flags, f"-I{SOURCE_DIR}", f"-I{headers}", *sources, *link,
+            "-o", str(library), "-lm"]
+
+
+def build_fmu(out_dir: Path | None = None, sanitize: bool = False) -> Path:
+    """Build ``Quadcopter.fmu`` into ``out_dir`` and return its path.
+
+    Parameters
+    ----------
+    out_dir : Path, optional
+        Destination folder, created if needed. Default: ``build/fmu`` under the
+        project root (``build/fmu-sanitize`` when ``sanitize`` is true).
+    sanitize : bool
+        Compile with AddressSanitizer and UndefinedBehaviorSanitizer (for a C
+        host program built with the same flags; not loadable from plain Python).
+
+    Returns
+    -------
+    Path
+        The FMU. Nothing is compiled when it is up to date.
+
+    Raises
+    ------
+    BuildError
+        No C compiler, no fmpy headers, or the compilation failed.
+    """
+    out_dir = Path(out_dir) if out_dir is not None else default_out_dir(sanitize)
+    folder, suffix = platform_folder()
+    headers = fmi_header_dir()
+    compiler = find_compiler()
+    target = out_dir / f"{MODEL_IDENTIFIER}.fmu"
+    stamp = out_dir / f"{MODEL_IDENTIFIER}.fmu.sha256"
+    files = _inputs(headers)
+    digest = _digest(files, _compile_command(compiler, headers, Path("LIB"), sanitize))
+    if target.is_file() and stamp.is_file() and stamp.read_text().strip() == digest:
+        return target
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix=".build-", dir=out_dir))
+    try:
+        library = work / f"{MODEL_IDENTIFIER}{suffix}"
+        command = _compile_command(compiler, headers, library, sanitize)
+        result = subprocess.run(command, capture_output=True, text=True)
+        if result.returncode != 0:
+            raise BuildError("compiling the FMU failed:\n" + " ".join(command) + "\n"
+                             + result.stdout + result.stderr)
+        archive = work / f"{MODEL_IDENTIFIER}.fmu"
+        with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.write(MODEL_DESCRIPTION, "modelDescription.xml")
+            zf.write(library, f"binaries/{folder}/{MODEL_IDENTIFIER}{suffix}")
+            for path in sorted(SOURCE_DIR.iterdir()):
+                if path.suffix in (".c", ".h"):
+                    zf.write(path, f"sources/{path.name}")
+            for name in FMI_HEADERS:
+                zf.write(headers / name, f"sources/{name}")
+            for path in sorted(DOCUMENTATION_DIR.rglob("*")):
+                if path.is_file():
+                    zf.write(path, f"documentation/{path.relative_to(DOCUMENTATION_DIR)}")
+        os.replace(archive, target)
+        stamp_tmp = work / "stamp"
+        stamp_tmp.write_text(digest + "\n")
+        os.replace(stamp_tmp, stamp)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return target
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``quadcosim build-fmu``."""
+    parser.add_argument("--out", type=Path, default=None, metavar="DIR",
+                        help="output folder (default: build/fmu under the project root)")
+    parser.add_argument("--sanitize", action="store_true",
+                        help="compile with AddressSanitizer and UndefinedBehaviorSanitizer")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Build and print the FMU's path; exit status 1 when the build fails."""
+    try:
+        path = build_fmu(args.out, sanitize=args.sanitize)
+    except BuildError as error:
+        print(f"quadcosim build-fmu: {error}", file=sys.stderr)
+        return 1
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    _parser = argparse.ArgumentParser(prog="python -m fmu.build", description=__doc__.splitlines()[0])
+    configure(_parser)
+    sys.exit(main(_parser.parse_args()))

@@ -1,0 +1,48 @@
+/* The quadcopter plant: identity, value references and data of the model.
+ *
+ * Everything that names a variable lives here; modelDescription.xml uses the
+ * same value references (a test checks that the two agree). */
+#ifndef QUADCOPTER_CONFIG_H
+#define QUADCOPTER_CONFIG_H
+
+#define MODEL_IDENTIFIER Quadcopter
+#define MODEL_IDENTIFIER_STRING "Quadcopter"
+#define INSTANTIATION_TOKEN "{bd332090-e327-4b59-a33c-57178c699742}"
+
+/* Value references. The twelve states come first, in the order of the
+ * state vector (eq. 7): positions, angles, velocities, angular rates. */
+typedef enum {
+    vr_x, vr_y, vr_z, vr_phi, vr_theta, vr_psi,
+    vr_vx, vr_vy, vr_vz, vr_phi_dot, vr_theta_dot, vr_psi_dot,
+    /* derivatives of the states, same order (der(x) ... der(psi_dot)) */
+    vr_der_x, vr_der_y, vr_der_z, vr_der_phi, vr_der_theta, vr_der_psi,
+    vr_der_vx, vr_der_vy, vr_der_vz,
+    vr_der_phi_dot, vr_der_theta_dot, vr_der_psi_dot,
+    /* inputs: rotor speeds (rad/s), additive disturbances on U1..U4 */
+    vr_Omega1, vr_Omega2, vr_Omega3, vr_Omega4,
+    vr_dU1, vr_dU2, vr_dU3, vr_dU4,
+    /* outputs: generalized inputs actually applied */
+    vr_U1, vr_U2, vr_U3, vr_U4,
+    /* fixed parameters */
+    vr_m, vr_g, vr_Ix, vr_Iy, vr_Iz, vr_l, vr_Ct, vr_Cd,
+    vr_drag_x, vr_drag_y, vr_drag_z, vr_Omega_max, vr_h_internal,
+    /* start values of the states, same order as the states */
+    vr_x_0, vr_y_0, vr_z_0, vr_phi_0, vr_theta_0, vr_psi_0,
+    vr_vx_0, vr_vy_0, vr_vz_0, vr_phi_dot_0, vr_theta_dot_0, vr_psi_dot_0,
+    N_VARIABLES
+} ValueReference;
+
+#define MODEL_NX 12               /* continuous states */
+#define MODEL_NU 8                /* real inputs */
+#define MODEL_JAC_ROWS 28         /* 12 state outputs, 12 derivatives, U1..U4 */
+#define MODEL_JAC_COLS (MODEL_NX + MODEL_NU)
+
+/* All variables are Reals; each one has its slot, indexed by value
+ * reference. Slots of computed variables (derivatives, U1..U4) are unused:
+ * those are evaluated when read. Plain data: copying the struct copies the
+ * model (this is what FMU states do). */
+typedef struct {
+    double r[N_VARIABLES];
+} ModelData;
+
+#endif

@@ -1,0 +1,55 @@
+/* The interface between the generic FMI 2.0 layer (fmi2.c) and a model
+ * (model.c). The layer owns the state machine, logging, integration, FMU
+ * states and argument checks; the model owns the variables and the physics.
+ * All model functions are pure functions of their arguments: no global
+ * mutable state, so instances are independent. */
+#ifndef FMI_MODEL_H
+#define FMI_MODEL_H
+
+#include <stddef.h>
+#include "config.h"
+
+typedef enum {
+    KIND_UNKNOWN = 0, /* not a value reference of this model */
+    KIND_PARAMETER,   /* causality parameter, variability fixed */
+    KIND_INPUT,       /* causality input, variability continuous */
+    KIND_OUTPUT,      /* causality output: read only */
+    KIND_LOCAL        /* causality local: read only */
+} VariableKind;
+
+VariableKind model_kind(unsigned int vr);
+/* Name as in modelDescription.xml; "?" for an unknown value reference. */
+const char *model_name(unsigned int vr);
+
+/* Default start values of every variable. */
+void model_set_start_values(ModelData *d);
+/* Values calculated from parameters during initialization (the states
+ * from their start parameters). */
+void model_initialize(ModelData *d);
+
+/* NULL when `value` is acceptable for the settable variable `vr`, else a
+ * short reason ("must be > 0"). Finiteness is checked by the layer. */
+const char *model_check_real(unsigned int vr, double value);
+
+/* vr must be known (model_kind(vr) != KIND_UNKNOWN). */
+double model_get_real(const ModelData *d, unsigned int vr);
+void model_set_real(ModelData *d, unsigned int vr, double value);
+
+/* Continuous states: MODEL_NX values. */
+void model_get_states(const ModelData *d, double x[]);
+void model_set_states(ModelData *d, const double x[]);
+double model_state_nominal(size_t i);
+/* dx = f(x, inputs of d, parameters of d), for any state vector x. */
+void model_derivatives(const ModelData *d, const double x[], double dx[]);
+/* Largest internal step of the fixed-step co-simulation integrator (s). */
+double model_substep(const ModelData *d);
+
+/* Analytic Jacobian at the current states and inputs of d: J is
+ * MODEL_JAC_ROWS x MODEL_JAC_COLS, row major. Rows are the unknowns,
+ * columns the knowns; the maps return -1 for a value reference that is
+ * not an unknown (known) of the Jacobian. */
+int model_jacobian_row(unsigned int vr);
+int model_jacobian_col(unsigned int vr);
+void model_jacobian(const ModelData *d, double J[]);
+
+#endif

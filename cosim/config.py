@@ -1,0 +1,487 @@
+"""Configuration of a co-simulation: TOML file, defaults, validation.
+
+A configuration is a TOML file whose tables are described below (and in
+``docs/cosim.md``). Every key has a default, and the defaults reproduce the
+paper's experiment, so an empty file (or no file) is a valid configuration.
+Validation happens once, on load: an unknown key, a value of the wrong type,
+a non-positive step, a stop time not after the start time or an unknown
+preset name raises :class:`ConfigError`, whose message names the key and the
+value. The CLI turns it into exit status 2.
+
+The tables:
+
+``[simulation]``  start_time, stop_time, step (communication step, s), seed,
+                  controller_period (controller sample period as a multiple of
+                  the communication step).
+``[trajectory]``  kind = spiral | figure_eight | square | hover, and one
+                  sub-table per kind with its parameters.
+``[plant]``       FMU parameter overrides by FMU variable name.
+``[controller]``  ``max_tilt``, ``signs``, and sub-tables ``model`` (the
+                  controllers' copy of the physical parameters, for model
+                  mismatch), ``attitude`` (AttitudeSMC gains), ``thrust``
+                  (ThrustHSMC gains), ``reference_derivatives`` (keyword
+                  arguments of ReferenceDerivatives).
+``[disturbance]`` the profile of the ``disturbed`` scenario.
+``[noise]``       optional measurement noise on the states fed to the
+                  controllers.
+``[compare]``     presets and scenarios of ``quadcosim compare``.
+``[fuzzy]``       the fuzzy rule bases (schema of
+                  ``controllers.fuzzy.load_rule_bases``).
+"""
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "ConfigError",
+    "Config",
+    "default_config",
+    "load_config",
+    "config_from_dict",
+    "PRESET_NAMES",
+    "SCENARIOS",
+    "FMU_PARAMETERS",
+    "TRAJECTORY_KINDS",
+]
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid; the message names the key and value."""
+
+    def __init__(self, key: str, value: Any, problem: str):
+        self.key = key
+        self.value = value
+        self.problem = problem
+        super().__init__(f"configuration key '{key}': {problem} (got {value!r})")
+
+
+# Names fixed by docs/architecture.md. The preset names are re-checked against
+# controllers.presets.PRESETS when that module is importable.
+PRESET_NAMES = ("fuzzy", "pd", "pd_error_rate", "fixed_mid", "fuzzy_velocity")
+SCENARIOS = ("ideal", "disturbed")
+FMU_PARAMETERS = (
+    "m g Ix Iy Iz l Ct Cd drag_x drag_y drag_z Omega_max h_internal "
+    "x_0 y_0 z_0 phi_0 theta_0 psi_0 vx_0 vy_0 vz_0 phi_dot_0 theta_dot_0 psi_dot_0"
+).split()
+MODEL_PARAMETERS = "m g Ix Iy Iz l Ct Cd drag_x drag_y drag_z Omega_max".split()
+ATTITUDE_GAINS = ("c_phi", "c_theta", "c_psi", "K_phi", "K_theta", "K_psi")
+THRUST_GAINS = ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max")
+TRAJECTORY_KINDS = ("spiral", "figure_eight", "square", "hover")
+
+_NUMBER = "number"
+_INT = "integer"
+_BOOL = "boolean"
+_STR = "string"
+_LIST_NUM = "list of numbers"
+_LIST_STR = "list of strings"
+_POINTS = "list of [x, y, z] points"
+
+# Schema: table -> key -> (type, default). Sub-tables are nested dicts.
+DEFAULTS: dict[str, Any] = {
+    "simulation": {
+        "start_time": 0.0,
+        "stop_time": 30.0,
+        "step": 1e-3,
+        "seed": 0,
+        "controller_period": 1,
+    },
+    "trajectory": {
+        "kind": "spiral",
+        "spiral": {
+            "radius": 1.0,
+            "period": 10.0,
+            "center": [0.0, -1.0],
+            "phase": 0.0,
+            "climb_rate": 0.5,
+            "z_start": 0.0,
+            "yaw": 0.5,
+        },
+        "figure_eight": {
+            "amplitude_x": 1.0,
+            "amplitude_y": 1.0,
+            "period": 12.0,
+            "center": [0.0, 0.0],
+            "altitude": 1.0,
+            "rise_time": 3.0,
+            "yaw": 0.0,
+        },
+        "square": {
+            "start": [0.0, 0.0, 0.0],
+            "waypoints": [[0.0, 0.0, 1.0], [2.0, 0.0, 1.0], [2.0, 2.0, 1.0], [0.0, 2.0, 1.0]],
+            "segment_time": 4.0,
+            "yaw": 0.0,
+        },
+        "hover": {
+            "position": [0.0, 0.0, 1.0],
+            "yaw": 0.0,
+        },
+    },
+    "plant": {},
+    "controller": {
+        "max_tilt": 0.0,
+        "signs": "consistent",
+        "model": {},
+        "attitude": {},
+        "thrust": {},
+        "reference_derivatives": {},
+    },
+    "disturbance": {
+        "amplitude": [1.5, 0.02, 0.02, 0.005],
+        "frequencies": [0.3, 0.8, 2.1],
+        "noise_fraction": 0.3,
+        "hold_time": 0.01,
+        "start_time": 0.0,
+        "seed": -1,
+    },
+    "noise": {
+        "enabled": False,
+        "std_position": 1e-3,
+        "std_angle": 1e-3,
+        "std_velocity": 1e-3,
+        "std_rate": 1e-3,
+        "hold_time": 0.01,
+        "seed": -1,
+    },
+    "compare": {
+        "presets": list(PRESET_NAMES),
+        "scenarios": list(SCENARIOS),
+    },
+    "fuzzy": {},
+}
+
+# Types of the leaves (anything not listed: free-form table validated elsewhere).
+TYPES: dict[str, str] = {
+    "simulation.start_time": _NUMBER,
+    "simulation.stop_time": _NUMBER,
+    "simulation.step": _NUMBER,
+    "simulation.seed": _INT,
+    "simulation.controller_period": _INT,
+    "trajectory.kind": _STR,
+    "trajectory.spiral.radius": _NUMBER,
+    "trajectory.spiral.period": _NUMBER,
+    "trajectory.spiral.center": _LIST_NUM,
+    "trajectory.spiral.phase": _NUMBER,
+    "trajectory.spiral.climb_rate": _NUMBER,
+    "trajectory.spiral.z_start": _NUMBER,
+    "trajectory.spiral.yaw": _NUMBER,
+    "trajectory.figure_eight.amplitude_x": _NUMBER,
+    "trajectory.figure_eight.amplitude_y": _NUMBER,
+    "trajectory.figure_eight.period": _NUMBER,
+    "trajectory.figure_eight.center": _LIST_NUM,
+    "trajectory.figure_eight.altitude": _NUMBER,
+    "trajectory.figure_eight.rise_time": _NUMBER,
+    "trajectory.figure_eight.yaw": _NUMBER,
+    "trajectory.square.start": _LIST_NUM,
+    "trajectory.square.waypoints": _POINTS,
+    "trajectory.square.segment_time": _NUMBER,
+    "trajectory.square.yaw": _NUMBER,
+    "trajectory.hover.position": _LIST_NUM,
+    "trajectory.hover.yaw": _NUMBER,
+    "controller.max_tilt": _NUMBER,
+    "controller.signs": _STR,
+    "disturbance.amplitude": _LIST_NUM,
+    "disturbance.frequencies": _LIST_NUM,
+    "disturbance.noise_fraction": _NUMBER,
+    "disturbance.hold_time": _NUMBER,
+    "disturbance.start_time": _NUMBER,
+    "disturbance.seed": _INT,
+    "noise.enabled": _BOOL,
+    "noise.std_position": _NUMBER,
+    "noise.std_angle": _NUMBER,
+    "noise.std_velocity": _NUMBER,
+    "noise.std_rate": _NUMBER,
+    "noise.hold_time": _NUMBER,
+    "noise.seed": _INT,
+    "compare.presets": _LIST_STR,
+    "compare.scenarios": _LIST_STR,
+}
+# Free-form tables: key -> allowed names (None: any name, checked by its user).
+FREE_TABLES: dict[str, tuple[str, ...] | None] = {
+    "plant": tuple(FMU_PARAMETERS),
+    "controller.model": tuple(MODEL_PARAMETERS),
+    "controller.attitude": ATTITUDE_GAINS,
+    "controller.thrust": THRUST_GAINS,
+    "controller.reference_derivatives": None,
+    "fuzzy": None,
+}
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _check_type(key: str, value: Any, kind: str) -> Any:
+    """Return the value in its canonical Python type or raise ConfigError."""
+    if kind == _NUMBER:
+        if not _is_number(value):
+            raise ConfigError(key, value, "must be a number")
+        if not math.isfinite(value):
+            raise ConfigError(key, value, "must be finite")
+        return float(value)
+    if kind == _INT:
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ConfigError(key, value, "must be an integer")
+        return value
+    if kind == _BOOL:
+        if not isinstance(value, bool):
+            raise ConfigError(key, value, "must be true or false")
+        return value
+    if kind == _STR:
+        if not isinstance(value, str):
+            raise ConfigError(key, value, "must be a string")
+        return value
+    if kind == _LIST_NUM:
+        if not isinstance(value, list) or not all(_is_number(v) and math.isfinite(v) for v in value):
+            raise ConfigError(key, value, "must be a list of finite numbers")
+        return [float(v) for v in value]
+    if kind == _LIST_STR:
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(key, value, "must be a list of strings")
+        return list(value)
+    if kind == _POINTS:
+        if (not isinstance(value, list) or not value
+                or not all(isinstance(p, list) and len(p) == 3
+                           and all(_is_number(c) and math.isfinite(c) for c in p) for p in value)):
+            raise ConfigError(key, value, "must be a non-empty list of [x, y, z] points")
+        return [[float(c) for c in p] for p in value]
+    raise AssertionError(kind)
+
+
+def _merge(key: str, default: dict, given: Any) -> dict:
+    """Merge the user's table into a copy of the defaults, checking names and types."""
+    if not isinstance(given, dict):
+        raise ConfigError(key or "<root>", given, "must be a table")
+    out = copy.deepcopy(default)
+    for name, value in given.items():
+        full = f"{key}.{name}" if key else name
+        if full in FREE_TABLES:
+            out[name] = _free_table(full, value)
+        elif name not in default:
+            allowed = ", ".join(sorted(default)) or "none"
+            raise ConfigError(full, value, f"unknown key (allowed here: {allowed})")
+        elif isinstance(default[name], dict):
+            out[name] = _merge(full, default[name], value)
+        else:
+            out[name] = _check_type(full, value, TYPES[full])
+    return out
+
+
+def _free_table(key: str, value: Any) -> dict:
+    if not isinstance(value, dict):
+        raise ConfigError(key, value, "must be a table")
+    allowed = FREE_TABLES[key]
+    if allowed is None:
+        return copy.deepcopy(value)
+    out = {}
+    for name, v in value.items():
+        full = f"{key}.{name}"
+        if name not in allowed:
+            raise ConfigError(full, v, f"unknown key (allowed here: {', '.join(allowed)})")
+        out[name] = _check_type(full, v, _NUMBER)
+    return out
+
+
+def _preset_names() -> tuple[str, ...]:
+    try:
+        from controllers.presets import PRESETS
+    except Exception:  # controllers not importable: fall back to the contract
+        return PRESET_NAMES
+    return tuple(PRESETS)
+
+
+def check_preset(name: Any, key: str = "preset") -> str:
+    names = _preset_names()
+    if not isinstance(name, str) or name not in names:
+        raise ConfigError(key, name, f"unknown preset (known: {', '.join(names)})")
+    return name
+
+
+def check_scenario(name: Any, key: str = "scenario") -> str:
+    if not isinstance(name, str) or name not in SCENARIOS:
+        raise ConfigError(key, name, f"unknown scenario (known: {', '.join(SCENARIOS)})")
+    return name
+
+
+def _positive(d: dict, key: str, name: str, strict: bool = True) -> None:
+    v = d[name]
+    if (v <= 0) if strict else (v < 0):
+        raise ConfigError(f"{key}.{name}", v, "must be > 0" if strict else "must be >= 0")
+
+
+def _validate(data: dict) -> None:
+    sim = data["simulation"]
+    _positive(sim, "simulation", "step")
+    if sim["stop_time"] <= sim["start_time"]:
+        raise ConfigError("simulation.stop_time", sim["stop_time"],
+                          f"must be after simulation.start_time = {sim['start_time']!r}")
+    n = (sim["stop_time"] - sim["start_time"]) / sim["step"]
+    if n < 1:
+        raise ConfigError("simulation.step", sim["step"], "must not exceed stop_time - start_time")
+    if abs(n - round(n)) > 1e-6 * max(1.0, n):
+        raise ConfigError("simulation.step", sim["step"],
+                          "must divide stop_time - start_time into a whole number of steps")
+    if sim["controller_period"] < 1:
+        raise ConfigError("simulation.controller_period", sim["controller_period"], "must be >= 1")
+    if sim["seed"] < 0:
+        raise ConfigError("simulation.seed", sim["seed"], "must be >= 0")
+
+    tr = data["trajectory"]
+    if tr["kind"] not in TRAJECTORY_KINDS:
+        raise ConfigError("trajectory.kind", tr["kind"],
+                          f"unknown trajectory (known: {', '.join(TRAJECTORY_KINDS)})")
+    _positive(tr["spiral"], "trajectory.spiral", "period")
+    _positive(tr["spiral"], "trajectory.spiral", "radius", strict=False)
+    _positive(tr["figure_eight"], "trajectory.figure_eight", "period")
+    _positive(tr["figure_eight"], "trajectory.figure_eight", "rise_time")
+    _positive(tr["square"], "trajectory.square", "segment_time")
+    for key, length in (("trajectory.spiral.center", 2), ("trajectory.figure_eight.center", 2),
+                        ("trajectory.square.start", 3), ("trajectory.hover.position", 3)):
+        table, sub, name = key.split(".")
+        if len(data[table][sub][name]) != length:
+            raise ConfigError(key, data[table][sub][name], f"must have {length} numbers")
+
+    ctl = data["controller"]
+    if ctl["max_tilt"] < 0:
+        raise ConfigError("controller.max_tilt", ctl["max_tilt"], "must be >= 0 (0: no limit)")
+    if ctl["signs"] not in ("consistent", "printed"):
+        raise ConfigError("controller.signs", ctl["signs"], "must be 'consistent' or 'printed'")
+    for table in ("model", "attitude", "thrust"):
+        for name, v in ctl[table].items():
+            if name not in ("drag_x", "drag_y", "drag_z") and v <= 0:
+                raise ConfigError(f"controller.{table}.{name}", v, "must be > 0")
+    for name, v in data["plant"].items():
+        if name in ("m", "g", "Ix", "Iy", "Iz", "l", "Ct", "Cd", "Omega_max", "h_internal") and v <= 0:
+            raise ConfigError(f"plant.{name}", v, "must be > 0")
+
+    dist = data["disturbance"]
+    if len(dist["amplitude"]) != 4:
+        raise ConfigError("disturbance.amplitude", dist["amplitude"],
+                          "must have 4 numbers (U1 in N, U2..U4 in N*m)")
+    if any(a < 0 for a in dist["amplitude"]):
+        raise ConfigError("disturbance.amplitude", dist["amplitude"], "must be >= 0")
+    if not dist["frequencies"] or any(f <= 0 for f in dist["frequencies"]):
+        raise ConfigError("disturbance.frequencies", dist["frequencies"],
+                          "must be a non-empty list of positive frequencies (Hz)")
+    _positive(dist, "disturbance", "noise_fraction", strict=False)
+    _positive(dist, "disturbance", "hold_time")
+
+    noise = data["noise"]
+    for name in ("std_position", "std_angle", "std_velocity", "std_rate"):
+        _positive(noise, "noise", name, strict=False)
+    _positive(noise, "noise", "hold_time")
+
+    cmp_ = data["compare"]
+    if not cmp_["presets"]:
+        raise ConfigError("compare.presets", cmp_["presets"], "must name at least one preset")
+    for i, name in enumerate(cmp_["presets"]):
+        check_preset(name, f"compare.presets[{i}]")
+    if not cmp_["scenarios"]:
+        raise ConfigError("compare.scenarios", cmp_["scenarios"], "must name at least one scenario")
+    for i, name in enumerate(cmp_["scenarios"]):
+        check_scenario(name, f"compare.scenarios[{i}]")
+
+    if data["fuzzy"]:
+        try:
+            from controllers.fuzzy import load_rule_bases
+        except ImportError:  # pragma: no cover - controllers not there yet
+            return
+        try:
+            load_rule_bases(data["fuzzy"])
+        except (ValueError, TypeError, KeyError) as exc:
+            raise ConfigError("fuzzy", "<table>", f"invalid rule base: {exc}") from None
+
+
+@dataclass
+class Config:
+    """A validated configuration (nested dicts of plain values).
+
+    ``data`` holds every table with the defaults filled in; ``source`` is the
+    file it came from (None for the defaults).
+    """
+
+    data: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(DEFAULTS))
+    source: str | None = None
+
+    def __getitem__(self, table: str) -> Any:
+        return self.data[table]
+
+    @property
+    def start_time(self) -> float:
+        return self.data["simulation"]["start_time"]
+
+    @property
+    def stop_time(self) -> float:
+        return self.data["simulation"]["stop_time"]
+
+    @property
+    def step(self) -> float:
+        return self.data["simulation"]["step"]
+
+    @property
+    def seed(self) -> int:
+        return self.data["simulation"]["seed"]
+
+    @property
+    def n_steps(self) -> int:
+        return int(round((self.stop_time - self.start_time) / self.step))
+
+    def to_dict(self) -> dict[str, Any]:
+        return copy.deepcopy(self.data)
+
+    def replace(self, **changes: Any) -> "Config":
+        """A new validated configuration with ``table__key=value`` changes.
+
+        ``cfg.replace(simulation__stop_time=2.0, trajectory__kind="hover")``
+        """
+        data = copy.deepcopy(self.data)
+        override: dict[str, Any] = {}
+        for dotted, value in changes.items():
+            parts = dotted.split("__")
+            d = override
+            for p in parts[:-1]:
+                d = d.setdefault(p, {})
+            d[parts[-1]] = value
+        _deep_update(data, override)
+        return config_from_dict(data, source=self.source)
+
+
+def _deep_update(base: dict, upd: dict) -> None:
+    for k, v in upd.items():
+        if isinstance(v, dict) and isinstance(base.get(k), dict) and k not in ("plant", "fuzzy"):
+            _deep_update(base[k], v)
+        else:
+            base[k] = v
+
+
+def config_from_dict(data: dict[str, Any], source: str | None = None) -> Config:
+    """Validate a configuration given as nested dicts (the TOML schema)."""
+    merged = _merge("", DEFAULTS, data)
+    _validate(merged)
+    return Config(merged, source)
+
+
+def default_config() -> Config:
+    """The built-in configuration: the paper's experiment."""
+    return config_from_dict({})
+
+
+def load_config(path: str | Path | None) -> Config:
+    """Load and validate a TOML configuration file (None: the defaults)."""
+    if path is None:
+        return default_config()
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError("--config", str(path), "file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("--config", str(path), f"not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ConfigError("--config", str(path), f"cannot be read: {exc.strerror}") from None
+    return config_from_dict(data, source=str(path))

@@ -1,0 +1,286 @@
+"""The block diagram: blocks, their connections and rates.
+
+:class:`Diagram` is a plain container (named blocks, ``"block.port" ->
+"block.port"`` connections, a rate per block as a multiple of the
+communication step, the name of the plant). :func:`paper_diagram` is THE one
+place that declares the paper's Fig. 3 for a configuration, a preset and a
+scenario. The master (``cosim.master``) derives the execution order from a
+diagram; nothing here runs anything.
+
+Replace a block without touching the master::
+
+    d = paper_diagram(cfg, "fuzzy", "ideal")
+    d.replace("attitude_smc", MyAttitudeController())   # same ports
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["Diagram", "paper_diagram", "STATES", "APPLIED"]
+
+STATES = ("x", "y", "z", "phi", "theta", "psi",
+          "vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot")
+APPLIED = ("U1", "U2", "U3", "U4")
+
+
+def _split(ref: str) -> tuple[str, str]:
+    if not isinstance(ref, str) or ref.count(".") != 1 or ref.startswith(".") or ref.endswith("."):
+        raise ValueError(f"a port is written 'block.port', got {ref!r}")
+    block, port = ref.split(".")
+    return block, port
+
+
+@dataclass
+class Diagram:
+    """Blocks and connections of a co-simulation.
+
+    Attributes
+    ----------
+    blocks : name -> block (the protocol of docs/architecture.md)
+    connections : list of (source "block.output", destination "block.input")
+    rates : name -> period as a multiple of the communication step (default 1)
+    plant : the block whose outputs are those of the last communication point
+        (the FMU); it runs last in each step
+    aliases : "block.port" -> column name in the recorded results
+        (default: the port name when unique, else "block.port")
+    lead : outputs of the plant that describe the interval that ends at the
+        communication point (the applied inputs); the recorder moves them one
+        row earlier so that row k holds what was applied over [t_k, t_k+1]
+    """
+
+    blocks: dict[str, Any] = field(default_factory=dict)
+    connections: list[tuple[str, str]] = field(default_factory=list)
+    rates: dict[str, int] = field(default_factory=dict)
+    plant: str | None = "plant"
+    aliases: dict[str, str] = field(default_factory=dict)
+    lead: set[str] = field(default_factory=set)
+
+    def add(self, name: str, block: Any, rate: int = 1) -> "Diagram":
+        if name in self.blocks:
+            raise ValueError(f"block {name!r} is already in the diagram")
+        if "." in name or not name:
+            raise ValueError(f"block names must be non-empty and contain no '.', got {name!r}")
+        for attr in ("inputs", "outputs", "step"):
+            if not hasattr(block, attr):
+                raise TypeError(f"block {name!r} ({type(block).__name__}) has no {attr!r}")
+        if not isinstance(rate, int) or isinstance(rate, bool) or rate < 1:
+            raise ValueError(f"rate of block {name!r} must be an integer >= 1, got {rate!r}")
+        self.blocks[name] = block
+        self.rates[name] = rate
+        return self
+
+    def connect(self, src: str, dst: str) -> "Diagram":
+        _split(src)
+        _split(dst)
+        self.connections.append((src, dst))
+        return self
+
+    def connect_all(self, src_block: str, dst_block: str, ports: tuple[str, ...] | None = None,
+                    rename: dict[str, str] | None = None) -> "Diagram":
+        """Connect ``src_block.p -> dst_block.p`` for each port ``p`` (same names).
+
+        ``rename`` maps a destination port to a different source port name.
+        ``ports`` defaults to the destination's inputs that the source has.
+        """
+        rename = rename or {}
+        src_outputs = tuple(self.blocks[src_block].outputs)
+        if ports is None:
+            ports = tuple(p for p in self.blocks[dst_block].inputs
+                          if rename.get(p, p) in src_outputs)
+        for p in ports:
+            self.connect(f"{src_block}.{rename.get(p, p)}", f"{dst_block}.{p}")
+        return self
+
+    def replace(self, name: str, block: Any) -> "Diagram":
+        """Swap a block for another with the same ports (a user's controller)."""
+        old = self.blocks.get(name)
+        if old is None:
+            raise KeyError(f"no block {name!r} in the diagram (blocks: {', '.join(self.blocks)})")
+        if tuple(block.inputs) != tuple(old.inputs) or tuple(block.outputs) != tuple(old.outputs):
+            raise ValueError(
+                f"block {name!r}: the replacement must have the same ports; "
+                f"inputs {tuple(old.inputs)} -> {tuple(block.inputs)}, "
+                f"outputs {tuple(old.outputs)} -> {tuple(block.outputs)}")
+        self.blocks[name] = block
+        return self
+
+    def column_names(self) -> list[tuple[str, str, str]]:
+        """(block, port, column name) for every output, in declaration order."""
+        count: dict[str, int] = {}
+        for b in self.blocks.values():
+            for p in b.outputs:
+                count[p] = count.get(p, 0) + 1
+        out = []
+        for bname, b in self.blocks.items():
+            for p in b.outputs:
+                ref = f"{bname}.{p}"
+                out.append((bname, p, self.aliases.get(ref, p if count[p] == 1 else ref)))
+        names = [c for _, _, c in out]
+        dup = {c for c in names if names.count(c) > 1}
+        if dup:
+            raise ValueError(f"recorded column names are not unique: {sorted(dup)}")
+        return out
+
+
+# --------------------------------------------------------------------------
+# The paper's Fig. 3
+# --------------------------------------------------------------------------
+
+def _trajectory_block(cfg):
+    from .trajectories import make_trajectory
+    tr = cfg["trajectory"]
+    return make_trajectory(tr["kind"], **tr[tr["kind"]])
+
+
+def _disturbance_block(cfg, scenario: str):
+    from .disturbances import Disturbance, NoDisturbance
+    if scenario == "ideal":
+        return NoDisturbance()
+    d = dict(cfg["disturbance"])
+    seed = d.pop("seed")
+    return Disturbance(seed=cfg.seed if seed < 0 else seed,
+                       duration=cfg.stop_time - d["start_time"] + 1.0, **d)
+
+
+def _noise_block(cfg):
+    from .noise import MeasurementNoise
+    n = dict(cfg["noise"])
+    seed = n.pop("seed")
+    # A seed of its own so that noise and disturbance are independent draws.
+    return MeasurementNoise(seed=(cfg.seed + 1000003) if seed < 0 else seed,
+                            start_time=cfg.start_time,
+                            duration=cfg.stop_time - cfg.start_time + 1.0, **n)
+
+
+def controller_parameters(cfg):
+    """The controllers' copy of the physical parameters: the plant's, then
+    ``[controller.model]`` on top (model mismatch)."""
+    from controllers.parameters import QuadcopterParameters
+    fields = {k: v for k, v in cfg["plant"].items()
+              if k in QuadcopterParameters.__dataclass_fields__}
+    fields.update(cfg["controller"]["model"])
+    return QuadcopterParameters(**fields)
+
+
+def controller_blocks(cfg, preset: str) -> dict[str, Any]:
+    """The seven controller blocks of a preset, built by the controllers package."""
+    from controllers.presets import build_controller_blocks
+    from controllers.fuzzy import load_rule_bases
+    from .config import ConfigError
+
+    ctl = cfg["controller"]
+    dt = cfg.step * cfg["simulation"]["controller_period"]
+    rule_bases = load_rule_bases(cfg["fuzzy"]) if cfg["fuzzy"] else None
+    try:
+        return build_controller_blocks(
+            preset, dt, controller_parameters(cfg), rule_bases,
+            max_tilt=ctl["max_tilt"] or None, signs=ctl["signs"],
+            attitude=dict(ctl["attitude"]), thrust=dict(ctl["thrust"]),
+            reference_derivatives=dict(ctl["reference_derivatives"]))
+    except (ValueError, TypeError) as exc:
+        raise ConfigError("controller", "<table>", f"rejected by the controller blocks: {exc}") from None
+
+
+def paper_diagram(cfg, preset: str, scenario: str, fmu_path: str | Path | None = None,
+                  plant: Any = None, controllers: dict[str, Any] | None = None) -> Diagram:
+    """Fig. 3 of the paper as a :class:`Diagram`.
+
+    Blocks: ``trajectory``, ``disturbance``, ``noise`` (only when
+    ``[noise] enabled``), ``scheduler_x``, ``scheduler_y``,
+    ``reference_attitude``, ``reference_derivatives``, ``attitude_smc``,
+    ``thrust_hsmc``, ``allocation``, ``plant``. The controllers see the
+    measured states (``noise`` outputs) or the plant's states directly.
+
+    ``plant`` and ``controllers`` substitute blocks (tests, user code);
+    otherwise the FMU at ``fmu_path`` (default: ``fmu.build_fmu()``) and the
+    preset's blocks from ``controllers.presets`` are used.
+    """
+    from .config import check_preset, check_scenario
+    check_preset(preset)
+    check_scenario(scenario)
+    d = Diagram()
+    period = cfg["simulation"]["controller_period"]
+    d.add("trajectory", _trajectory_block(cfg), rate=period)
+    d.add("disturbance", _disturbance_block(cfg, scenario))
+    noisy = cfg["noise"]["enabled"]
+    if noisy:
+        d.add("noise", _noise_block(cfg), rate=period)
+    blocks = controllers if controllers is not None else controller_blocks(cfg, preset)
+    for name in ("scheduler_x", "scheduler_y", "reference_attitude", "reference_derivatives",
+                 "attitude_smc", "thrust_hsmc", "allocation"):
+        d.add(name, blocks[name], rate=period)
+    if plant is None:
+        from .plant import FMUPlant
+        if fmu_path is None:
+            from fmu import build_fmu
+            fmu_path = build_fmu()
+        plant = FMUPlant(fmu_path, parameters=cfg["plant"])
+    d.add("plant", plant)
+
+    # The states the controllers see.
+    if noisy:
+        d.connect_all("plant", "noise")
+        meas = {s: f"{s}_meas" for s in STATES}
+        src = "noise"
+    else:
+        meas = {}
+        src = "plant"
+
+    def feed(block: str, ports: tuple[str, ...]) -> None:
+        for p in ports:
+            d.connect(f"{src}.{meas.get(p, p)}", f"{block}.{p}")
+
+    # Fuzzy gain schedulers, one per horizontal axis: ref ref_dot pos vel.
+    for axis, vel in (("x", "vx"), ("y", "vy")):
+        s = f"scheduler_{axis}"
+        d.connect(f"trajectory.{axis}_ref", f"{s}.ref")
+        d.connect(f"trajectory.v{axis}_ref", f"{s}.ref_dot")
+        d.connect(f"{src}.{meas.get(axis, axis)}", f"{s}.pos")
+        d.connect(f"{src}.{meas.get(vel, vel)}", f"{s}.vel")
+    # Reference attitude, eq. (5)-(6).
+    ra = "reference_attitude"
+    for p in ("x_ref", "y_ref", "vx_ref", "vy_ref"):
+        d.connect(f"trajectory.{p}", f"{ra}.{p}")
+    feed(ra, ("x", "y", "vx", "vy", "psi"))
+    for axis in ("x", "y"):
+        d.connect(f"scheduler_{axis}.kp", f"{ra}.kp_{axis}")
+        d.connect(f"scheduler_{axis}.kd", f"{ra}.kd_{axis}")
+    # Reference derivatives.
+    d.connect(f"{ra}.phi_ref", "reference_derivatives.phi_ref")
+    d.connect(f"{ra}.theta_ref", "reference_derivatives.theta_ref")
+    # Attitude SMC, eq. (8)-(13).
+    sm = "attitude_smc"
+    feed(sm, ("phi", "theta", "psi", "phi_dot", "theta_dot", "psi_dot"))
+    d.connect(f"{ra}.phi_ref", f"{sm}.phi_ref")
+    d.connect(f"{ra}.theta_ref", f"{sm}.theta_ref")
+    for p in ("phi_ref_dot", "phi_ref_ddot", "theta_ref_dot", "theta_ref_ddot"):
+        d.connect(f"reference_derivatives.{p}", f"{sm}.{p}")
+    for p in ("psi_ref", "psi_ref_dot", "psi_ref_ddot"):
+        d.connect(f"trajectory.{p}", f"{sm}.{p}")
+    # Thrust HSMC, eq. (17)-(27).
+    th = "thrust_hsmc"
+    feed(th, ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi"))
+    for p in ("x_ref", "y_ref", "z_ref", "vx_ref", "vy_ref", "vz_ref", "ax_ref", "ay_ref", "az_ref"):
+        d.connect(f"trajectory.{p}", f"{th}.{p}")
+    # Allocation, eq. (2) inverted.
+    d.connect(f"{th}.U1", "allocation.U1")
+    for p in ("U2", "U3", "U4"):
+        d.connect(f"{sm}.{p}", f"allocation.{p}")
+    # Plant.
+    for i in range(1, 5):
+        d.connect(f"allocation.Omega{i}", f"plant.Omega{i}")
+        d.connect(f"disturbance.dU{i}", f"plant.dU{i}")
+
+    d.aliases.update({
+        "thrust_hsmc.U1": "U1_cmd", "attitude_smc.U2": "U2_cmd",
+        "attitude_smc.U3": "U3_cmd", "attitude_smc.U4": "U4_cmd",
+        "plant.U1": "U1_applied", "plant.U2": "U2_applied",
+        "plant.U3": "U3_applied", "plant.U4": "U4_applied",
+    })
+    for axis in ("x", "y"):
+        for p in ("kp", "kd", "e", "e_dot"):
+            d.aliases[f"scheduler_{axis}.{p}"] = f"{p}_{axis}"
+    d.lead = {f"plant.{u}" for u in APPLIED}
+    return d

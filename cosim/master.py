@@ -1,0 +1,280 @@
+"""The master algorithm: execution order, schedule, fixed-step loop.
+
+Execution order. Every connection ``a.out -> b.in`` means ``a`` runs before
+``b`` in a communication step, except connections out of the plant: the
+plant's outputs are those of the last communication point (the FMU has
+already advanced to ``t_k``), so the plant is a source for ordering purposes,
+and it runs last (``doStep`` from ``t_k`` to ``t_k + h`` with the inputs just
+computed). What is left must be acyclic; an algebraic loop is refused with
+the ports that form it, and so is an unconnected or doubly connected input.
+
+Schedule. All port values live in one flat Python list; each block's outputs
+occupy a contiguous slice, and each block's inputs are read with a prebuilt
+``operator.itemgetter``. A step is, for each block in order,
+``values[a:b] = block.step(t, *getter(values))``, then one row of the
+recorder's preallocated array is written from the list. The loop creates no
+lists or arrays of its own (the tuples passed to and returned by the blocks
+are the block protocol's).
+"""
+from __future__ import annotations
+
+import operator
+import sys
+import time as _time
+from typing import Any, Callable
+
+import numpy as np
+
+from .diagram import Diagram, _split
+from .recorder import Recorder, SimulationResult
+
+__all__ = ["DiagramError", "execution_order", "CompiledDiagram", "run_diagram"]
+
+
+class DiagramError(ValueError):
+    """The diagram cannot be scheduled (unknown port, unconnected input, loop)."""
+
+
+def _check_ports(d: Diagram) -> dict[tuple[str, str], tuple[str, str]]:
+    """Map every destination (block, input) to its source (block, output)."""
+    sources: dict[tuple[str, str], tuple[str, str]] = {}
+    for src, dst in d.connections:
+        sb, sp = _split(src)
+        db, dp = _split(dst)
+        for b, ref in ((sb, src), (db, dst)):
+            if b not in d.blocks:
+                raise DiagramError(f"connection {src} -> {dst}: no block {b!r} "
+                                   f"(blocks: {', '.join(d.blocks)})")
+        if sp not in d.blocks[sb].outputs:
+            raise DiagramError(f"connection {src} -> {dst}: block {sb!r} has no output {sp!r} "
+                               f"(outputs: {', '.join(d.blocks[sb].outputs)})")
+        if dp not in d.blocks[db].inputs:
+            raise DiagramError(f"connection {src} -> {dst}: block {db!r} has no input {dp!r} "
+                               f"(inputs: {', '.join(d.blocks[db].inputs)})")
+        if (db, dp) in sources:
+            other = "%s.%s" % sources[(db, dp)]
+            raise DiagramError(f"input {dst} is connected twice: from {other} and from {src}")
+        sources[(db, dp)] = (sb, sp)
+    missing = [f"{b}.{p}" for b, blk in d.blocks.items() for p in blk.inputs
+               if (b, p) not in sources]
+    if missing:
+        raise DiagramError("unconnected input" + ("s" if len(missing) > 1 else "") + ": "
+                           + ", ".join(missing))
+    if d.plant is not None and d.plant not in d.blocks:
+        raise DiagramError(f"the plant {d.plant!r} is not a block of the diagram")
+    return sources
+
+
+def execution_order(d: Diagram) -> list[str]:
+    """Block names in execution order (the plant last); raises DiagramError."""
+    sources = _check_ports(d)
+    names = [b for b in d.blocks if b != d.plant]
+    # edges: src block -> dst block, with the port pairs that make them
+    deps: dict[str, dict[str, list[str]]] = {b: {} for b in names}
+    for (db, dp), (sb, sp) in sources.items():
+        if db == d.plant or sb == d.plant:
+            continue
+        deps[db].setdefault(sb, []).append(f"{sb}.{sp} -> {db}.{dp}")
+    order: list[str] = []
+    done: set[str] = set()
+    remaining = list(names)
+    while remaining:
+        progressed = False
+        for b in list(remaining):
+            if all(s in done for s in deps[b]):
+                order.append(b)
+                done.add(b)
+                remaining.remove(b)
+                progressed = True
+        if not progressed:
+            raise DiagramError("algebraic loop (a cycle without the plant's delay): "
+                               + "; ".join(_find_cycle(remaining, deps)))
+    if d.plant is not None:
+        order.append(d.plant)
+    return order
+
+
+def _find_cycle(nodes: list[str], deps: dict[str, dict[str, list[str]]]) -> list[str]:
+    node_set = set(nodes)
+    # Follow dependencies inside the unresolved set until a node repeats.
+    path = [nodes[0]]
+    seen = {nodes[0]: 0}
+    while True:
+        cur = path[-1]
+        nxt = next(s for s in deps[cur] if s in node_set)
+        if nxt in seen:
+            cyc = path[seen[nxt]:] + [nxt]
+            break
+        seen[nxt] = len(path)
+        path.append(nxt)
+    # cyc lists consumers then their sources; report in flow direction.
+    cyc = cyc[::-1]
+    return [deps[b][a][0] for a, b in zip(cyc, cyc[1:])]
+
+
+def _getter(indices: list[int]) -> Callable[[list], tuple]:
+    if not indices:
+        return lambda values: ()
+    if len(indices) == 1:
+        i = indices[0]
+        return lambda values: (values[i],)
+    return operator.itemgetter(*indices)
+
+
+class CompiledDiagram:
+    """A diagram with its execution order, value slots and input getters."""
+
+    def __init__(self, d: Diagram):
+        self.diagram = d
+        self.order = execution_order(d)
+        sources = _check_ports(d)
+        slot: dict[tuple[str, str], int] = {}
+        self.slices: dict[str, tuple[int, int]] = {}
+        n = 1  # slot 0 holds the time
+        columns = {(b, p): c for b, p, c in d.column_names()}
+        # Slots in declaration order so that the recorded columns follow it.
+        for bname, blk in d.blocks.items():
+            a = n
+            for p in blk.outputs:
+                slot[(bname, p)] = n
+                n += 1
+            self.slices[bname] = (a, n)
+        self.n_values = n
+        self.names = ["time"] + [None] * (n - 1)
+        for (b, p), i in slot.items():
+            self.names[i] = columns[(b, p)]
+        self.getters = {
+            b: _getter([slot[sources[(b, p)]] for p in d.blocks[b].inputs]) for b in d.blocks
+        }
+        self.lead_columns = [slot[_split(ref)] for ref in sorted(d.lead)]
+
+    def signal_index(self, name: str) -> int:
+        return self.names.index(name)
+
+
+def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
+                progress: Callable[[int, int], None] | None = None,
+                chunk: int = 1000, meta: dict[str, Any] | None = None) -> SimulationResult:
+    """Co-simulate a diagram from ``start_time`` to ``stop_time`` at ``step``.
+
+    Returns a :class:`SimulationResult` with one row per communication point
+    (``n + 1`` rows for ``n`` steps). If a block (typically the FMU) raises,
+    the run stops there and the result is marked ``partial`` with the error's
+    time and message; rows up to the failure are kept.
+    """
+    if not (step > 0):
+        raise ValueError(f"step must be > 0, got {step!r}")
+    if not (stop_time > start_time):
+        raise ValueError(f"stop_time {stop_time!r} must be after start_time {start_time!r}")
+    n_steps = int(round((stop_time - start_time) / step))
+    cd = CompiledDiagram(d)
+    rec = Recorder(cd.names[1:], n_steps + 1)
+    buf = rec.buf
+    values = [0.0] * cd.n_values
+
+    plant_name = d.plant
+    sched = []
+    for b in cd.order:
+        if b == plant_name:
+            continue
+        a, z = cd.slices[b]
+        sched.append((d.blocks[b].step, cd.getters[b], a, z, d.rates.get(b, 1)))
+    multirate = any(r != 1 for *_, r in sched)
+    if multirate:
+        sched_k = sched
+    else:
+        sched_k = [(f, g, a, z) for f, g, a, z, _ in sched]
+
+    for b in d.blocks.values():
+        b.reset()
+    plant = d.blocks[plant_name] if plant_name is not None else None
+    started = False
+    rows = 0
+    k = 0
+    t = start_time
+    error = None
+    wall0 = _time.perf_counter()
+    try:
+        if plant is not None:
+            start = getattr(plant, "start", None)
+            if start is not None:
+                start(start_time, stop_time, step)
+                started = True
+            pa, pz = cd.slices[plant_name]
+            init = getattr(plant, "initial_outputs", None)
+            if init is not None:
+                values[pa:pz] = init()
+            plant_step = plant.step
+            plant_get = cd.getters[plant_name]
+        t0 = start_time
+        h = step
+        last = n_steps
+        for k0 in range(0, n_steps + 1, chunk):
+            k1 = min(k0 + chunk, n_steps + 1)
+            if multirate:
+                for k in range(k0, k1):
+                    t = t0 + k * h
+                    for f, g, a, z, r in sched_k:
+                        if r == 1 or k % r == 0:
+                            values[a:z] = f(t, *g(values))
+                    values[0] = t
+                    buf[k] = values
+                    rows = k + 1
+                    if plant is not None and k < last:
+                        values[pa:pz] = plant_step(t, *plant_get(values))
+            else:
+                for k in range(k0, k1):
+                    t = t0 + k * h
+                    for f, g, a, z in sched_k:
+                        values[a:z] = f(t, *g(values))
+                    values[0] = t
+                    buf[k] = values
+                    rows = k + 1
+                    if plant is not None and k < last:
+                        values[pa:pz] = plant_step(t, *plant_get(values))
+            if progress is not None:
+                progress(k1 - 1, n_steps)
+    except Exception as exc:  # noqa: BLE001 - any block failure ends the run as partial
+        error = {
+            "time": float(t),
+            "step": int(k),
+            "type": type(exc).__name__,
+            "message": str(exc),
+        }
+        logged = getattr(exc, "messages", None)
+        if logged:
+            error["fmu_log"] = list(logged)
+    finally:
+        if started:
+            finish = getattr(plant, "finish", None)
+            if finish is not None:
+                try:
+                    finish()
+                except Exception as exc:  # noqa: BLE001
+                    if error is None:
+                        error = {"time": float(t), "step": int(k), "type": type(exc).__name__,
+                                 "message": f"while terminating the plant: {exc}"}
+    wall = _time.perf_counter() - wall0
+    info = dict(meta or {})
+    info.update({"start_time": start_time, "stop_time": stop_time, "step": step,
+                 "n_steps": n_steps, "rows": rows, "wall_time": wall,
+                 "order": list(cd.order)})
+    return rec.result(rows, cd.lead_columns, status="complete" if error is None else "partial",
+                      error=error, meta=info)
+
+
+def tty_progress(label: str = "", stream=None) -> Callable[[int, int], None] | None:
+    """A progress callback printing one updating line on a terminal, else None."""
+    stream = stream or sys.stderr
+    if not getattr(stream, "isatty", lambda: False)():
+        return None
+    t0 = _time.perf_counter()
+
+    def show(k: int, n: int) -> None:
+        frac = k / n if n else 1.0
+        el = _time.perf_counter() - t0
+        end = "\n" if k >= n else ""
+        stream.write(f"\r{label} {100 * frac:5.1f}%  {el:5.1f} s" + end)
+        stream.flush()
+
+    return show

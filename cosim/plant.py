@@ -1,0 +1,222 @@
+"""The plant FMU as a block, through fmpy's low-level FMI 2.0 calls.
+
+:class:`FMUPlant` loads ``Quadcopter.fmu`` (FMI 2.0 co-simulation) with
+``fmpy.fmi2.FMU2Slave`` and drives it with the raw ``fmi2SetReal`` /
+``fmi2DoStep`` / ``fmi2GetReal`` entry points on prebuilt ctypes arrays of
+value references and values, checking the status of every call itself. The
+FMU's log messages are captured by a logger callback (formatted by fmpy's
+native logger proxy) so that an error report can quote them.
+
+Lifecycle, driven by the master: ``reset()`` (nothing to do until started),
+``start(t0, t_stop, h)`` (instantiate, set parameters, setupExperiment,
+initialisation mode), ``initial_outputs()``, ``step(t, *inputs)`` per
+communication step, ``finish()`` (terminate, free the instance).
+"""
+from __future__ import annotations
+
+import collections
+import ctypes
+import math
+import shutil
+from pathlib import Path
+from typing import Any, Mapping
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real,
+                       fmi2ValueReference)
+
+__all__ = ["FMUError", "FMUPlant", "PLANT_INPUTS", "PLANT_OUTPUTS"]
+
+PLANT_INPUTS = ("Omega1", "Omega2", "Omega3", "Omega4", "dU1", "dU2", "dU3", "dU4")
+PLANT_OUTPUTS = ("x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz",
+                 "phi_dot", "theta_dot", "psi_dot", "U1", "U2", "U3", "U4")
+_STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+
+
+class FMUError(RuntimeError):
+    """An FMI call returned a status worse than Warning.
+
+    Attributes: ``function``, ``status`` (int), ``time`` (s, communication
+    point), ``messages`` (the FMU's last logged messages).
+    """
+
+    def __init__(self, function: str, status: int, time: float | None, messages: list[str]):
+        self.function = function
+        self.status = status
+        self.time = time
+        self.messages = list(messages)
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else f"illegal status {status}"
+        where = f" at t = {time:.6g} s" if time is not None else ""
+        log = ("; FMU log: " + " | ".join(self.messages[-3:])) if self.messages else ""
+        super().__init__(f"{function} returned {label}{where}{log}")
+
+
+class FMUPlant:
+    """The quadcopter FMU as a block of the diagram.
+
+    Parameters
+    ----------
+    fmu_path : path of ``Quadcopter.fmu``
+    parameters : FMU parameter values by variable name (``m``, ``x_0``, ...)
+    instance_name : the FMU instance's name
+    """
+
+    inputs = PLANT_INPUTS
+    outputs = PLANT_OUTPUTS
+
+    def __init__(self, fmu_path: str | Path, parameters: Mapping[str, float] | None = None,
+                 instance_name: str = "plant"):
+        self.fmu_path = Path(fmu_path)
+        if not self.fmu_path.is_file():
+            raise FileNotFoundError(f"no FMU at {self.fmu_path}")
+        self.md = read_model_description(str(self.fmu_path))
+        if self.md.coSimulation is None:
+            raise ValueError(f"{self.fmu_path} does not support FMI 2.0 co-simulation")
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        for name in self.inputs + self.outputs:
+            if name not in self.variables:
+                raise ValueError(f"the FMU {self.fmu_path.name} has no variable {name!r}")
+        self.parameters = dict(parameters or {})
+        for name, value in self.parameters.items():
+            v = self.variables.get(name)
+            if v is None or v.causality != "parameter":
+                raise ValueError(f"plant parameter {name!r} is not a parameter of the FMU "
+                                 f"(value {value!r})")
+        self.instance_name = instance_name
+        self.messages: collections.deque[str] = collections.deque(maxlen=50)
+        vr = lambda names: (fmi2ValueReference * len(names))(  # noqa: E731
+            *[self.variables[n].valueReference for n in names])
+        self._vr_in = vr(self.inputs)
+        self._vr_out = vr(self.outputs)
+        self._u = (fmi2Real * len(self.inputs))()
+        self._y = (fmi2Real * len(self.outputs))()
+        self._n_in = len(self.inputs)
+        self._n_out = len(self.outputs)
+        self._unzip: str | None = None
+        self._slave: FMU2Slave | None = None
+        self._callbacks = self._make_callbacks()
+        self.h = 0.0
+
+    # ----------------------------------------------------------------- log
+    def _make_callbacks(self) -> fmi2CallbackFunctions:
+        from fmpy import calloc, free
+
+        def logger(env, instance, status, category, message):  # noqa: ANN001
+            label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+            text = message.decode("utf-8", "replace") if message else ""
+            self.messages.append(f"[{label}] {text}")
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(cb))
+        except Exception:  # pragma: no cover - messages then are unformatted
+            pass
+        return cb
+
+    def _check(self, function: str, status: int, t: float | None) -> None:
+        if status > 1:
+            raise FMUError(function, status, t, list(self.messages))
+
+    # ----------------------------------------------------------- lifecycle
+    def reset(self) -> None:
+        """Nothing to do: ``start`` always begins from a fresh instance."""
+
+    def start(self, start_time: float, stop_time: float, step: float) -> None:
+        """Instantiate, set the parameters, initialise at ``start_time``."""
+        self.finish()
+        if self._unzip is None:
+            self._unzip = extract(str(self.fmu_path))
+        self.messages.clear()
+        slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
+                          modelIdentifier=self.md.coSimulation.modelIdentifier,
+                          instanceName=self.instance_name)
+        slave.instantiate(callbacks=self._callbacks, loggingOn=False)
+        self._slave = slave
+        fn = slave._functions
+        self._set = fn["fmi2SetReal"]
+        self._get = fn["fmi2GetReal"]
+        self._do = fn["fmi2DoStep"]
+        self._c = slave.component
+        self.h = float(step)
+        try:
+            if self.parameters:
+                names = list(self.parameters)
+                vrs = (fmi2ValueReference * len(names))(
+                    *[self.variables[n].valueReference for n in names])
+                vals = (fmi2Real * len(names))(*[float(self.parameters[n]) for n in names])
+                self._check("fmi2SetReal (parameters)",
+                            self._set(self._c, vrs, len(names), vals), start_time)
+            self._check("fmi2SetupExperiment",
+                        fn["fmi2SetupExperiment"](self._c, 0, 0.0, start_time, 1, stop_time),
+                        start_time)
+            self._check("fmi2EnterInitializationMode",
+                        fn["fmi2EnterInitializationMode"](self._c), start_time)
+            self._check("fmi2ExitInitializationMode",
+                        fn["fmi2ExitInitializationMode"](self._c), start_time)
+        except FMUError:
+            self.finish()
+            raise
+
+    def initial_outputs(self) -> tuple[float, ...]:
+        self._check("fmi2GetReal", self._get(self._c, self._vr_out, self._n_out, self._y), None)
+        return tuple(self._y)
+
+    def step(self, t: float, *u: float) -> tuple[float, ...]:
+        """Set the inputs, advance from ``t`` by one communication step, read the outputs."""
+        self._u[:] = u
+        st = self._set(self._c, self._vr_in, self._n_in, self._u)
+        if st > 1:
+            self._check("fmi2SetReal", st, t)
+        st = self._do(self._c, t, self.h, 1)
+        if st > 1:
+            self._check("fmi2DoStep", st, t)
+        st = self._get(self._c, self._vr_out, self._n_out, self._y)
+        if st > 1:
+            self._check("fmi2GetReal", st, t)
+        return self._y[:]
+
+    def finish(self) -> None:
+        """Terminate and free the instance (safe to call twice)."""
+        slave, self._slave = self._slave, None
+        if slave is None:
+            return
+        try:
+            slave._functions["fmi2Terminate"](slave.component)
+        finally:
+            slave.fmi2FreeInstance(slave.component)
+            slave.freeLibrary()
+
+    def close(self) -> None:
+        """Free the instance and delete the extracted FMU."""
+        self.finish()
+        if self._unzip is not None:
+            shutil.rmtree(self._unzip, ignore_errors=True)
+            self._unzip = None
+
+    def __del__(self) -> None:  # best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # ---------------------------------------------------------- inspection
+    def get(self, names: list[str]) -> list[float]:
+        """Read variables by name from the running instance (tests, debugging)."""
+        if self._slave is None:
+            raise RuntimeError("the FMU is not running")
+        vrs = (fmi2ValueReference * len(names))(*[self.variables[n].valueReference for n in names])
+        vals = (fmi2Real * len(names))()
+        self._check("fmi2GetReal", self._get(self._c, vrs, len(names), vals), None)
+        return list(vals)
+
+    def start_values(self) -> dict[str, Any]:
+        return {n: v.start for n, v in self.variables.items()}
+
+
+def _finite(x: float) -> bool:
+    return math.isfinite(x)

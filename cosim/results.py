@@ -1,0 +1,163 @@
+"""Writing results safely: output folders, CSV, summary.json.
+
+Data safety:
+
+* a run writes into ``DIR.tmp-<pid>`` next to the final folder and renames it
+  to ``DIR`` only when everything is written (a crash leaves the temporary
+  folder, never a half-written ``DIR``);
+* an existing non-empty ``DIR`` is never overwritten silently: it is refused
+  with a clear message (exit status 2) unless ``--force`` is given, in which
+  case the old folder is removed only after the new one is complete;
+* each file is itself written to a temporary name and renamed;
+* a run that stopped early (FMU error) still writes its rows, in CSV files
+  named ``*.partial.csv``, and ``summary.json`` says ``"status": "partial"``
+  with the error's time and message.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .recorder import SimulationResult, unit_of
+
+__all__ = ["OutputError", "OutputDir", "write_csv", "write_json", "read_csv", "default_out"]
+
+
+class OutputError(ValueError):
+    """The output folder cannot be used (exists and is not empty, ...)."""
+
+
+def default_out(command: str) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("results") / f"{command}-{stamp}"
+
+
+class OutputDir:
+    """A folder written under a temporary name and renamed when complete.
+
+    ``with OutputDir(path, force) as out: write into out.tmp``; on a clean
+    exit (or an explicit ``commit()``) the folder becomes ``path``. On an
+    exception the temporary folder is renamed to ``path`` too when it holds
+    anything, so partial results are kept, but only if ``path`` is free.
+    """
+
+    def __init__(self, path: str | Path, force: bool = False):
+        self.path = Path(path)
+        self.force = force
+        if self.path.exists():
+            if not self.path.is_dir():
+                raise OutputError(f"output path {self.path} exists and is not a folder")
+            if any(self.path.iterdir()) and not force:
+                raise OutputError(
+                    f"output folder {self.path} already exists and is not empty; "
+                    "choose another --out or pass --force to replace it")
+        self.tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
+        self.committed = False
+
+    def __enter__(self) -> "OutputDir":
+        if self.tmp.exists():
+            shutil.rmtree(self.tmp)
+        self.tmp.mkdir(parents=True)
+        return self
+
+    def commit(self) -> Path:
+        if self.committed:
+            return self.path
+        old = None
+        if self.path.exists():
+            old = self.path.with_name(f"{self.path.name}.old-{os.getpid()}")
+            os.replace(self.path, old)
+        os.replace(self.tmp, self.path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        self.committed = True
+        return self.path
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if not self.committed and self.tmp.exists():
+            if exc_type is None or any(self.tmp.iterdir()):
+                self.commit()
+            else:
+                shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_json(path: str | Path, data: dict[str, Any]) -> Path:
+    path = Path(path)
+    _atomic_write_text(path, json.dumps(_jsonable(data), indent=2, sort_keys=False) + "\n")
+    return path
+
+
+def csv_name(result: SimulationResult, stem: str) -> str:
+    return f"{stem}.partial.csv" if not result.complete else f"{stem}.csv"
+
+
+def write_csv(path: str | Path, result: SimulationResult) -> Path:
+    """One column per signal; the header is ``name [unit]``; full precision."""
+    path = Path(path)
+    header = ",".join(f"{n} [{unit_of(n)}]" for n in result.names)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(header + "\n")
+        if len(result.data):
+            np.savetxt(fh, result.data, delimiter=",", fmt="%.17g")
+    os.replace(tmp, path)
+    return path
+
+
+def read_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a CSV written by :func:`write_csv`: column name (without unit) -> array."""
+    path = Path(path)
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().strip().split(",")
+    names = [h.rsplit(" [", 1)[0] for h in header]
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def run_summary(result: SimulationResult) -> dict[str, Any]:
+    """The JSON-able summary of one run."""
+    meta = dict(result.meta)
+    out: dict[str, Any] = {
+        "status": result.status,
+        "preset": meta.pop("preset", None),
+        "scenario": meta.pop("scenario", None),
+        "rmse": result.rmse(),
+        "rows": len(result.data),
+        "simulated_time": float(result.time[-1] - result.time[0]) if len(result.data) else 0.0,
+    }
+    if result.error is not None:
+        out["error"] = result.error
+    meta.pop("order", None)
+    out["run"] = meta
+    return out

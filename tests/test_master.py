@@ -1,0 +1,199 @@
+"""The master algorithm on small diagrams of dummy blocks (no FMU needed)."""
+import math
+
+import numpy as np
+import pytest
+
+from cosim.diagram import Diagram
+from cosim.master import CompiledDiagram, DiagramError, execution_order, run_diagram
+
+
+class Source:
+    inputs = ()
+    outputs = ("r",)
+
+    def reset(self):
+        pass
+
+    def step(self, t):
+        return (math.sin(t),)
+
+
+class Gain:
+    def __init__(self, k, inputs=("e",), outputs=("u",)):
+        self.k = k
+        self.inputs = inputs
+        self.outputs = outputs
+
+    def reset(self):
+        pass
+
+    def step(self, t, *u):
+        return tuple(self.k * v for v in u)
+
+
+class Error:
+    inputs = ("r", "y")
+    outputs = ("e",)
+
+    def reset(self):
+        pass
+
+    def step(self, t, r, y):
+        return (r - y,)
+
+
+class Integrator:
+    """A 'plant': y' = u, explicit Euler, delayed like the FMU."""
+
+    inputs = ("u",)
+    outputs = ("y",)
+
+    def __init__(self, h):
+        self.h = h
+        self.y = 0.0
+        self.started = 0
+        self.finished = 0
+
+    def reset(self):
+        self.y = 0.0
+
+    def start(self, t0, t1, h):
+        self.started += 1
+        self.h = h
+
+    def initial_outputs(self):
+        return (self.y,)
+
+    def step(self, t, u):
+        self.y += self.h * u
+        return (self.y,)
+
+    def finish(self):
+        self.finished += 1
+
+
+def loop(h=0.01, k=2.0):
+    d = Diagram()
+    d.add("src", Source()).add("err", Error()).add("ctl", Gain(k)).add("plant", Integrator(h))
+    d.connect("src.r", "err.r")
+    d.connect("plant.y", "err.y")
+    d.connect("err.e", "ctl.e")
+    d.connect("ctl.u", "plant.u")
+    return d
+
+
+def test_order_puts_plant_last_and_sources_first():
+    d = loop()
+    # declare in a scrambled order: the order must still follow the data flow
+    d2 = Diagram()
+    for name in ("plant", "ctl", "err", "src"):
+        d2.add(name, d.blocks[name])
+    d2.connections = list(d.connections)
+    assert execution_order(d2) == ["src", "err", "ctl", "plant"]
+
+
+def test_closed_loop_matches_hand_computed_euler():
+    h, k = 0.01, 2.0
+    r = run_diagram(loop(h, k), 0.0, 1.0, h)
+    assert r.complete and len(r.time) == 101
+    y = 0.0
+    ys = []
+    for i in range(101):
+        t = i * h
+        ys.append(y)
+        y += h * k * (math.sin(t) - y)
+    np.testing.assert_array_equal(r["y"], np.array(ys))
+    np.testing.assert_array_equal(r["e"], np.sin(r.time) - r["y"])
+    np.testing.assert_array_equal(r.time, np.arange(101) * h)
+
+
+def test_lifecycle_hooks_called_once():
+    d = loop()
+    run_diagram(d, 0.0, 0.1, 0.01)
+    assert d.blocks["plant"].started == 1 and d.blocks["plant"].finished == 1
+
+
+def test_unconnected_input_is_named():
+    d = loop()
+    d.connections = [c for c in d.connections if c[1] != "err.y"]
+    with pytest.raises(DiagramError, match=r"unconnected input: err\.y"):
+        execution_order(d)
+
+
+def test_doubly_connected_input_is_refused():
+    d = loop()
+    d.connect("src.r", "err.y")
+    with pytest.raises(DiagramError, match="connected twice"):
+        execution_order(d)
+
+
+def test_unknown_port_is_named():
+    d = loop()
+    d.connect("src.nope", "ctl.e")
+    with pytest.raises(DiagramError, match="no output 'nope'"):
+        execution_order(d)
+
+
+def test_algebraic_loop_is_refused_with_its_ports():
+    d = Diagram(plant=None)
+    d.add("a", Gain(1.0, inputs=("i",), outputs=("o",)))
+    d.add("b", Gain(1.0, inputs=("i",), outputs=("o",)))
+    d.connect("a.o", "b.i")
+    d.connect("b.o", "a.i")
+    with pytest.raises(DiagramError, match=r"algebraic loop.*a\.o -> b\.i.*b\.o -> a\.i|"
+                                           r"algebraic loop.*b\.o -> a\.i.*a\.o -> b\.i"):
+        execution_order(d)
+
+
+def test_loop_through_the_plant_is_fine():
+    assert execution_order(loop())[-1] == "plant"
+
+
+def test_replace_block_keeps_ports():
+    d = loop()
+    d.replace("ctl", Gain(3.0))
+    r = run_diagram(d, 0.0, 0.1, 0.01)
+    assert r.complete
+    with pytest.raises(ValueError, match="same ports"):
+        d.replace("ctl", Gain(3.0, inputs=("x",)))
+
+
+def test_multirate_block_holds_its_output():
+    d = loop()
+    d.rates["ctl"] = 5
+    r = run_diagram(d, 0.0, 0.2, 0.01)
+    u = r["u"]
+    for k in range(len(u)):
+        assert u[k] == u[k - k % 5]
+
+
+def test_block_error_gives_partial_result():
+    class Boom(Gain):
+        def step(self, t, *u):
+            if t >= 0.5:
+                raise RuntimeError("boom")
+            return super().step(t, *u)
+
+    d = loop()
+    d.replace("ctl", Boom(2.0))
+    r = run_diagram(d, 0.0, 1.0, 0.01)
+    assert r.status == "partial"
+    assert r.error["message"] == "boom"
+    assert r.error["time"] == pytest.approx(0.5)
+    assert len(r.time) == 50 and r.time[-1] == pytest.approx(0.49)
+    assert d.blocks["plant"].finished == 1
+
+
+def test_lead_columns_are_shifted():
+    d = loop()
+    d.lead = {"plant.y"}
+    r = run_diagram(d, 0.0, 0.1, 0.01)
+    r0 = run_diagram(loop(), 0.0, 0.1, 0.01)
+    np.testing.assert_array_equal(r["y"][:-1], r0["y"][1:])
+
+
+def test_compiled_slices_are_contiguous():
+    cd = CompiledDiagram(loop())
+    assert cd.names[0] == "time"
+    assert sorted(cd.slices.values()) == [(1, 2), (2, 3), (3, 4), (4, 5)]

@@ -387,3 +387,19 @@ def linearize_plant(point: OperatingPoint | None = None, fmu_path=None,
         if point is None:
             point = hover_point(plant.parameters)
         return plant.linearize(point)
+
+
+def analytic_linearization(p: dict, point: OperatingPoint | None = None) -> PlantLinearization:
+    """The analytic model of eq. (4) as a :class:`PlantLinearization`
+    (no FMU; the finite-difference fields hold the same matrices). For
+    tests and for comparing against the FMU."""
+    if point is None:
+        point = hover_point(p)
+    A, B, B_U = analytic_jacobian(p, point.x, point.omega, point.dU)
+    U = mixer(p, point.omega) + point.dU
+    C = np.vstack([np.eye(12), np.zeros((4, 12))])
+    D = np.vstack([np.zeros((12, 8)), np.hstack([mixer_jacobian(p, point.omega), np.eye(4)])])
+    x_dot = state_derivative(p, point.x, U)
+    y = np.concatenate([point.x, U])
+    return PlantLinearization(point=point, A=A, B=B, C=C, D=D, A_fd=A, B_fd=B, C_fd=C, D_fd=D,
+                              x_dot=x_dot, y=y, parameters=dict(p))

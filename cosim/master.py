@@ -19,6 +19,7 @@ are the block protocol's).
 from __future__ import annotations
 
 import operator
+import struct
 import sys
 import time as _time
 from typing import Any, Callable
@@ -169,7 +170,11 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
     n_steps = int(round((stop_time - start_time) / step))
     cd = CompiledDiagram(d)
     rec = Recorder(cd.names[1:], n_steps + 1)
-    buf = rec.buf
+    # Rows are written with struct.pack_into on a byte view of the
+    # preallocated array: no array or list is created per step.
+    pack = struct.Struct(f"{cd.n_values}d").pack_into
+    mem = memoryview(rec.buf).cast("B")
+    row_bytes = 8 * cd.n_values
     values = [0.0] * cd.n_values
 
     plant_name = d.plant
@@ -218,7 +223,7 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
                         if r == 1 or k % r == 0:
                             values[a:z] = f(t, *g(values))
                     values[0] = t
-                    buf[k] = values
+                    pack(mem, k * row_bytes, *values)
                     rows = k + 1
                     if plant is not None and k < last:
                         values[pa:pz] = plant_step(t, *plant_get(values))
@@ -228,7 +233,7 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
                     for f, g, a, z in sched_k:
                         values[a:z] = f(t, *g(values))
                     values[0] = t
-                    buf[k] = values
+                    pack(mem, k * row_bytes, *values)
                     rows = k + 1
                     if plant is not None and k < last:
                         values[pa:pz] = plant_step(t, *plant_get(values))

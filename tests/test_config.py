@@ -1,0 +1,97 @@
+"""Configuration loading and validation: every bad value names key and value."""
+import math
+
+import pytest
+
+from cosim.config import ConfigError, config_from_dict, default_config, load_config
+
+
+def test_defaults_reproduce_the_paper():
+    c = default_config()
+    assert c.stop_time == 30.0 and c.start_time == 0.0 and c.step == 1e-3
+    assert c.n_steps == 30000
+    assert c["trajectory"]["kind"] == "spiral"
+    sp = c["trajectory"]["spiral"]
+    assert sp["radius"] == 1.0 and sp["period"] == 10.0 and sp["center"] == [0.0, -1.0]
+    assert sp["climb_rate"] == 0.5 and sp["yaw"] == 0.5
+    assert c["compare"]["scenarios"] == ["ideal", "disturbed"]
+    assert set(c["compare"]["presets"]) >= {"fuzzy", "pd"}
+
+
+def test_load_toml(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text('[simulation]\nstop_time = 5\nstep = 0.01\n[trajectory]\nkind = "hover"\n'
+                 '[trajectory.hover]\nposition = [1, 2, 3]\n[plant]\nm = 1.6\n')
+    c = load_config(p)
+    assert c.stop_time == 5.0 and isinstance(c.stop_time, float)
+    assert c.step == 0.01 and c.n_steps == 500
+    assert c["trajectory"]["hover"]["position"] == [1.0, 2.0, 3.0]
+    assert c["plant"] == {"m": 1.6}
+    assert c.source == str(p)
+    # the other defaults are still there
+    assert c["trajectory"]["spiral"]["period"] == 10.0
+
+
+BAD = [
+    ({"simulation": {"stepp": 1e-3}}, "simulation.stepp", "unknown key"),
+    ({"simulaton": {}}, "simulaton", "unknown key"),
+    ({"simulation": {"step": "fast"}}, "simulation.step", "must be a number"),
+    ({"simulation": {"step": 0.0}}, "simulation.step", "must be > 0"),
+    ({"simulation": {"step": -1e-3}}, "simulation.step", "must be > 0"),
+    ({"simulation": {"stop_time": 0.0}}, "simulation.stop_time", "must be after"),
+    ({"simulation": {"start_time": 40.0}}, "simulation.stop_time", "must be after"),
+    ({"simulation": {"seed": 1.5}}, "simulation.seed", "must be an integer"),
+    ({"simulation": {"seed": True}}, "simulation.seed", "must be an integer"),
+    ({"simulation": {"controller_period": 0}}, "simulation.controller_period", ">= 1"),
+    ({"simulation": {"step": 0.0007}}, "simulation.step", "whole number"),
+    ({"trajectory": {"kind": "circle"}}, "trajectory.kind", "unknown trajectory"),
+    ({"trajectory": {"spiral": {"period": -2}}}, "trajectory.spiral.period", "must be > 0"),
+    ({"trajectory": {"hover": {"position": [1, 2]}}}, "trajectory.hover.position", "3 numbers"),
+    ({"trajectory": {"square": {"waypoints": [[1, 2]]}}}, "trajectory.square.waypoints", "points"),
+    ({"plant": {"mass": 1.0}}, "plant.mass", "unknown key"),
+    ({"plant": {"m": -1.0}}, "plant.m", "must be > 0"),
+    ({"plant": {"m": "heavy"}}, "plant.m", "must be a number"),
+    ({"controller": {"attitude": {"K_phii": 1.0}}}, "controller.attitude.K_phii", "unknown key"),
+    ({"controller": {"thrust": {"K": 0.0}}}, "controller.thrust.K", "must be > 0"),
+    ({"controller": {"signs": "mine"}}, "controller.signs", "consistent"),
+    ({"disturbance": {"amplitude": [1, 2]}}, "disturbance.amplitude", "4 numbers"),
+    ({"disturbance": {"hold_time": 0}}, "disturbance.hold_time", "must be > 0"),
+    ({"noise": {"enabled": 1}}, "noise.enabled", "true or false"),
+    ({"noise": {"std_angle": -1.0}}, "noise.std_angle", ">= 0"),
+    ({"compare": {"presets": ["fuzzy", "pid"]}}, "compare.presets[1]", "unknown preset"),
+    ({"compare": {"scenarios": ["windy"]}}, "compare.scenarios[0]", "unknown scenario"),
+    ({"compare": {"presets": "fuzzy"}}, "compare.presets", "list of strings"),
+    ({"simulation": 3}, "simulation", "must be a table"),
+]
+
+
+@pytest.mark.parametrize("data,key,problem", BAD, ids=[b[1] + ":" + b[2] for b in BAD])
+def test_bad_values_name_key_and_value(data, key, problem):
+    with pytest.raises(ConfigError) as info:
+        config_from_dict(data)
+    msg = str(info.value)
+    assert f"'{key}'" in msg and problem in msg
+    assert info.value.key == key
+    assert "got " in msg
+
+
+def test_bad_toml_and_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_config(tmp_path / "nope.toml")
+    p = tmp_path / "bad.toml"
+    p.write_text("[simulation\nstep = 1")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_config(p)
+
+
+def test_replace():
+    c = default_config().replace(simulation__stop_time=2.0, trajectory__kind="hover")
+    assert c.stop_time == 2.0 and c["trajectory"]["kind"] == "hover"
+    with pytest.raises(ConfigError):
+        default_config().replace(simulation__step=-1.0)
+
+
+def test_to_dict_round_trip():
+    c = default_config()
+    assert config_from_dict(c.to_dict()).to_dict() == c.to_dict()
+    assert not math.isnan(c.to_dict()["simulation"]["step"])

@@ -1,0 +1,141 @@
+"""Aggregated hierarchical SMC for the thrust U1, eq. (17)-(27), division-free.
+
+Lower layer (eq. 17-19), for i in (x, y, z):
+
+    s_i = c_i (i - i_ref) + (i' - i_ref')
+
+higher layers (eq. 20-22): S1 = s1, S2 = lambda1 S1 + s2, S3 = lambda2 S2 + s3.
+
+The printed eq. (23)-(27) divide by b_x and b_y, which vanish at level
+attitude. Substituting (23)-(26) into (27) gives the same U1 without those
+divisions (paper notes §3, decided):
+
+    U1 = [lambda1 lambda2 n_x + lambda2 n_y + n_z - K S3 - eta sat(S3)]
+         / (lambda1 lambda2 b_x + lambda2 b_y + b_z)
+
+    n_i = -c_i (i' - i_ref') + i_ref'' - f_i
+
+with f and b from eq. (7) using the controller's model copy:
+
+    f_x = -drag_x vx / m,      b_x = (cφ sθ cψ + sφ sψ) / m
+    f_y = -drag_y vy / m,      b_y = (cφ sθ sψ - sφ cψ) / m
+    f_z = -g - drag_z vz / m,  b_z = cφ cθ / m
+
+On the nominal model S3' = -K S3 - eta sat(S3) (eq. 29) while U1 is not limited.
+
+Denominator guard: the denominator D is ~ b_z = 1/m near hover and only
+approaches 0 when the vehicle is tilted by about 90°. If |D| < ``denominator_min``
+(default 1e-3 1/kg, i.e. ~1/670 of the hover value for m = 1.5 kg), D is
+replaced by ``copysign(denominator_min, D)`` (+denominator_min when D == 0):
+U1 stays finite (and is then normally clipped at U1_max, or at 0). Finally U1
+is limited to [0, U1_max] as in [3]; the output ``U1`` is the limited value.
+"""
+from __future__ import annotations
+
+import math
+
+from ._validate import bad_input, positive
+from .parameters import QuadcopterParameters, as_parameters
+
+_cos = math.cos
+_sin = math.sin
+_isfinite = math.isfinite
+_copysign = math.copysign
+
+
+class ThrustHSMC:
+    """Aggregated HSMC producing the collective thrust U1 (N) and S3.
+
+    Parameters
+    ----------
+    params : QuadcopterParameters
+        The controller's model copy (m, g, drag_*).
+    c_x, c_y, c_z : float
+        Lower-layer slopes (1/s), > 0. Table 3: 0.05, 0.05, 1.
+    lambda1, lambda2 : float
+        Aggregation weights, > 0. Table 3: 0.05, 0.05.
+    K : float
+        Proportional reaching gain K_a (1/s), > 0. Table 3: 0.34.
+    eta : float
+        Switching gain (m/s²), > 0. Table 3: 0.25.
+    U1_max : float
+        Upper thrust limit (N), > 0. [3]: 50.
+    denominator_min : float
+        Guard threshold on |lambda1 lambda2 b_x + lambda2 b_y + b_z| (1/kg), > 0.
+    """
+
+    inputs = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi",
+              "x_ref", "y_ref", "z_ref", "vx_ref", "vy_ref", "vz_ref",
+              "ax_ref", "ay_ref", "az_ref")
+    outputs = ("U1", "S3")
+
+    def __init__(self, params: QuadcopterParameters | None = None, c_x: float = 0.05,
+                 c_y: float = 0.05, c_z: float = 1.0, lambda1: float = 0.05,
+                 lambda2: float = 0.05, K: float = 0.34, eta: float = 0.25,
+                 U1_max: float = 50.0, denominator_min: float = 1e-3) -> None:
+        self.params = as_parameters(params)
+        self.c_x = positive("c_x", c_x)
+        self.c_y = positive("c_y", c_y)
+        self.c_z = positive("c_z", c_z)
+        self.lambda1 = positive("lambda1", lambda1)
+        self.lambda2 = positive("lambda2", lambda2)
+        self.K = positive("K", K)
+        self.eta = positive("eta", eta)
+        self.U1_max = positive("U1_max", U1_max)
+        self.denominator_min = positive("denominator_min", denominator_min)
+        p = self.params
+        self._l12 = self.lambda1 * self.lambda2
+        self._inv_m = 1.0 / p.m
+        self._g = p.g
+        self._dx = p.drag_x / p.m
+        self._dy = p.drag_y / p.m
+        self._dz = p.drag_z / p.m
+        #: 1.0 when the last step used the denominator guard, else 0.0.
+        self.guarded = 0.0
+
+    def reset(self) -> None:
+        self.guarded = 0.0
+
+    def step(self, t, x, y, z, vx, vy, vz, phi, theta, psi, x_ref, y_ref, z_ref,
+             vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref):
+        cx, cy, cz = self.c_x, self.c_y, self.c_z
+        evx = vx - vx_ref
+        evy = vy - vy_ref
+        evz = vz - vz_ref
+        S3 = (self.lambda2 * (self.lambda1 * (cx * (x - x_ref) + evx)
+                              + cy * (y - y_ref) + evy)
+              + cz * (z - z_ref) + evz)
+        cph = _cos(phi)
+        sph = _sin(phi)
+        cth = _cos(theta)
+        sth = _sin(theta)
+        cps = _cos(psi)
+        sps = _sin(psi)
+        im = self._inv_m
+        bx = (cph * sth * cps + sph * sps) * im
+        by = (cph * sth * sps - sph * cps) * im
+        bz = cph * cth * im
+        # n_i = -c_i e_i' + i_ref'' - f_i
+        nx = -cx * evx + ax_ref + self._dx * vx
+        ny = -cy * evy + ay_ref + self._dy * vy
+        nz = -cz * evz + az_ref + self._g + self._dz * vz
+        l2 = self.lambda2
+        den = self._l12 * bx + l2 * by + bz
+        sat = 1.0 if S3 >= 1.0 else (-1.0 if S3 <= -1.0 else S3)
+        num = self._l12 * nx + l2 * ny + nz - self.K * S3 - self.eta * sat
+        dmin = self.denominator_min
+        if -dmin < den < dmin:
+            den = _copysign(dmin, den) if den != 0.0 else dmin
+            self.guarded = 1.0
+        else:
+            self.guarded = 0.0
+        U1 = num / den
+        if not _isfinite(U1):
+            raise bad_input("ThrustHSMC", self.inputs,
+                            (x, y, z, vx, vy, vz, phi, theta, psi, x_ref, y_ref, z_ref,
+                             vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref))
+        if U1 < 0.0:
+            U1 = 0.0
+        elif U1 > self.U1_max:
+            U1 = self.U1_max
+        return (U1, S3)

@@ -74,12 +74,17 @@ def fmi_header_dir() -> Path:
 
 def find_compiler() -> str:
     """``$CC`` if set, else ``cc`` or ``gcc`` from PATH."""
-    for candidate in (os.environ.get("CC"), "cc", "gcc"):
-        if candidate:
-            found = shutil.which(candidate)
-            if found:
-                return found
-    raise BuildError("no C compiler found (set CC or install gcc)")
+    chosen = os.environ.get("CC")
+    if chosen:
+        found = shutil.which(chosen)
+        if found is None:
+            raise BuildError(f"the C compiler CC={chosen!r} was not found")
+        return found
+    for candidate in ("cc", "gcc"):
+        found = shutil.which(candidate)
+        if found:
+            return found
+    raise BuildError("no C compiler found (install gcc or set CC)")
 
 
 def _inputs(headers: Path) -> list[Path]:

@@ -234,7 +234,7 @@
     </ScalarVariable>
     <!-- 49 -->
     <ScalarVariable name="h_internal" valueReference="48" causality="parameter" variability="fixed" initial="exact" description="largest RK4 substep of the co-simulation">
-      <Real unit="s" start="0.001"/>
+      <Real unit="s" start="0.0005"/>
     </ScalarVariable>
     <!-- 50 -->
     <ScalarVariable name="x_0" valueReference="49" causality="parameter" variability="fixed" initial="exact" description="start value of x">

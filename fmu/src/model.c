@@ -47,7 +47,7 @@ void model_set_start_values(ModelData *d)
     r[vr_Ct] = 1.5e-5;      /* N s2, not in the paper */
     r[vr_Cd] = 2.0e-7;      /* N m s2, not in the paper */
     r[vr_Omega_max] = 912.8709291752768; /* sqrt(50 / (4 Ct)): U1 <= 50 N */
-    r[vr_h_internal] = 1e-3; /* s */
+    r[vr_h_internal] = 5e-4; /* s: 2 RK4 substeps per 1 ms step, see docs/fmu.md */
     for (int i = 0; i < MODEL_NX; i++) r[vr_x_0 + i] = 0.01; /* as in [3] */
     model_initialize(d);
 }

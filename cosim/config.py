@@ -70,7 +70,8 @@ FMU_PARAMETERS = (
 ).split()
 MODEL_PARAMETERS = "m g Ix Iy Iz l Ct Cd drag_x drag_y drag_z Omega_max".split()
 ATTITUDE_GAINS = ("c_phi", "c_theta", "c_psi", "K_phi", "K_theta", "K_psi")
-THRUST_GAINS = ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max")
+THRUST_GAINS = ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max", "denominator_min")
+DERIVATIVE_FILTER = ("omega_f",)
 TRAJECTORY_KINDS = ("spiral", "figure_eight", "square", "hover")
 
 _NUMBER = "number"
@@ -131,7 +132,7 @@ DEFAULTS: dict[str, Any] = {
         "reference_derivatives": {},
     },
     "disturbance": {
-        "amplitude": [1.5, 0.02, 0.02, 0.005],
+        "amplitude": [1.0, 1e-3, 1e-3, 5e-4],
         "frequencies": [0.3, 0.8, 2.1],
         "noise_fraction": 0.3,
         "hold_time": 0.01,
@@ -206,7 +207,7 @@ FREE_TABLES: dict[str, tuple[str, ...] | None] = {
     "controller.model": tuple(MODEL_PARAMETERS),
     "controller.attitude": ATTITUDE_GAINS,
     "controller.thrust": THRUST_GAINS,
-    "controller.reference_derivatives": None,
+    "controller.reference_derivatives": DERIVATIVE_FILTER,
     "fuzzy": None,
 }
 
@@ -350,7 +351,7 @@ def _validate(data: dict) -> None:
         raise ConfigError("controller.max_tilt", ctl["max_tilt"], "must be >= 0 (0: no limit)")
     if ctl["signs"] not in ("consistent", "printed"):
         raise ConfigError("controller.signs", ctl["signs"], "must be 'consistent' or 'printed'")
-    for table in ("model", "attitude", "thrust"):
+    for table in ("model", "attitude", "thrust", "reference_derivatives"):
         for name, v in ctl[table].items():
             if name not in ("drag_x", "drag_y", "drag_z") and v <= 0:
                 raise ConfigError(f"controller.{table}.{name}", v, "must be > 0")

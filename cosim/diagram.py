@@ -167,20 +167,20 @@ def controller_parameters(cfg):
 def controller_blocks(cfg, preset: str) -> dict[str, Any]:
     """The seven controller blocks of a preset, built by the controllers package."""
     from controllers.presets import build_controller_blocks
-    from controllers.fuzzy import load_rule_bases
     from .config import ConfigError
 
     ctl = cfg["controller"]
     dt = cfg.step * cfg["simulation"]["controller_period"]
-    rule_bases = load_rule_bases(cfg["fuzzy"]) if cfg["fuzzy"] else None
+    overrides: dict[str, Any] = {"signs": ctl["signs"]}
+    if ctl["max_tilt"]:
+        overrides["max_tilt"] = ctl["max_tilt"]
+    for table in ("attitude", "thrust", "reference_derivatives"):
+        overrides.update(ctl[table])
     try:
-        return build_controller_blocks(
-            preset, dt, controller_parameters(cfg), rule_bases,
-            max_tilt=ctl["max_tilt"] or None, signs=ctl["signs"],
-            attitude=dict(ctl["attitude"]), thrust=dict(ctl["thrust"]),
-            reference_derivatives=dict(ctl["reference_derivatives"]))
+        return build_controller_blocks(preset, dt, controller_parameters(cfg),
+                                       cfg["fuzzy"] or None, **overrides)
     except (ValueError, TypeError) as exc:
-        raise ConfigError("controller", "<table>", f"rejected by the controller blocks: {exc}") from None
+        raise ConfigError("controller", overrides, f"rejected by the controller blocks: {exc}") from None
 
 
 def paper_diagram(cfg, preset: str, scenario: str, fmu_path: str | Path | None = None,

@@ -56,7 +56,7 @@ class Disturbance:
     inputs: tuple[str, ...] = ()
     outputs = DISTURBANCE_OUTPUTS
 
-    def __init__(self, amplitude: Sequence[float] = (1.5, 0.02, 0.02, 0.005),
+    def __init__(self, amplitude: Sequence[float] = (1.0, 1e-3, 1e-3, 5e-4),
                  frequencies: Sequence[float] = (0.3, 0.8, 2.1),
                  noise_fraction: float = 0.3, hold_time: float = 0.01,
                  start_time: float = 0.0, seed: int = 0, duration: float = 60.0):

@@ -1,0 +1,298 @@
+"""``quadcosim compare``: the paper's experiment, the main job.
+
+    quadcosim compare [--config FILE] [--out DIR] [--force] [--jobs N]
+
+Builds the FMU if needed, runs every preset of ``[compare] presets``
+(default: ``fuzzy``, ``pd`` and the ablations ``pd_error_rate``,
+``fixed_mid``, ``fuzzy_velocity``) in every scenario of
+``[compare] scenarios`` (default ``ideal``, ``disturbed``) on the configured
+trajectory (default: the 30 s spiral), prints the RMSE per axis next to the
+paper's Tables 4 and 5, and writes ``summary.json``, one CSV per run, the
+figures and ``report.md`` into the output folder.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from .commands import add_common_arguments, fail, report_partial, resolve_fmu
+from .config import Config, ConfigError, load_config
+from .results import OutputDir, OutputError, csv_name, default_out, run_summary, write_csv, write_json
+
+__all__ = ["configure", "main", "PAPER", "run_comparison", "comparison_summary", "format_table",
+           "claim"]
+
+# The paper's Tables 4 (ideal) and 5 (disturbed), RMSE in metres.
+PAPER = {
+    "ideal": {"pd": {"x": 0.7147, "y": 0.6936, "z": 0.0453},
+              "fuzzy": {"x": 0.3527, "y": 0.3724, "z": 0.0410}},
+    "disturbed": {"pd": {"x": 0.6722, "y": 0.8239, "z": 0.0460},
+                  "fuzzy": {"x": 0.3557, "y": 0.3656, "z": 0.0410}},
+}
+# The claim checked: fuzzy lowers x and y RMSE by at least 40 % against pd
+# and the z RMSE is not worse by more than 10 %.
+CLAIM_XY = 40.0
+CLAIM_Z = 10.0
+
+DESCRIPTIONS = {
+    "fuzzy": "Fuzzy-PD-SMC-HSMC (eq. 5 error-rate derivative, yaw rotation eq. 6)",
+    "pd": "PD-SMC-HSMC as [3] published it (kp 0.1, kd 0.15, derivative on velocity, world frame)",
+    "pd_error_rate": "ablation: the baseline gains with the derivative on the error rate",
+    "fixed_mid": "ablation: fixed Kp 1.05, Kd 0.55 with the fuzzy preset's derivative form",
+    "fuzzy_velocity": "ablation: the fuzzy scheduler with the derivative on the velocity",
+}
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(parser)
+    parser.add_argument("--jobs", type=int, default=None, metavar="N",
+                        help="runs in parallel (default: the number of CPUs, at most 4)")
+
+
+def _one(cfg: Config, preset: str, scenario: str, fmu_path: str):
+    from .simulation import simulate
+    return preset, scenario, simulate(cfg, preset, scenario, fmu_path=fmu_path)
+
+
+def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
+                   log=None) -> dict[str, dict[str, Any]]:
+    """Run every (scenario, preset) of the configuration; ``results[scenario][preset]``."""
+    pairs = [(s, p) for s in cfg["compare"]["scenarios"] for p in cfg["compare"]["presets"]]
+    jobs = jobs or min(4, os.cpu_count() or 1)
+    jobs = max(1, min(jobs, len(pairs)))
+    results: dict[str, dict[str, Any]] = {s: {} for s in cfg["compare"]["scenarios"]}
+    t0 = time.perf_counter()
+
+    def done(i: int, preset: str, scenario: str, r) -> None:
+        results[scenario][preset] = r
+        if log is not None:
+            log(f"[{i}/{len(pairs)}] {preset}/{scenario} {r.status} "
+                f"({time.perf_counter() - t0:.1f} s)")
+
+    if jobs == 1:
+        for i, (s, p) in enumerate(pairs, start=1):
+            done(i, *_one(cfg, p, s, str(fmu_path)))
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = [pool.submit(_one, cfg, p, s, str(fmu_path)) for s, p in pairs]
+            for i, f in enumerate(futures, start=1):
+                done(i, *f.result())
+    # keep the configured order
+    return {s: {p: results[s][p] for p in cfg["compare"]["presets"]} for s in results}
+
+
+def improvement(base: float, new: float) -> float:
+    """Reduction of ``new`` against ``base`` in percent (positive: better)."""
+    return 100.0 * (base - new) / base if base else float("nan")
+
+
+def claim(results) -> dict[str, Any]:
+    """Does fuzzy lower x, y RMSE by >= 40 % vs pd, with z not worse by > 10 %?"""
+    out: dict[str, Any] = {"criterion": f"x and y RMSE lowered by >= {CLAIM_XY:g} % vs pd; "
+                                        f"z RMSE not worse by more than {CLAIM_Z:g} %",
+                           "scenarios": {}}
+    ok_all = True
+    any_checked = False
+    for scenario, runs in results.items():
+        if "fuzzy" not in runs or "pd" not in runs:
+            continue
+        any_checked = True
+        f, b = runs["fuzzy"], runs["pd"]
+        imp = {a: improvement(b[a], f[a]) for a in ("x", "y", "z")}
+        ok = imp["x"] >= CLAIM_XY and imp["y"] >= CLAIM_XY and imp["z"] >= -CLAIM_Z
+        out["scenarios"][scenario] = {"improvement_percent": imp, "holds": bool(ok)}
+        ok_all = ok_all and ok
+    out["holds"] = bool(ok_all and any_checked)
+    return out
+
+
+def _rmse_table(results) -> dict[str, dict[str, dict[str, float]]]:
+    return {s: {p: r.rmse() for p, r in runs.items()} for s, runs in results.items()}
+
+
+def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | None = None,
+                       figures: dict[str, str] | None = None, wall: float | None = None) -> dict:
+    rm = _rmse_table(results)
+    statuses = [r.status for runs in results.values() for r in runs.values()]
+    summary: dict[str, Any] = {
+        "command": "compare",
+        "status": "complete" if all(s == "complete" for s in statuses) else "partial",
+        "results": {},
+        "improvement_percent": {},
+        "claim": claim(rm),
+        "paper": {"tables": {"ideal": "Table 4", "disturbed": "Table 5"}, "rmse": PAPER,
+                  "improvement_percent": {
+                      s: {a: improvement(PAPER[s]["pd"][a], PAPER[s]["fuzzy"][a]) for a in "xyz"}
+                      for s in PAPER}},
+        "ratio_to_paper": {},
+        "presets": {p: DESCRIPTIONS.get(p, p) for p in cfg["compare"]["presets"]},
+        "fmu": str(fmu_path),
+        "wall_time": wall,
+        "figures": figures or {},
+        "config": cfg.to_dict(),
+    }
+    for s, runs in results.items():
+        summary["results"][s] = {}
+        for p, r in runs.items():
+            entry = run_summary(r)
+            if files:
+                entry["csv"] = files.get(f"{s}/{p}")
+            summary["results"][s][p] = entry
+        if "fuzzy" in rm[s] and "pd" in rm[s]:
+            summary["improvement_percent"][s] = {
+                a: improvement(rm[s]["pd"][a], rm[s]["fuzzy"][a]) for a in "xyz"}
+        if s in PAPER:
+            summary["ratio_to_paper"][s] = {
+                p: {a: rm[s][p][a] / PAPER[s][p][a] for a in "xyz"}
+                for p in ("pd", "fuzzy") if p in rm[s]}
+    return summary
+
+
+def format_table(summary: dict) -> str:
+    """The RMSE table, ours next to the paper's, as plain text."""
+    lines = []
+    hdr = f"{'scenario':<10} {'preset':<15} {'x (m)':>8} {'y (m)':>8} {'z (m)':>8}   " \
+          f"{'paper x':>8} {'paper y':>8} {'paper z':>8}"
+    lines.append(hdr)
+    lines.append("-" * len(hdr))
+    for s, runs in summary["results"].items():
+        for p, entry in runs.items():
+            r = entry["rmse"]
+            paper = PAPER.get(s, {}).get(p)
+            ptxt = "".join(f" {paper[a]:8.4f}" for a in "xyz") if paper else ""
+            mark = "" if entry["status"] == "complete" else "  (partial)"
+            lines.append(f"{s:<10} {p:<15} {r['x']:8.4f} {r['y']:8.4f} {r['z']:8.4f}  {ptxt}{mark}")
+        imp = summary["improvement_percent"].get(s)
+        if imp:
+            pimp = summary["paper"]["improvement_percent"].get(s)
+            ptxt = "".join(f" {pimp[a]:7.1f}%" for a in "xyz") if pimp else ""
+            lines.append(f"{s:<10} {'improvement':<15} " + " ".join(f"{imp[a]:7.1f}%" for a in "xyz")
+                         + f"  {ptxt}")
+        lines.append("")
+    c = summary["claim"]
+    lines.append(f"claim ({c['criterion']}): {'HOLDS' if c['holds'] else 'DOES NOT HOLD'}")
+    return "\n".join(lines)
+
+
+def _markdown_table(summary: dict) -> str:
+    rows = ["| scenario | preset | x (m) | y (m) | z (m) | paper x | paper y | paper z |",
+            "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for s, runs in summary["results"].items():
+        for p, entry in runs.items():
+            r = entry["rmse"]
+            paper = PAPER.get(s, {}).get(p)
+            pt = " | ".join(f"{paper[a]:.4f}" for a in "xyz") if paper else " |  | "
+            st = "" if entry["status"] == "complete" else " (partial)"
+            rows.append(f"| {s} | `{p}`{st} | {r['x']:.4f} | {r['y']:.4f} | {r['z']:.4f} | {pt} |")
+        imp = summary["improvement_percent"].get(s)
+        if imp:
+            pimp = summary["paper"]["improvement_percent"][s]
+            rows.append(f"| {s} | improvement fuzzy vs pd | "
+                        + " | ".join(f"{imp[a]:.1f} %" for a in "xyz") + " | "
+                        + " | ".join(f"{pimp[a]:.1f} %" for a in "xyz") + " |")
+    return "\n".join(rows)
+
+
+def write_report(path: Path, summary: dict) -> None:
+    from .results import _atomic_write_text
+    figs = summary.get("figures", {})
+    c = summary["claim"]
+    cfg = summary["config"]
+    sim = cfg["simulation"]
+    lines = [
+        "# quadcosim compare: the paper's experiment",
+        "",
+        f"Trajectory `{cfg['trajectory']['kind']}`, {sim['stop_time'] - sim['start_time']:g} s, "
+        f"communication step {sim['step']:g} s, seed {sim['seed']}; plant `{Path(summary['fmu']).name}` "
+        "(FMI 2.0 co-simulation through fmpy).",
+        "",
+        "## RMSE against the paper's Tables 4 and 5",
+        "",
+        _markdown_table(summary),
+        "",
+        f"**Claim** ({c['criterion']}): **{'holds' if c['holds'] else 'does not hold'}**"
+        + "".join(f"; {s}: x {v['improvement_percent']['x']:.1f} %, y {v['improvement_percent']['y']:.1f} %,"
+                  f" z {v['improvement_percent']['z']:.1f} %" for s, v in c["scenarios"].items())
+        + ".",
+        "",
+        "## How close to the paper",
+        "",
+    ]
+    for s, ratios in summary.get("ratio_to_paper", {}).items():
+        for p, r in ratios.items():
+            lines.append(f"- {s}, `{p}`: ours / paper = x {r['x']:.2f}, y {r['y']:.2f}, z {r['z']:.2f}")
+    lines += [
+        "",
+        "The absolute numbers cannot be expected to match: the paper leaves open the "
+        "membership-function shapes (Figs. 4 and 6 are missing; we use five evenly spaced "
+        "triangles), how the reference-angle derivatives are obtained (we filter, Simulink "
+        "differentiates numerically), the controller sample time and solver (we co-simulate at a "
+        "fixed communication step with the FMU integrating internally, the reference model used "
+        "explicit Euler at 0.01 s), the rotor constants and the rotor-speed limit, and the "
+        "disturbance profile of Fig. 12 (ours: see `disturbances.png` and docs/cosim.md). "
+        "The initial error (all states start at 0.01 while the spiral starts at (0, 0, 0) with "
+        "x velocity pi/5 m/s) weighs on every RMSE; the paper does not say over which window it "
+        "computed the RMSE (we use the whole run).",
+        "",
+        "## Presets",
+        "",
+    ]
+    for p, d in summary["presets"].items():
+        lines.append(f"- `{p}`: {d}")
+    lines += ["", "## Figures", ""]
+    titles = {
+        "trajectory_ideal": "3D trajectory, ideal conditions (paper Fig. 8)",
+        "error_x_ideal": "x error, ideal (Fig. 9)", "error_y_ideal": "y error, ideal (Fig. 10)",
+        "error_z_ideal": "z error, ideal (Fig. 11)",
+        "disturbances": "Disturbances on U1..U4 (Fig. 12)",
+        "trajectory_disturbed": "3D trajectory, disturbed (Fig. 13)",
+        "error_x_disturbed": "x error, disturbed (Fig. 14)",
+        "error_y_disturbed": "y error, disturbed (Fig. 15)",
+        "error_z_disturbed": "z error, disturbed (Fig. 16)",
+        "gains": "Fuzzy gains over time",
+    }
+    for key, name in figs.items():
+        lines.append(f"### {titles.get(key, key.replace('_', ' '))}\n\n![{key}]({name})\n")
+    if summary["status"] != "complete":
+        lines.insert(2, "**Partial: at least one run stopped early; see summary.json.**\n")
+    _atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        cfg = load_config(args.config)
+        if args.jobs is not None and args.jobs < 1:
+            raise ConfigError("--jobs", args.jobs, "must be >= 1")
+        out = OutputDir(args.out or default_out("compare"), force=args.force)
+        fmu_path = resolve_fmu(args.fmu)
+    except (ConfigError, OutputError) as exc:
+        return fail("compare", str(exc), 2)
+
+    tty = sys.stderr.isatty()
+    log = (lambda msg: print(msg, file=sys.stderr, flush=True)) if tty else None
+    t0 = time.perf_counter()
+    results = run_comparison(cfg, fmu_path, jobs=args.jobs, log=log)
+    wall = time.perf_counter() - t0
+    with out:
+        files = {}
+        for s, runs in results.items():
+            for p, r in runs.items():
+                files[f"{s}/{p}"] = write_csv(out.tmp / csv_name(r, f"{p}-{s}"), r).name
+        figures = {}
+        if not args.no_plots:
+            from .plots import compare_figures
+            figures = compare_figures(results, out.tmp)
+        summary = comparison_summary(cfg, results, fmu_path, files, figures, wall)
+        write_json(out.tmp / "summary.json", summary)
+        write_report(out.tmp / "report.md", summary)
+    print(format_table(summary))
+    print(f"\n{sum(len(r) for r in results.values())} runs in {wall:.1f} s; results in {out.path}")
+    bad = [(s, p, r) for s, runs in results.items() for p, r in runs.items() if not r.complete]
+    for s, p, r in bad:
+        report_partial("compare", f"{p}/{s}", r)
+    return 1 if bad else 0

@@ -91,6 +91,7 @@ def even_triangles(lo: float, hi: float, labels) -> tuple[tuple[str, tuple[float
     if n < 2:
         raise ValueError(f"at least two labels are needed, got {list(labels)!r}")
     pts = [lo + (hi - lo) * k / (n - 1) for k in range(n)]
+    pts[-1] = hi  # exact end points (no rounding at the shoulder)
     out = []
     for k, lab in enumerate(labels):
         a = pts[max(k - 1, 0)]

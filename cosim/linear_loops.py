@@ -293,6 +293,49 @@ class LinearLoop:
         return control.ss(Aa, Ba, -self.Mx @ Ca, np.zeros((1, 1)), dt=T,
                           name=f"Ld_{self.name}")
 
+    def gain_margin_by_scaling(self, T: float | None = None, extra_delay: int = 0,
+                               k_max: float = 1e4) -> dict:
+        """Gain margins by scaling the controller gain ``Mx -> k Mx`` (inner
+        loops): the largest k >= 1 and the smallest k <= 1 between which the
+        loop stays stable (continuous: max Re < 0; sampled: |z| < 1)."""
+        import copy
+
+        def stable(k: float) -> bool:
+            lp = copy.copy(self)
+            lp.Mx = k * self.Mx
+            if T is None:
+                return bool(np.max(np.linalg.eigvals(lp.closed_loop_matrix()).real) < 0)
+            return lp.spectral_radius(T, extra_delay) < 1.0
+
+        def edge(lo: float, hi: float, stable_side_lo: bool) -> float:
+            for _ in range(80):
+                mid = math.sqrt(lo * hi)
+                if stable(mid) == stable_side_lo:
+                    lo = mid
+                else:
+                    hi = mid
+            return lo if stable_side_lo else hi
+
+        if not stable(1.0):
+            return {"upper": 0.0, "lower": math.inf}
+        upper = math.inf
+        k = 1.0
+        while k < k_max:
+            k2 = k * 1.5
+            if not stable(k2):
+                upper = edge(k, k2, True)
+                break
+            k = k2
+        lower = 0.0
+        k = 1.0
+        while k > 1.0 / k_max:
+            k2 = k / 1.5
+            if not stable(k2):
+                lower = edge(k2, k, False)
+                break
+            k = k2
+        return {"upper": float(upper), "lower": float(lower)}
+
     def spectral_radius(self, T: float, extra_delay: int = 0) -> float:
         return float(np.max(np.abs(np.linalg.eigvals(self.discrete_matrix(T, extra_delay)))))
 
@@ -442,8 +485,12 @@ def damping(poles) -> list[dict]:
 def margins(L) -> dict:
     """Gain margin (ratio; inf when the phase never crosses -180°), phase
     margin (deg), the crossover frequencies, and the stability margin."""
+    import warnings
+
     import control
-    gm, pm, sm, wpc, wgc, wms = control.stability_margins(L)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        gm, pm, sm, wpc, wgc, wms = control.stability_margins(L)
     return {"gain": float(gm), "gain_db": float(20 * math.log10(gm)) if np.isfinite(gm) and gm > 0 else float(gm),
             "phase_deg": float(pm), "phase_crossover_rad_s": float(wpc),
             "gain_crossover_rad_s": float(wgc), "stability_margin": float(sm)}

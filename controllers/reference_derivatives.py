@@ -8,9 +8,15 @@ filter with bandwidth omega_f (rad/s),
 i.e. X1(s)/U(s) = omega_f² / (s + omega_f)². Its states give the filtered
 first derivative ``x2`` and second derivative ``omega_f² (u - x1) - 2 omega_f x2``
 of the input u. It is discretised exactly (matrix exponential) for an input
-held constant over each sample period dt (zero-order hold). At step k the
-outputs are computed from the state and the current input u_k, then the state
-advances to k+1, so the outputs respond to u_k without a sample of delay.
+that varies linearly between samples (first-order hold, "triangle hold"):
+at step k the state advances from k-1 to k with the inputs u_{k-1} and u_k,
+
+    x_k = Phi x_{k-1} + Gamma_a u_{k-1} + Gamma_b (u_k - u_{k-1}),
+
+and the outputs are read from x_k and u_k, so they respond to u_k in the same
+step (no sample of delay). A zero-order hold would bias the second derivative
+of a ramp by omega_f² slope dt / 2; with the linear hold a ramp gives the
+exact slope and zero second derivative.
 
 Start-up: at the first sample after construction or ``reset()`` the state is
 set to x1 = u_0, x2 = 0, so both derivatives start at 0 (no start-up kick from
@@ -19,6 +25,8 @@ a non-zero initial angle).
 Behaviour (tested in tests/test_reference_derivatives.py):
 * exact (to rounding) on ramps after the transient: first derivative = slope,
   second derivative = 0; the transient decays like (1 + omega_f t) e^(-omega_f t);
+* on a parabola c t²/2: second derivative c, first derivative c (t - 2/omega_f)
+  (the filter's lag of 2/omega_f s);
 * on a sinusoid of frequency w the derivatives follow the filter's frequency
   response, i.e. the true derivative times omega_f²/(jw + omega_f)² (a lag of
   about 2 w / omega_f rad);
@@ -39,15 +47,37 @@ _isfinite = math.isfinite
 
 
 def discretize(omega_f: float, dt: float):
-    """Exact ZOH discretisation of the filter: returns (Ad, Bd) as 2x2, 2-vectors."""
+    """Exact first-order-hold discretisation of the filter.
+
+    Returns (Phi, Gamma_a, Gamma_b): Phi = e^(A dt), Gamma_a = int_0^dt e^(A s) ds B,
+    Gamma_b = (1/dt) int_0^dt e^(A (dt - s)) B s ds, from one matrix exponential
+    of the block matrix [[A, B, 0], [0, 0, 1], [0, 0, 0]] dt.
+    """
     w = omega_f
-    A = np.array([[0.0, 1.0], [-w * w, -2.0 * w]])
-    B = np.array([0.0, w * w])
-    M = np.zeros((3, 3))
-    M[:2, :2] = A
-    M[:2, 2] = B
+    M = np.zeros((4, 4))
+    M[:2, :2] = [[0.0, 1.0], [-w * w, -2.0 * w]]
+    M[1, 2] = w * w
+    M[2, 3] = 1.0
     E = expm(M * dt)
-    return E[:2, :2], E[:2, 2]
+    return E[:2, :2], E[:2, 2], E[:2, 3] / dt
+
+
+def output_matrices(omega_f: float):
+    """(C, D) of y = C x + D u for y = (first derivative, second derivative)."""
+    w = omega_f
+    return np.array([[0.0, 1.0], [-w * w, -2.0 * w]]), np.array([0.0, w * w])
+
+
+def standard_form(omega_f: float, dt: float):
+    """The discrete filter as x'_{k+1} = A x'_k + B u_k, y_k = C x'_k + D u_k.
+
+    With x'_k = x_k - Gamma_b u_k (so that x'_k depends on u_{k-1}, u_{k-2}, ...):
+    A = Phi, B = Phi Gamma_b + Gamma_a - Gamma_b, C = C, D = C Gamma_b + D.
+    Used for the frequency response and the noise gains.
+    """
+    Phi, Ga, Gb = discretize(omega_f, dt)
+    C, D = output_matrices(omega_f)
+    return Phi, Phi @ Gb + Ga - Gb, C, C @ Gb + D
 
 
 class ReferenceDerivatives:
@@ -69,12 +99,11 @@ class ReferenceDerivatives:
     def __init__(self, dt: float, omega_f: float = 40.0) -> None:
         self.dt = positive("dt", dt)
         self.omega_f = positive("omega_f", omega_f)
-        Ad, Bd = discretize(self.omega_f, self.dt)
-        self._Ad = Ad
-        self._Bd = Bd
-        self._a11, self._a12 = float(Ad[0, 0]), float(Ad[0, 1])
-        self._a21, self._a22 = float(Ad[1, 0]), float(Ad[1, 1])
-        self._b1, self._b2 = float(Bd[0]), float(Bd[1])
+        Phi, Ga, Gb = discretize(self.omega_f, self.dt)
+        self._a11, self._a12 = float(Phi[0, 0]), float(Phi[0, 1])
+        self._a21, self._a22 = float(Phi[1, 0]), float(Phi[1, 1])
+        self._g1, self._g2 = float(Ga[0]), float(Ga[1])
+        self._h1, self._h2 = float(Gb[0]), float(Gb[1])
         self._w2 = self.omega_f ** 2
         self._2w = 2.0 * self.omega_f
         self.reset()
@@ -82,39 +111,51 @@ class ReferenceDerivatives:
     def reset(self) -> None:
         self._started = False
         self._p1 = self._p2 = self._q1 = self._q2 = 0.0
+        self._up = self._uq = 0.0
 
     def noise_gain(self) -> tuple[float, float]:
         """Std of (first, second) derivative output per unit std of white input noise.
 
-        From the discrete model: with state covariance P solving
-        P = Ad P Adᵀ + Bd Bdᵀ, the outputs y = C x + D u have variance
-        C P Cᵀ + D², C = [[0, 1], [-w², -2w]], D = [0, w²].
+        From the discrete model in :func:`standard_form`: the state covariance P
+        solves P = A P Aᵀ + B Bᵀ and each output has variance c P cᵀ + d².
+        For dt = 1 ms and omega_f = 40 rad/s: about (4.0, 1.64e3) (the second
+        derivative has a direct feed-through of about omega_f² from the input).
         """
-        P = solve_discrete_lyapunov(self._Ad, np.outer(self._Bd, self._Bd))
-        w = self.omega_f
-        out = []
-        for C, D in (((0.0, 1.0), 0.0), ((-w * w, -2.0 * w), w * w)):
-            C = np.array(C)
-            out.append(float(math.sqrt(C @ P @ C + D * D)))
-        return out[0], out[1]
+        A, B, C, D = standard_form(self.omega_f, self.dt)
+        P = solve_discrete_lyapunov(A, np.outer(B, B))
+        return tuple(float(math.sqrt(C[i] @ P @ C[i] + D[i] ** 2)) for i in range(2))
+
+    def frequency_response(self, w: float) -> tuple[complex, complex]:
+        """Complex gains (u -> first derivative, u -> second derivative) at w rad/s."""
+        A, B, C, D = standard_form(self.omega_f, self.dt)
+        z = np.exp(1j * w * self.dt)
+        x = np.linalg.solve(z * np.eye(2) - A, B)
+        h = C @ x + D
+        return complex(h[0]), complex(h[1])
 
     def step(self, t, phi_ref, theta_ref):
         if not self._started:
             if not _isfinite(phi_ref + theta_ref):
                 raise bad_input("ReferenceDerivatives", self.inputs, (phi_ref, theta_ref))
-            self._p1, self._p2 = phi_ref, 0.0
-            self._q1, self._q2 = theta_ref, 0.0
+            self._p1, self._p2, self._up = phi_ref, 0.0, phi_ref
+            self._q1, self._q2, self._uq = theta_ref, 0.0, theta_ref
             self._started = True
-        p1, p2, q1, q2 = self._p1, self._p2, self._q1, self._q2
+            return (0.0, 0.0, 0.0, 0.0)
+        a11, a12, a21, a22 = self._a11, self._a12, self._a21, self._a22
+        g1, g2, h1, h2 = self._g1, self._g2, self._h1, self._h2
+        p1, p2, u0 = self._p1, self._p2, self._up
+        du = phi_ref - u0
+        p1, p2 = (a11 * p1 + a12 * p2 + g1 * u0 + h1 * du,
+                  a21 * p1 + a22 * p2 + g2 * u0 + h2 * du)
+        q1, q2, v0 = self._q1, self._q2, self._uq
+        dv = theta_ref - v0
+        q1, q2 = (a11 * q1 + a12 * q2 + g1 * v0 + h1 * dv,
+                  a21 * q1 + a22 * q2 + g2 * v0 + h2 * dv)
         w2, w2w = self._w2, self._2w
         p_dd = w2 * (phi_ref - p1) - w2w * p2
         q_dd = w2 * (theta_ref - q1) - w2w * q2
         if not _isfinite(p_dd + q_dd):
             raise bad_input("ReferenceDerivatives", self.inputs, (phi_ref, theta_ref))
-        a11, a12, a21, a22, b1, b2 = (self._a11, self._a12, self._a21, self._a22,
-                                      self._b1, self._b2)
-        self._p1 = a11 * p1 + a12 * p2 + b1 * phi_ref
-        self._p2 = a21 * p1 + a22 * p2 + b2 * phi_ref
-        self._q1 = a11 * q1 + a12 * q2 + b1 * theta_ref
-        self._q2 = a21 * q1 + a22 * q2 + b2 * theta_ref
+        self._p1, self._p2, self._up = p1, p2, phi_ref
+        self._q1, self._q2, self._uq = q1, q2, theta_ref
         return (p2, p_dd, q2, q_dd)

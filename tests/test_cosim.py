@@ -1,0 +1,199 @@
+"""End-to-end co-simulation with the real FMU and the real controller blocks."""
+import ctypes
+import math
+
+import numpy as np
+import pytest
+
+from cosim import default_config, simulate
+from cosim.diagram import paper_diagram
+from cosim.disturbances import Disturbance
+from cosim.master import execution_order
+from cosim.plant import PLANT_INPUTS, FMUError, FMUPlant
+
+PRESETS = ("fuzzy", "pd", "pd_error_rate", "fixed_mid", "fuzzy_velocity")
+STATES = ("x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot")
+
+
+@pytest.fixture(scope="module")
+def fmu_path():
+    from fmu import build_fmu
+    return build_fmu()
+
+
+@pytest.fixture(scope="module")
+def short():
+    return default_config().replace(simulation__stop_time=2.0)
+
+
+@pytest.mark.parametrize("scenario", ["ideal", "disturbed"])
+@pytest.mark.parametrize("preset", PRESETS)
+def test_short_run_of_each_preset_and_scenario(fmu_path, short, preset, scenario):
+    r = simulate(short, preset, scenario, fmu_path=fmu_path)
+    assert r.complete, r.error
+    assert len(r.time) == 2001 and r.time[-1] == pytest.approx(2.0)
+    assert np.all(np.isfinite(r.data))
+    rm = r.rmse()
+    assert all(0 < v < 1.5 for v in rm.values()), rm
+    if scenario == "ideal":
+        assert np.all(r["dU1"] == 0.0)
+    else:
+        assert np.std(r["dU1"]) > 0.1
+
+
+def test_execution_order_of_the_paper_diagram(fmu_path, short):
+    order = execution_order(paper_diagram(short, "fuzzy", "ideal", fmu_path=fmu_path))
+    assert order[-1] == "plant"
+    pos = {b: i for i, b in enumerate(order)}
+    assert pos["trajectory"] < pos["scheduler_x"] < pos["reference_attitude"]
+    assert pos["reference_attitude"] < pos["reference_derivatives"] < pos["attitude_smc"]
+    assert pos["attitude_smc"] < pos["allocation"] and pos["thrust_hsmc"] < pos["allocation"]
+
+
+def test_recorded_states_equal_what_the_fmu_reports(fmu_path, short):
+    """Replay the recorded plant inputs through a separate fmpy session (its
+    high-level wrapper methods) and compare the states, bit for bit."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    cfg = short.replace(simulation__stop_time=0.5)
+    r = simulate(cfg, "fuzzy", "disturbed", fmu_path=fmu_path)
+    md = read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = extract(str(fmu_path))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="replay")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0, stopTime=cfg.stop_time)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    in_vr = [vr[n] for n in PLANT_INPUTS]
+    st_vr = [vr[n] for n in STATES]
+    u_vr = [vr[f"U{i}"] for i in range(1, 5)]
+    assert s.getReal(st_vr) == [r[n][0] for n in STATES]
+    h = cfg.step
+    for k in range(len(r.time) - 1):
+        s.setReal(in_vr, [float(r[n][k]) for n in PLANT_INPUTS])
+        s.doStep(currentCommunicationPoint=r.time[k], communicationStepSize=h)
+        assert s.getReal(st_vr) == [r[n][k + 1] for n in STATES], f"row {k + 1}"
+        # applied inputs are recorded on the row of the interval they act on
+        assert s.getReal(u_vr) == [r[f"U{i}_applied"][k] for i in range(1, 5)]
+    s.terminate()
+    s.freeInstance()
+
+
+def test_same_seed_is_bit_identical_and_seed_matters(fmu_path, short):
+    cfg = short.replace(noise__enabled=True)
+    a = simulate(cfg, "fuzzy", "disturbed", fmu_path=fmu_path)
+    b = simulate(cfg, "fuzzy", "disturbed", fmu_path=fmu_path)
+    assert a.names == b.names
+    assert np.array_equal(a.data, b.data)
+    c = simulate(cfg.replace(simulation__seed=7), "fuzzy", "disturbed", fmu_path=fmu_path)
+    assert not np.array_equal(a["dU1"], c["dU1"])
+    assert not np.array_equal(a["x_meas"], c["x_meas"])
+
+
+def test_measurement_noise_reaches_the_controllers_only(fmu_path, short):
+    cfg = short.replace(noise__enabled=True, noise__std_position=0.01)
+    r = simulate(cfg, "fuzzy", "ideal", fmu_path=fmu_path)
+    assert r.complete
+    n = r["x_meas"] - r["x"]
+    assert 0.005 < np.std(n) < 0.02
+    # held for 10 ms
+    assert n[1] == n[0] and n[10] != n[9]
+
+
+def test_communication_step_1ms_vs_10ms_changes_rmse_by_less_than_10_percent(fmu_path):
+    base = default_config()
+    for preset in ("fuzzy", "pd"):
+        r1 = simulate(base, preset, "ideal", fmu_path=fmu_path).rmse()
+        r10 = simulate(base.replace(simulation__step=1e-2), preset, "ideal",
+                       fmu_path=fmu_path).rmse()
+        for a in "xyz":
+            assert abs(r10[a] - r1[a]) / r1[a] < 0.10, (preset, a, r1, r10)
+
+
+def test_paper_claim_holds_on_the_full_30s_spiral(fmu_path):
+    """fuzzy lowers the x and y RMSE by >= 40 % against pd in both scenarios,
+    and z is not worse by more than 10 % (the full 30 s runs at 1 ms)."""
+    from cosim.compare import claim
+    cfg = default_config()
+    rm = {s: {p: simulate(cfg, p, s, fmu_path=fmu_path).rmse() for p in ("fuzzy", "pd")}
+          for s in ("ideal", "disturbed")}
+    c = claim(rm)
+    assert c["holds"], c
+
+
+def nan_after(block, t_bad):
+    step = block.step
+
+    def bad(t, *u):
+        out = step(t, *u)
+        return (math.nan,) + tuple(out[1:]) if t >= t_bad else out
+
+    block.step = bad
+    return block
+
+
+def test_fmu_error_mid_run_leaves_partial_result_with_fmu_message(fmu_path, short):
+    d = paper_diagram(short, "fuzzy", "disturbed", fmu_path=fmu_path)
+    nan_after(d.blocks["disturbance"], 0.75)
+    r = simulate(short, "fuzzy", "disturbed", diagram=d)
+    d.blocks["plant"].close()
+    assert r.status == "partial"
+    assert r.error["time"] == pytest.approx(0.75)
+    assert "fmi2SetReal" in r.error["message"] and "not finite" in r.error["message"]
+    assert any("dU1" in m for m in r.error["fmu_log"])
+    # rows up to and including the failing communication point are kept
+    assert len(r.time) == 751 and np.all(np.isfinite(r["x"]))
+    assert r.rmse()["x"] > 0
+
+
+def test_plant_block_checks_names_and_status(fmu_path):
+    with pytest.raises(ValueError, match="not a parameter"):
+        FMUPlant(fmu_path, parameters={"x": 1.0})
+    p = FMUPlant(fmu_path, parameters={"m": 1.6, "z_0": 2.0})
+    p.start(0.0, 1.0, 1e-3)
+    assert p.initial_outputs()[2] == 2.0
+    assert p.get(["m"]) == [1.6]
+    with pytest.raises(FMUError, match="not finite") as info:
+        p.step(0.0, math.nan, 0, 0, 0, 0, 0, 0, 0)
+    assert info.value.time == 0.0 and info.value.messages
+    p.close()
+
+
+def test_user_block_replaces_a_controller(fmu_path, short):
+    from controllers.attitude_smc import AttitudeSMC
+
+    class Wrapped:
+        inner = AttitudeSMC()
+        inputs = inner.inputs
+        outputs = inner.outputs
+        calls = 0
+
+        def reset(self):
+            self.inner.reset()
+
+        def step(self, t, *u):
+            Wrapped.calls += 1
+            return self.inner.step(t, *u)
+
+    r0 = simulate(short, "fuzzy", "ideal", fmu_path=fmu_path)
+    r = simulate(short, "fuzzy", "ideal", fmu_path=fmu_path, replace={"attitude_smc": Wrapped()})
+    assert Wrapped.calls == 2001
+    assert np.array_equal(r.data, r0.data)
+
+
+def test_disturbance_is_deterministic_and_bounded():
+    d1 = Disturbance(seed=3, duration=5.0)
+    d2 = Disturbance(seed=3, duration=5.0)
+    t = np.arange(0, 5, 1e-3)
+    a, b = d1.profile(t), d2.profile(t)
+    assert np.array_equal(a, b)
+    assert np.all(np.abs(a[:, 0]) < 4.0)
+    # the sinusoidal part has the RMS of the amplitude, the noise adds ~30 %
+    rms = np.sqrt(np.mean(a ** 2, axis=0))
+    assert rms[0] == pytest.approx(math.hypot(1.0, 0.3), rel=0.2)
+    assert not np.array_equal(a, Disturbance(seed=4, duration=5.0).profile(t))
+    with pytest.raises(ValueError, match="amplitude"):
+        Disturbance(amplitude=(1.0, 2.0))

@@ -1,0 +1,144 @@
+"""The command line: quadcosim run, bad input (exit 2), failed runs (exit 1), data safety."""
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cosim import cli
+from cosim.results import read_csv
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def short_cfg(tmp_path):
+    p = tmp_path / "short.toml"
+    p.write_text("[simulation]\nstop_time = 0.5\n")
+    return p
+
+
+def run_cli(argv, capsys):
+    status = cli.main(argv)
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_run_writes_csv_summary_and_figures(tmp_path, short_cfg, capsys):
+    out = tmp_path / "out"
+    status, stdout, err = run_cli(["run", "--preset", "fuzzy", "--scenario", "disturbed",
+                                   "--config", str(short_cfg), "--out", str(out)], capsys)
+    assert status == 0, err
+    assert "RMSE x =" in stdout
+    files = {p.name for p in out.iterdir()}
+    assert {"fuzzy-disturbed.csv", "summary.json", "trajectory_3d_disturbed.png",
+            "error_x_disturbed.png", "disturbances.png"} <= files
+    assert not any(".tmp" in f for f in files)
+    assert not list(tmp_path.glob("*.tmp-*"))
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "complete"
+    rm = s["results"]["disturbed"]["fuzzy"]["rmse"]
+    assert set(rm) == {"x", "y", "z"} and all(v > 0 for v in rm.values())
+    assert s["config"]["simulation"]["stop_time"] == 0.5
+    data = read_csv(out / "fuzzy-disturbed.csv")
+    assert len(data["time"]) == 501
+    header = (out / "fuzzy-disturbed.csv").read_text().splitlines()[0]
+    assert "x [m]" in header and "U1_applied [N]" in header and "kp_x [rad/m]" in header
+    assert math.sqrt(((data["x_ref"] - data["x"]) ** 2).mean()) == pytest.approx(rm["x"], rel=1e-12)
+
+
+def test_existing_output_folder_is_not_overwritten(tmp_path, short_cfg, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "precious.txt").write_text("keep me")
+    argv = ["run", "--preset", "pd", "--scenario", "ideal", "--config", str(short_cfg),
+            "--out", str(out), "--no-plots"]
+    status, _, err = run_cli(argv, capsys)
+    assert status == 2
+    assert "already exists" in err and "--force" in err
+    assert (out / "precious.txt").read_text() == "keep me"
+    status, _, err = run_cli(argv + ["--force"], capsys)
+    assert status == 0, err
+    assert not (out / "precious.txt").exists() and (out / "pd-ideal.csv").exists()
+
+
+BAD_CONFIGS = [
+    ("[simulation]\nstepp = 0.001\n", "simulation.stepp", "unknown key"),
+    ("[simulation]\nstep = 'big'\n", "simulation.step", "must be a number"),
+    ("[simulation]\nstep = -0.001\n", "simulation.step", "must be > 0"),
+    ("[simulation]\nstep = 0.0\n", "simulation.step", "must be > 0"),
+    ("[simulation]\nstart_time = 5.0\nstop_time = 5.0\n", "simulation.stop_time", "must be after"),
+    ("[compare]\npresets = ['fuzzy', 'lqr']\n", "compare.presets[1]", "unknown preset"),
+    ("[trajectory]\nkind = 'circle'\n", "trajectory.kind", "unknown trajectory"),
+    ("[plant]\nmass = 2.0\n", "plant.mass", "unknown key"),
+    ("[simulation\n", "--config", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("text,key,problem", BAD_CONFIGS, ids=[b[1] for b in BAD_CONFIGS])
+@pytest.mark.parametrize("command", ["run", "compare"])
+def test_bad_configuration_exit_2_with_message(tmp_path, capsys, command, text, key, problem):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    argv = [command, "--config", str(p), "--out", str(tmp_path / "o")]
+    if command == "run":
+        argv += ["--preset", "fuzzy", "--scenario", "ideal"]
+    status, _, err = run_cli(argv, capsys)
+    assert status == 2
+    assert f"'{key}'" in err and problem in err
+    assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("flag,value,problem", [("--preset", "lqr", "unknown preset"),
+                                                ("--scenario", "windy", "unknown scenario")])
+def test_bad_preset_or_scenario_exit_2(tmp_path, capsys, flag, value, problem):
+    argv = ["run", "--preset", "fuzzy", "--scenario", "ideal", "--out", str(tmp_path / "o")]
+    argv[argv.index(flag) + 1] = value
+    status, _, err = run_cli(argv, capsys)
+    assert status == 2 and problem in err and value in err
+
+
+def test_missing_config_file_exit_2(tmp_path, capsys):
+    status, _, err = run_cli(["compare", "--config", str(tmp_path / "none.toml")], capsys)
+    assert status == 2 and "file not found" in err
+
+
+def test_fmu_error_mid_run_exit_1_and_partial_files(tmp_path, short_cfg, capsys, monkeypatch):
+    from cosim import disturbances
+
+    orig = disturbances.Disturbance.step
+
+    def bad(self, t):
+        out = orig(self, t)
+        return (math.nan,) + out[1:] if t >= 0.25 else out
+
+    monkeypatch.setattr(disturbances.Disturbance, "step", bad)
+    out = tmp_path / "out"
+    status, _, err = run_cli(["run", "--preset", "fuzzy", "--scenario", "disturbed",
+                              "--config", str(short_cfg), "--out", str(out)], capsys)
+    assert status == 1
+    assert "stopped at t = 0.25 s" in err and "not finite" in err and "FMU:" in err
+    assert (out / "fuzzy-disturbed.partial.csv").exists()
+    assert not (out / "fuzzy-disturbed.csv").exists()
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "partial"
+    assert s["error"]["time"] == pytest.approx(0.25)
+    assert "not finite" in s["error"]["message"]
+    assert len(read_csv(out / "fuzzy-disturbed.partial.csv")["time"]) == 251
+
+
+def test_installed_entry_point_or_module_exit_status(tmp_path):
+    """A real process: bad input gives exit status 2 and one line on stderr."""
+    p = tmp_path / "bad.toml"
+    p.write_text("[simulation]\nstep = 0\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "--preset", "fuzzy",
+                           "--scenario", "ideal", "--config", str(p)],
+                          capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert proc.returncode == 2
+    assert "simulation.step" in proc.stderr and proc.stdout == ""
+    assert not (tmp_path / "results").exists()

@@ -1,0 +1,84 @@
+"""quadcosim compare on a short configuration: outputs, summary schema, report."""
+import json
+
+import pytest
+
+from cosim import cli
+from cosim.compare import PAPER, claim, format_table, improvement
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("cmp")
+    cfg = tmp / "c.toml"
+    cfg.write_text("[simulation]\nstop_time = 1.0\n[compare]\n"
+                   "presets = ['fuzzy', 'pd', 'fixed_mid']\n")
+    out = tmp / "out"
+    status = cli.main(["compare", "--config", str(cfg), "--out", str(out), "--jobs", "2"])
+    return status, out
+
+
+def test_compare_exit_status_and_files(compared):
+    status, out = compared
+    assert status == 0
+    names = {p.name for p in out.iterdir()}
+    for s in ("ideal", "disturbed"):
+        for p in ("fuzzy", "pd", "fixed_mid"):
+            assert f"{p}-{s}.csv" in names
+        assert f"trajectory_3d_{s}.png" in names
+        for a in "xyz":
+            assert f"error_{a}_{s}.png" in names
+        assert f"inputs_{s}.png" in names and f"rotors_{s}.png" in names
+    assert {"disturbances.png", "fuzzy_gains.png", "summary.json", "report.md"} <= names
+
+
+def test_summary_schema(compared):
+    _, out = compared
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "complete"
+    for scen in ("ideal", "disturbed"):
+        for p in ("fuzzy", "pd", "fixed_mid"):
+            rm = s["results"][scen][p]["rmse"]
+            assert set(rm) == {"x", "y", "z"} and all(v > 0 for v in rm.values())
+            assert s["results"][scen][p]["csv"] == f"{p}-{scen}.csv"
+        assert set(s["improvement_percent"][scen]) == {"x", "y", "z"}
+    assert s["paper"]["rmse"] == PAPER
+    assert s["config"]["compare"]["presets"] == ["fuzzy", "pd", "fixed_mid"]
+    assert s["config"]["simulation"]["stop_time"] == 1.0
+    assert "holds" in s["claim"]
+
+
+def test_report_embeds_figures_and_table(compared):
+    _, out = compared
+    text = (out / "report.md").read_text()
+    assert "| ideal | `fuzzy` |" in text and "0.3527" in text
+    for name in ("trajectory_3d_ideal.png", "disturbances.png", "error_x_disturbed.png"):
+        assert f"]({name})" in text
+    assert "How close to the paper" in text
+
+
+def test_improvement_and_claim_logic():
+    assert improvement(1.0, 0.4) == pytest.approx(60.0)
+    ok = {"pd": {"x": 1.0, "y": 1.0, "z": 0.1}, "fuzzy": {"x": 0.5, "y": 0.6, "z": 0.109}}
+    assert claim({"ideal": ok})["holds"]
+    worse_z = {"pd": ok["pd"], "fuzzy": {"x": 0.5, "y": 0.5, "z": 0.111}}
+    assert not claim({"ideal": ok, "disturbed": worse_z})["holds"]
+    weak_y = {"pd": ok["pd"], "fuzzy": {"x": 0.5, "y": 0.61, "z": 0.1}}
+    assert not claim({"ideal": weak_y})["holds"]
+    assert not claim({})["holds"]
+
+
+def test_paper_improvements_match_its_text():
+    # "50.66 % ... 46.3 % ... 9.49 %" (Section 4.1)
+    p = PAPER["ideal"]
+    assert improvement(p["pd"]["x"], p["fuzzy"]["x"]) == pytest.approx(50.66, abs=0.01)
+    assert improvement(p["pd"]["y"], p["fuzzy"]["y"]) == pytest.approx(46.3, abs=0.05)
+    assert improvement(p["pd"]["z"], p["fuzzy"]["z"]) == pytest.approx(9.49, abs=0.01)
+
+
+def test_format_table_prints_paper_side_by_side(compared):
+    _, out = compared
+    s = json.loads((out / "summary.json").read_text())
+    text = format_table(s)
+    assert "paper x" in text and "0.7147" in text and "improvement" in text
+    assert "claim" in text

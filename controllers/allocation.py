@@ -7,8 +7,9 @@ C = U3 / (a Ct), D = U4 / Cd:
     W3 = (A - B - C - D) / 4      W4 = (A - B + C + D) / 4
 
 Each Wi is limited to [0, Omega_max²] and Omega_i = sqrt(Wi). The output
-``saturated`` is 1.0 when any Wi was limited (the commanded U1..U4 are then
-not reproduced exactly by the plant), else 0.0.
+``saturated`` is 1.0 when any Wi was limited by more than rounding
+(1e-9 Omega_max², about 0.0008 N of thrust) -- the commanded U1..U4 are then
+not reproduced by the plant -- else 0.0.
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ class Allocation:
         self._kB = 0.25 / (a * p.Ct)
         self._kD = 0.25 / p.Cd
         self._wmax = p.Omega_max ** 2
+        self._wtol = 1e-9 * self._wmax
         #: number of steps with a saturated command since the last reset.
         self.saturation_count = 0
 
@@ -52,23 +54,40 @@ class Allocation:
         if not _isfinite(w1 + w2 + w3 + w4 + B + D):
             raise bad_input("Allocation", self.inputs, (U1, U2, U3, U4))
         wmax = self._wmax
+        tol = self._wtol
         sat = 0.0
         if w1 < 0.0:
-            w1 = 0.0; sat = 1.0
+            if w1 < -tol:
+                sat = 1.0
+            w1 = 0.0
         elif w1 > wmax:
-            w1 = wmax; sat = 1.0
+            if w1 > wmax + tol:
+                sat = 1.0
+            w1 = wmax
         if w2 < 0.0:
-            w2 = 0.0; sat = 1.0
+            if w2 < -tol:
+                sat = 1.0
+            w2 = 0.0
         elif w2 > wmax:
-            w2 = wmax; sat = 1.0
+            if w2 > wmax + tol:
+                sat = 1.0
+            w2 = wmax
         if w3 < 0.0:
-            w3 = 0.0; sat = 1.0
+            if w3 < -tol:
+                sat = 1.0
+            w3 = 0.0
         elif w3 > wmax:
-            w3 = wmax; sat = 1.0
+            if w3 > wmax + tol:
+                sat = 1.0
+            w3 = wmax
         if w4 < 0.0:
-            w4 = 0.0; sat = 1.0
+            if w4 < -tol:
+                sat = 1.0
+            w4 = 0.0
         elif w4 > wmax:
-            w4 = wmax; sat = 1.0
+            if w4 > wmax + tol:
+                sat = 1.0
+            w4 = wmax
         if sat:
             self.saturation_count += 1
         return (_sqrt(w1), _sqrt(w2), _sqrt(w3), _sqrt(w4), sat)

@@ -221,10 +221,11 @@ def delayed(Ad: np.ndarray, Bd: np.ndarray, delay: int):
 class LinearLoop:
     """``x' = A x + B u``, ``u = Mx x + Mw w``, ``w' = Af w + Bf x``.
 
-    ``w`` are the states of the reference-derivative filters (empty for the
-    inner loops). In discrete time the filter is the block's own exact
-    discretisation ``Fd, Fb = discretize(T)`` (a callable), and the same
-    output equations (so the same ``Mx``, ``Mw``).
+    ``w`` are the states of the reference-derivative filters (none for the
+    inner loops). ``ref_path(T)`` returns ``(Mx, Mw, Af, Bf)`` for the
+    continuous model (``T=None``) or for the sampled loop at step ``T``
+    (then ``w[k+1] = Af w[k] + Bf x[k]``), using the ReferenceDerivatives
+    block's own discrete model; ``Mx`` is the continuous value.
     """
 
     name: str
@@ -233,21 +234,18 @@ class LinearLoop:
     A: np.ndarray
     B: np.ndarray
     Mx: np.ndarray
-    Mw: np.ndarray | None = None
-    Af: np.ndarray | None = None
-    Bf: np.ndarray | None = None
-    filter_discretize: object = None
+    ref_path: object = None
 
     @property
     def nw(self) -> int:
-        return 0 if self.Af is None else self.Af.shape[0]
+        return 0 if self.ref_path is None else self.ref_path(None)[2].shape[0]
 
     def closed_loop_matrix(self) -> np.ndarray:
-        A_cl = self.A + self.B @ self.Mx
-        if not self.nw:
-            return A_cl
-        top = np.hstack([A_cl, self.B @ self.Mw])
-        bottom = np.hstack([self.Bf, self.Af])
+        if self.ref_path is None:
+            return self.A + self.B @ self.Mx
+        Mx, Mw, Af, Bf = self.ref_path(None)
+        top = np.hstack([self.A + self.B @ Mx, self.B @ Mw])
+        bottom = np.hstack([Bf, Af])
         return np.vstack([top, bottom])
 
     def poles(self) -> np.ndarray:
@@ -278,10 +276,10 @@ class LinearLoop:
         Ad, Bd = zoh(self.A, self.B, T)
         Aa, Ba, Ca = delayed(Ad, Bd, extra_delay)
         N = Aa.shape[0]
-        if not self.nw:
+        if self.ref_path is None:
             return Aa + Ba @ self.Mx @ Ca
-        Fd, Fb = self.filter_discretize(T)
-        top = np.hstack([Aa + Ba @ self.Mx @ Ca, Ba @ self.Mw])
+        Mx, Mw, Fd, Fb = self.ref_path(T)
+        top = np.hstack([Aa + Ba @ Mx @ Ca, Ba @ Mw])
         bottom = np.hstack([Fb @ Ca, Fd])
         del N
         return np.vstack([top, bottom])
@@ -394,16 +392,23 @@ def full_inner_loop(plant: PlantLinearization, ctrl: ControllerLinearization) ->
 # The position loop: reference attitude + derivative filter + inner loops
 # --------------------------------------------------------------------------
 
-def derivative_filter(omega_f: float):
-    """Continuous model of the ReferenceDerivatives state-variable filter
-    (per angle): w' = Af w + Bf u, u' ≈ Cd1 w, u'' ≈ Cd2 w + Dd2 u."""
+def derivative_filter(omega_f: float, T: float | None = None):
+    """The ReferenceDerivatives filter of one angle as (F, G, C, D):
+    ``w' = F w + G u`` (continuous, ``T=None``) or ``w[k+1] = F w[k] + G u[k]``
+    (the block's own discrete model at period ``T``), outputs
+    ``(u', u'') = C w + D u``. The continuous model is the block's documented
+    state-variable filter; the discrete one is
+    ``controllers.reference_derivatives.standard_form``."""
+    from controllers import reference_derivatives as rd
     w = float(omega_f)
-    Af = np.array([[0.0, 1.0], [-w * w, -2.0 * w]])
-    Bf = np.array([[0.0], [w * w]])
-    C1 = np.array([[0.0, 1.0]])
-    C2 = np.array([[-w * w, -2.0 * w]])
-    D2 = w * w
-    return Af, Bf, C1, C2, D2
+    if T is None:
+        F = np.array([[0.0, 1.0], [-w * w, -2.0 * w]])
+        G = np.array([0.0, w * w])
+        C, D = rd.output_matrices(w)
+    else:
+        F, G, C, D = rd.standard_form(w, T)
+    return (np.asarray(F, float), np.asarray(G, float).reshape(2),
+            np.asarray(C, float), np.asarray(D, float).reshape(2))
 
 
 def reference_attitude_rows(block, point: OperatingPoint, refs: dict, kp_x: float, kd_x: float,
@@ -426,8 +431,6 @@ def position_loop(plant: PlantLinearization, ctrl: ControllerLinearization, ref_
     model / exact discretisation) and the attitude SMC, around the plant's
     x-y-roll-pitch sub-block (``full=True``: all twelve states with U1..U4).
     """
-    from controllers.reference_derivatives import discretize
-
     R = reference_attitude_rows(ref_attitude, point, ctrl.refs, kp, kd, kp, kd)
     if full:
         states, inputs = STATES, GENERALIZED
@@ -441,31 +444,26 @@ def position_loop(plant: PlantLinearization, ctrl: ControllerLinearization, ref_
     Kx = ctrl.K_U[np.ix_(jdx, idx)]
     Kr = ctrl.K_ref[jdx]  # columns ATT_REFS
     Rs = R[:, idx]  # phi_ref, theta_ref rows over the loop states
-    Af1, Bf1, C1, C2, D2 = derivative_filter(omega_f)
-    # two channels: phi_ref (refs 0..2), theta_ref (refs 3..5)
-    Mx = Kx.copy()
-    Mw = np.zeros((len(jdx), 4))
-    Af = np.zeros((4, 4))
-    Bf = np.zeros((4, len(idx)))
-    for ch in range(2):
-        k0, k1, k2 = Kr[:, 3 * ch], Kr[:, 3 * ch + 1], Kr[:, 3 * ch + 2]
-        r = Rs[ch]
-        Mx += np.outer(k0, r) + np.outer(k2 * D2, r)
-        Mw[:, 2 * ch:2 * ch + 2] = np.outer(k1, C1[0]) + np.outer(k2, C2[0])
-        Af[2 * ch:2 * ch + 2, 2 * ch:2 * ch + 2] = Af1
-        Bf[2 * ch:2 * ch + 2] = Bf1 @ r[None, :]
+    nx, nu = len(idx), len(jdx)
 
-    def filt(T: float, R_rows=Rs):
-        Fd1, Fb1 = discretize(omega_f, T)
-        Fd = np.zeros((4, 4))
-        Fb = np.zeros((4, len(idx)))
-        for ch in range(2):
-            Fd[2 * ch:2 * ch + 2, 2 * ch:2 * ch + 2] = Fd1
-            Fb[2 * ch:2 * ch + 2] = np.asarray(Fb1).reshape(2, 1) @ R_rows[ch][None, :]
-        return Fd, Fb
+    def ref_path(T: float | None):
+        F, G, C, D = derivative_filter(omega_f, T)
+        Mx = Kx.copy()
+        Mw = np.zeros((nu, 4))
+        Af = np.zeros((4, 4))
+        Bf = np.zeros((4, nx))
+        for ch in range(2):  # phi_ref (refs 0..2), theta_ref (refs 3..5)
+            k0, k1, k2 = Kr[:, 3 * ch], Kr[:, 3 * ch + 1], Kr[:, 3 * ch + 2]
+            r = Rs[ch]
+            sl = slice(2 * ch, 2 * ch + 2)
+            Mx = Mx + np.outer(k0 + k1 * D[0] + k2 * D[1], r)
+            Mw[:, sl] = np.outer(k1, C[0]) + np.outer(k2, C[1])
+            Af[sl, sl] = F
+            Bf[sl] = np.outer(G, r)
+        return Mx, Mw, Af, Bf
 
-    return LinearLoop(name=name, states=states, inputs=inputs, A=A, B=B, Mx=Mx, Mw=Mw,
-                      Af=Af, Bf=Bf, filter_discretize=filt)
+    return LinearLoop(name=name, states=states, inputs=inputs, A=A, B=B,
+                      Mx=ref_path(None)[0], ref_path=ref_path)
 
 
 # --------------------------------------------------------------------------

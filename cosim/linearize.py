@@ -39,7 +39,7 @@ from .linear_plant import (GENERALIZED, INPUTS, OUTPUTS, STATES, ModelExchangePl
                            OperatingPoint, PlantLinearization, analytic_jacobian, hover_point)
 
 __all__ = ["configure", "main", "analyse", "write_report", "controller_blocks_for",
-           "operating_point_from_run", "SCHEMA", "LOOPS", "KP_RANGE", "KD_RANGE"]
+           "operating_point_from_run", "validate_report", "SCHEMA", "LOOPS", "KP_RANGE", "KD_RANGE"]
 
 SCHEMA = "quadcosim.linearization/1"
 LOOPS = tuple(INNER_LOOPS)
@@ -58,35 +58,9 @@ MASTER_EXTRA_DELAY = 0
 
 def controller_blocks_for(cfg, preset: str) -> dict:
     """The controller blocks of ``preset`` for configuration ``cfg``, built
-    the way the co-simulation builds them (``cosim.diagram.controller_blocks``).
-
-    Work-around: if that factory rejects the nested ``[controller]`` tables
-    (an interface mismatch between cosim.diagram and
-    controllers.presets.build_controller_blocks, which takes flat keyword
-    overrides), the same overrides are passed flat.
-    """
-    from .config import ConfigError
-    from .diagram import controller_blocks, controller_parameters
-    try:
-        return controller_blocks(cfg, preset)
-    except ConfigError as exc:
-        if "unknown override" not in str(exc):
-            raise
-    from controllers.fuzzy import load_rule_bases
-    from controllers.presets import build_controller_blocks
-    ctl = cfg["controller"]
-    flat: dict[str, Any] = {}
-    for table in ("attitude", "thrust", "reference_derivatives"):
-        flat.update(ctl[table])
-    dt = cfg.step * cfg["simulation"]["controller_period"]
-    rule_bases = load_rule_bases(cfg["fuzzy"]) if cfg["fuzzy"] else None
-    try:
-        return build_controller_blocks(preset, dt, controller_parameters(cfg), rule_bases,
-                                       max_tilt=ctl["max_tilt"] or None, signs=ctl["signs"],
-                                       **flat)
-    except (ValueError, TypeError) as exc:
-        raise ConfigError("controller", "<table>",
-                          f"rejected by the controller blocks: {exc}") from None
+    exactly as the co-simulation builds them (``cosim.diagram.controller_blocks``)."""
+    from .diagram import controller_blocks
+    return controller_blocks(cfg, preset)
 
 
 def trajectory_yaw(cfg) -> float:
@@ -634,6 +608,79 @@ def write_report(report: dict, out: Path) -> list[str]:
     tmp.write_text(text, encoding="utf-8")
     tmp.replace(out / "linearization.md")
     return figures
+
+
+# --------------------------------------------------------------------------
+# The documented structure of linearization.json (docs/linearization.md)
+# --------------------------------------------------------------------------
+
+def _is_num(v, allow_none: bool = False) -> bool:
+    if v is None:
+        return allow_none
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _is_matrix(v, rows: int | None = None, cols: int | None = None) -> bool:
+    if not isinstance(v, list) or (rows is not None and len(v) != rows):
+        return False
+    for r in v:
+        if not isinstance(r, list) or (cols is not None and len(r) != cols):
+            return False
+        if not all(_is_num(x, allow_none=True) for x in r):
+            return False
+    return True
+
+
+def validate_report(data: dict) -> list[str]:
+    """Problems of a ``linearization.json`` document against its documented
+    structure (empty list: valid). Infinite values are stored as ``null``."""
+    errs: list[str] = []
+
+    def need(cond: bool, what: str) -> None:
+        if not cond:
+            errs.append(what)
+
+    need(isinstance(data, dict), "document is an object")
+    if errs:
+        return errs
+    need(data.get("schema") == SCHEMA, f"schema == {SCHEMA!r}")
+    pl = data.get("plant", {})
+    need(isinstance(pl.get("states"), list) and all(isinstance(s, str) for s in pl.get("states", [None]))
+         and len(pl.get("states", [])) == 12, "plant.states: 12 names")
+    need(isinstance(pl.get("inputs"), list) and all(isinstance(s, str) for s in pl.get("inputs", [None])),
+         "plant.inputs: names")
+    n, m = len(pl.get("states", [])), len(pl.get("inputs", []))
+    need(_is_matrix(pl.get("A"), n, n), "plant.A: n x n list of rows")
+    need(_is_matrix(pl.get("B"), n, m), "plant.B: n x m list of rows")
+    need(_is_matrix(pl.get("B_U"), n, 4), "plant.B_U: n x 4 list of rows")
+    il = data.get("inner_loops", {})
+    sm = data.get("sampling", {})
+    for loop in LOOPS:
+        lp = il.get(loop)
+        need(isinstance(lp, dict), f"inner_loops.{loop}")
+        if not isinstance(lp, dict):
+            continue
+        poles = lp.get("poles")
+        need(isinstance(poles, list) and len(poles) > 0 and all(
+            isinstance(p, list) and len(p) == 2 and all(_is_num(x) for x in p) for p in poles),
+            f"inner_loops.{loop}.poles: [re, im] pairs")
+        mg = lp.get("margins", {})
+        need(isinstance(mg, dict) and _is_num(mg.get("gain"), allow_none=True) and "gain" in mg,
+             f"inner_loops.{loop}.margins.gain: number or null (infinite)")
+        need(_is_num(mg.get("phase_deg"), allow_none=True) and "phase_deg" in mg,
+             f"inner_loops.{loop}.margins.phase_deg: number or null")
+        s = sm.get(loop, {})
+        need(isinstance(s, dict) and "max_stable_step_s" in s
+             and _is_num(s.get("max_stable_step_s"), allow_none=True),
+             f"sampling.{loop}.max_stable_step_s: number or null (no limit found)")
+    g = data.get("outer_loop", {}).get("grid", {})
+    kp, kd = g.get("kp"), g.get("kd")
+    need(isinstance(kp, list) and all(_is_num(v) for v in kp) and len(kp) >= 2, "outer_loop.grid.kp")
+    need(isinstance(kd, list) and all(_is_num(v) for v in kd) and len(kd) >= 2, "outer_loop.grid.kd")
+    if isinstance(kp, list) and isinstance(kd, list):
+        need(_is_matrix(g.get("max_real_pole"), len(kd), len(kp)),
+             "outer_loop.grid.max_real_pole: len(kd) rows x len(kp) columns")
+    return errs
 
 
 # --------------------------------------------------------------------------

@@ -95,3 +95,13 @@ def test_to_dict_round_trip():
     c = default_config()
     assert config_from_dict(c.to_dict()).to_dict() == c.to_dict()
     assert not math.isnan(c.to_dict()["simulation"]["step"])
+
+
+def test_example_configurations_load():
+    from pathlib import Path
+    files = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.toml"))
+    assert len(files) >= 4
+    for f in files:
+        load_config(f)
+    paper = load_config(files[[f.name for f in files].index("paper.toml")])
+    assert paper.to_dict() == default_config().to_dict()

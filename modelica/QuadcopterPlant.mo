@@ -1,0 +1,89 @@
+within;
+package QuadcopterPlant "X-type quadcopter plant of the paper, the same model as Quadcopter.fmu"
+  model Quadcopter "Mixer eq. (2) and equations of motion eq. (4) (y term corrected), optional linear drag"
+    // Parameters (Table 3 of the paper; the others are documented in docs/fmu.md)
+    parameter Real m(unit = "kg") = 1.5 "mass (Table 3)";
+    parameter Real g(unit = "m/s2") = 9.81 "gravitational acceleration (Table 3)";
+    parameter Real Ix(unit = "kg.m2") = 0.0015 "moment of inertia about x (Table 3)";
+    parameter Real Iy(unit = "kg.m2") = 0.0015 "moment of inertia about y (Table 3)";
+    parameter Real Iz(unit = "kg.m2") = 0.005 "moment of inertia about z (Table 3)";
+    parameter Real l(unit = "m") = 0.225 "arm length, centre to rotor axis";
+    parameter Real Ct(unit = "N.s2") = 1.5e-05 "rotor thrust coefficient";
+    parameter Real Cd(unit = "N.m.s2") = 2e-07 "rotor drag-torque coefficient";
+    parameter Real drag_x(unit = "N.s/m") = 0 "linear drag coefficient along x";
+    parameter Real drag_y(unit = "N.s/m") = 0 "linear drag coefficient along y";
+    parameter Real drag_z(unit = "N.s/m") = 0 "linear drag coefficient along z";
+    parameter Real Omega_max(unit = "rad/s") = 912.8709291752768 "rotor-speed limit, sqrt(50 N / (4 Ct))";
+    parameter Real h_internal(unit = "s") = 0.0005 "largest RK4 substep of the FMU's co-simulation (unused: the Modelica tool integrates)";
+    parameter Real x_0(unit = "m") = 0.01 "start value of x";
+    parameter Real y_0(unit = "m") = 0.01 "start value of y";
+    parameter Real z_0(unit = "m") = 0.01 "start value of z";
+    parameter Real phi_0(unit = "rad") = 0.01 "start value of phi";
+    parameter Real theta_0(unit = "rad") = 0.01 "start value of theta";
+    parameter Real psi_0(unit = "rad") = 0.01 "start value of psi";
+    parameter Real vx_0(unit = "m/s") = 0.01 "start value of vx";
+    parameter Real vy_0(unit = "m/s") = 0.01 "start value of vy";
+    parameter Real vz_0(unit = "m/s") = 0.01 "start value of vz";
+    parameter Real phi_dot_0(unit = "rad/s") = 0.01 "start value of phi_dot";
+    parameter Real theta_dot_0(unit = "rad/s") = 0.01 "start value of theta_dot";
+    parameter Real psi_dot_0(unit = "rad/s") = 0.01 "start value of psi_dot";
+    // Inputs
+    input Real Omega1(unit = "rad/s", start = 0) "speed of rotor 1, limited to [0, Omega_max]";
+    input Real Omega2(unit = "rad/s", start = 0) "speed of rotor 2, limited to [0, Omega_max]";
+    input Real Omega3(unit = "rad/s", start = 0) "speed of rotor 3, limited to [0, Omega_max]";
+    input Real Omega4(unit = "rad/s", start = 0) "speed of rotor 4, limited to [0, Omega_max]";
+    input Real dU1(unit = "N", start = 0) "additive disturbance on U1";
+    input Real dU2(unit = "N.m", start = 0) "additive disturbance on U2";
+    input Real dU3(unit = "N.m", start = 0) "additive disturbance on U3";
+    input Real dU4(unit = "N.m", start = 0) "additive disturbance on U4";
+    // States (world-frame position and velocity, ZYX Euler angles and their rates)
+    output Real x(unit = "m", start = x_0, fixed = true) "position x (world frame)";
+    output Real y(unit = "m", start = y_0, fixed = true) "position y (world frame)";
+    output Real z(unit = "m", start = z_0, fixed = true) "position z (world frame, up)";
+    output Real phi(unit = "rad", start = phi_0, fixed = true) "roll angle (ZYX Euler)";
+    output Real theta(unit = "rad", start = theta_0, fixed = true) "pitch angle (ZYX Euler)";
+    output Real psi(unit = "rad", start = psi_0, fixed = true) "yaw angle (ZYX Euler)";
+    output Real vx(unit = "m/s", start = vx_0, fixed = true) "velocity x (world frame)";
+    output Real vy(unit = "m/s", start = vy_0, fixed = true) "velocity y (world frame)";
+    output Real vz(unit = "m/s", start = vz_0, fixed = true) "velocity z (world frame)";
+    output Real phi_dot(unit = "rad/s", start = phi_dot_0, fixed = true) "roll rate";
+    output Real theta_dot(unit = "rad/s", start = theta_dot_0, fixed = true) "pitch rate";
+    output Real psi_dot(unit = "rad/s", start = psi_dot_0, fixed = true) "yaw rate";
+    // Applied generalized inputs
+    output Real U1(unit = "N") "applied total thrust";
+    output Real U2(unit = "N.m") "applied roll torque";
+    output Real U3(unit = "N.m") "applied pitch torque";
+    output Real U4(unit = "N.m") "applied yaw torque";
+  protected
+    final parameter Real a(unit = "m") = l / sqrt(2) "lever arm of the X frame";
+    Real W1(unit = "rad2/s2") "squared speed of rotor 1 after the limit";
+    Real W2(unit = "rad2/s2") "squared speed of rotor 2 after the limit";
+    Real W3(unit = "rad2/s2") "squared speed of rotor 3 after the limit";
+    Real W4(unit = "rad2/s2") "squared speed of rotor 4 after the limit";
+  equation
+    // rotor-speed limit, then the mixer of eq. (2), plus the disturbances
+    W1 = min(max(Omega1, 0), Omega_max)^2;
+    W2 = min(max(Omega2, 0), Omega_max)^2;
+    W3 = min(max(Omega3, 0), Omega_max)^2;
+    W4 = min(max(Omega4, 0), Omega_max)^2;
+    U1 = Ct * (W1 + W2 + W3 + W4) + dU1;
+    U2 = a * Ct * (W1 + W2 - W3 - W4) + dU2;
+    U3 = a * Ct * (W1 - W2 - W3 + W4) + dU3;
+    U4 = Cd * (-W1 + W2 - W3 + W4) + dU4;
+    // equations of motion, eq. (4)
+    der(x) = vx;
+    der(y) = vy;
+    der(z) = vz;
+    der(phi) = phi_dot;
+    der(theta) = theta_dot;
+    der(psi) = psi_dot;
+    der(vx) = (cos(phi) * sin(theta) * cos(psi) + sin(phi) * sin(psi)) * U1 / m - drag_x * vx / m;
+    der(vy) = (cos(phi) * sin(theta) * sin(psi) - sin(phi) * cos(psi)) * U1 / m - drag_y * vy / m;
+    der(vz) = cos(phi) * cos(theta) * U1 / m - g - drag_z * vz / m;
+    der(phi_dot) = theta_dot * psi_dot * (Iy - Iz) / Ix + U2 / Ix;
+    der(theta_dot) = phi_dot * psi_dot * (Iz - Ix) / Iy + U3 / Iy;
+    der(psi_dot) = phi_dot * theta_dot * (Ix - Iy) / Iz + U4 / Iz;
+    annotation(experiment(StartTime = 0, StopTime = 30, Interval = 0.001));
+  end Quadcopter;
+  annotation(Documentation(info = "<html><p>The plant of quadcosim; see docs/fmu.md. Variable names, units and defaults equal those of Quadcopter.fmu (checked by tests/test_fmu_modelica.py, since no Modelica compiler is available in the project's environment).</p></html>"));
+end QuadcopterPlant;

@@ -8,13 +8,15 @@ and it runs last (``doStep`` from ``t_k`` to ``t_k + h`` with the inputs just
 computed). What is left must be acyclic; an algebraic loop is refused with
 the ports that form it, and so is an unconnected or doubly connected input.
 
-Schedule. All port values live in one flat Python list; each block's outputs
-occupy a contiguous slice, and each block's inputs are read with a prebuilt
-``operator.itemgetter``. A step is, for each block in order,
-``values[a:b] = block.step(t, *getter(values))``, then one row of the
-recorder's preallocated array is written from the list. The loop creates no
-lists or arrays of its own (the tuples passed to and returned by the blocks
-are the block protocol's).
+Schedule. All port values live in one flat Python list; slot 0 is the time,
+and each block's outputs occupy a contiguous slice. The schedule is compiled
+once per run into a small generated Python function in which each block is
+one line, ``values[a:b] = step_i(t, values[i], values[j], ...)`` (inputs by
+constant index, or through a prebuilt ``operator.itemgetter`` for blocks with
+many inputs), followed by one ``struct.pack_into`` of the list into the
+recorder's preallocated array and the plant's step. The loop creates no lists
+or arrays of its own (the tuples returned by the blocks are the block
+protocol's); there is no per-step dispatch over a schedule list.
 """
 from __future__ import annotations
 
@@ -144,13 +146,65 @@ class CompiledDiagram:
         self.names = ["time"] + [None] * (n - 1)
         for (b, p), i in slot.items():
             self.names[i] = columns[(b, p)]
-        self.getters = {
-            b: _getter([slot[sources[(b, p)]] for p in d.blocks[b].inputs]) for b in d.blocks
+        self.input_slots = {
+            b: [slot[sources[(b, p)]] for p in d.blocks[b].inputs] for b in d.blocks
         }
+        self.getters = {b: _getter(idx) for b, idx in self.input_slots.items()}
         self.lead_columns = [slot[_split(ref)] for ref in sorted(d.lead)]
 
     def signal_index(self, name: str) -> int:
         return self.names.index(name)
+
+
+def _generate_loop(cd: CompiledDiagram, order: list[str], plant: str | None):
+    """Compile the schedule into one Python function (no per-step dispatch).
+
+    The generated function runs steps ``k0 .. k1-1``; each block call is a
+    line ``values[a:b] = step_i(t, <inputs>)`` where inputs with few ports are
+    read by constant index and larger ones with an ``itemgetter``. On an
+    exception it attaches the step index and the number of recorded rows.
+    """
+    d = cd.diagram
+    env: dict[str, Any] = {}
+    body: list[str] = []
+
+    def call(name: str, i: int) -> str:
+        blk = d.blocks[name]
+        env[f"f{i}"] = blk.step
+        a, z = cd.slices[name]
+        idx = cd.input_slots[name]
+        if len(idx) <= 8:
+            args = "".join(f", values[{j}]" for j in idx)
+        else:
+            env[f"g{i}"] = operator.itemgetter(*idx)
+            args = f", *g{i}(values)"
+        return f"values[{a}:{z}] = f{i}(t{args})"
+
+    for i, name in enumerate(order):
+        rate = d.rates.get(name, 1)
+        line = call(name, i)
+        body.append(line if rate == 1 else f"if k % {rate} == 0: {line}")
+    body.append("values[0] = t")
+    body.append("pack(mem, k * row_bytes, *values)")
+    body.append("done = k + 1")
+    if plant is not None:
+        body.append(f"if k < last: {call(plant, len(order))}")
+    src = ["def loop(values, k0, k1, t0, h, last, pack, mem, row_bytes):",
+           "    done = k0",
+           "    k = k0",
+           "    try:",
+           "        for k in range(k0, k1):",
+           "            t = t0 + k * h"]
+    src += [f"            {line}" for line in body]
+    src += ["    except Exception as exc:",
+            "        exc._cosim_k = k",
+            "        exc._cosim_rows = done",
+            "        raise"]
+    code = "\n".join(src)
+    exec(compile(code, "<cosim master loop>", "exec"), env)
+    loop = env["loop"]
+    loop.source = code
+    return loop
 
 
 def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
@@ -178,21 +232,10 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
     values = [0.0] * cd.n_values
 
     plant_name = d.plant
-    sched = []
-    for b in cd.order:
-        if b == plant_name:
-            continue
-        a, z = cd.slices[b]
-        sched.append((d.blocks[b].step, cd.getters[b], a, z, d.rates.get(b, 1)))
-    multirate = any(r != 1 for *_, r in sched)
-    if multirate:
-        sched_k = sched
-    else:
-        sched_k = [(f, g, a, z) for f, g, a, z, _ in sched]
-
     for b in d.blocks.values():
         b.reset()
     plant = d.blocks[plant_name] if plant_name is not None else None
+    loop = _generate_loop(cd, [b for b in cd.order if b != plant_name], plant_name)
     started = False
     rows = 0
     k = 0
@@ -209,36 +252,19 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
             init = getattr(plant, "initial_outputs", None)
             if init is not None:
                 values[pa:pz] = init()
-            plant_step = plant.step
-            plant_get = cd.getters[plant_name]
-        t0 = start_time
-        h = step
-        last = n_steps
         for k0 in range(0, n_steps + 1, chunk):
             k1 = min(k0 + chunk, n_steps + 1)
-            if multirate:
-                for k in range(k0, k1):
-                    t = t0 + k * h
-                    for f, g, a, z, r in sched_k:
-                        if r == 1 or k % r == 0:
-                            values[a:z] = f(t, *g(values))
-                    values[0] = t
-                    pack(mem, k * row_bytes, *values)
-                    rows = k + 1
-                    if plant is not None and k < last:
-                        values[pa:pz] = plant_step(t, *plant_get(values))
-            else:
-                for k in range(k0, k1):
-                    t = t0 + k * h
-                    for f, g, a, z in sched_k:
-                        values[a:z] = f(t, *g(values))
-                    values[0] = t
-                    pack(mem, k * row_bytes, *values)
-                    rows = k + 1
-                    if plant is not None and k < last:
-                        values[pa:pz] = plant_step(t, *plant_get(values))
+            try:
+                loop(values, k0, k1, start_time, step, n_steps, pack, mem, row_bytes)
+            except Exception as exc:
+                k = getattr(exc, "_cosim_k", k0)
+                rows = getattr(exc, "_cosim_rows", k0)
+                t = start_time + k * step
+                raise
+            rows = k1
+            k = k1 - 1
             if progress is not None:
-                progress(k1 - 1, n_steps)
+                progress(k, n_steps)
     except Exception as exc:  # noqa: BLE001 - any block failure ends the run as partial
         error = {
             "time": float(t),

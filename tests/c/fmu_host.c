@@ -6,6 +6,8 @@
  *                                     rollback, serialization, model exchange
  *                                     and two threads; print the final states
  *   fmu_host LIBRARY GUID bad         every bad-input case: status and message
+ *   fmu_host LIBRARY GUID bench STEPS [H_INTERNAL]
+ *                                     time STEPS doSteps of 1 ms (ns per call)
  *
  * Exit status: 0 when every check passed, else the number of failed checks. */
 #define _POSIX_C_SOURCE 200809L
@@ -16,6 +18,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "fmi2Functions.h"
 
@@ -339,10 +342,47 @@ static int bad(void)
     return failures;
 }
 
+/* ---- benchmark ---------------------------------------------------------- */
+
+static double seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static int bench(int steps, double h_internal)
+{
+    fmi2Component c = new_instance("bench", fmi2CoSimulation);
+    const fmi2ValueReference vr_h = VR_H_INTERNAL;
+    double w[4], x[12];
+    if (h_internal > 0.0) check(api.SetReal(c, &vr_h, 1, &h_internal) == fmi2OK, "h_internal");
+    api.SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0);
+    api.EnterInitializationMode(c);
+    api.ExitInitializationMode(c);
+    rotor_speeds(0, w);
+    api.SetReal(c, OMEGAS, 4, w);
+    int k = 0;
+    for (; k < steps / 10; k++) api.DoStep(c, 1e-3 * k, 1e-3, fmi2True); /* warm up */
+    double start = seconds();
+    for (int i = 0; i < steps; i++, k++) api.DoStep(c, 1e-3 * k, 1e-3, fmi2True);
+    const double step_only = (seconds() - start) / steps;
+    start = seconds();
+    for (int i = 0; i < steps; i++, k++) {
+        api.SetReal(c, OMEGAS, 4, w);
+        api.DoStep(c, 1e-3 * k, 1e-3, fmi2True);
+        api.GetReal(c, STATES, 12, x);
+    }
+    const double with_io = (seconds() - start) / steps;
+    printf("doStep_ns %.1f\nstep_with_io_ns %.1f\n", 1e9 * step_only, 1e9 * with_io);
+    api.FreeInstance(c);
+    return failures;
+}
+
 int main(int argc, char **argv)
 {
     if (argc < 4) {
-        fprintf(stderr, "usage: %s LIBRARY GUID run STEPS | bad\n", argv[0]);
+        fprintf(stderr, "usage: %s LIBRARY GUID run STEPS | bad | bench STEPS [H]\n", argv[0]);
         return 100;
     }
     void *handle = load(argv[1]);
@@ -350,6 +390,8 @@ int main(int argc, char **argv)
     guid = argv[2];
     if (strcmp(argv[3], "run") == 0)
         status = run(argc > 4 ? atoi(argv[4]) : 1000);
+    else if (strcmp(argv[3], "bench") == 0)
+        status = bench(argc > 4 ? atoi(argv[4]) : 100000, argc > 5 ? atof(argv[5]) : 0.0);
     else
         status = bad();
     dlclose(handle);

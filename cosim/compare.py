@@ -54,14 +54,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="runs in parallel (default: the number of CPUs, at most 4)")
 
 
-def _one(cfg: Config, preset: str, scenario: str, fmu_path: str):
+def _one(cfg: Config, preset: str, scenario: str, fmu_path: str, csv_dir: str | None):
     from .simulation import simulate
-    return preset, scenario, simulate(cfg, preset, scenario, fmu_path=fmu_path)
+    r = simulate(cfg, preset, scenario, fmu_path=fmu_path)
+    if csv_dir is not None:  # written by the worker: CSV formatting is the slow part
+        r.meta["csv"] = write_csv(Path(csv_dir) / csv_name(r, f"{preset}-{scenario}"), r).name
+    return preset, scenario, r
 
 
 def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
-                   log=None) -> dict[str, dict[str, Any]]:
-    """Run every (scenario, preset) of the configuration; ``results[scenario][preset]``."""
+                   log=None, csv_dir: str | Path | None = None) -> dict[str, dict[str, Any]]:
+    """Run every (scenario, preset) of the configuration; ``results[scenario][preset]``.
+
+    With ``csv_dir``, each run's CSV is written there by the worker that ran
+    it (its name is then in ``result.meta["csv"]``).
+    """
+    csv_dir = None if csv_dir is None else str(csv_dir)
     pairs = [(s, p) for s in cfg["compare"]["scenarios"] for p in cfg["compare"]["presets"]]
     jobs = jobs or min(4, os.cpu_count() or 1)
     jobs = max(1, min(jobs, len(pairs)))
@@ -76,10 +84,10 @@ def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
 
     if jobs == 1:
         for i, (s, p) in enumerate(pairs, start=1):
-            done(i, *_one(cfg, p, s, str(fmu_path)))
+            done(i, *_one(cfg, p, s, str(fmu_path), csv_dir))
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = [pool.submit(_one, cfg, p, s, str(fmu_path)) for s, p in pairs]
+            futures = [pool.submit(_one, cfg, p, s, str(fmu_path), csv_dir) for s, p in pairs]
             for i, f in enumerate(futures, start=1):
                 done(i, *f.result())
     # keep the configured order
@@ -276,13 +284,11 @@ def main(args: argparse.Namespace) -> int:
     tty = sys.stderr.isatty()
     log = (lambda msg: print(msg, file=sys.stderr, flush=True)) if tty else None
     t0 = time.perf_counter()
-    results = run_comparison(cfg, fmu_path, jobs=args.jobs, log=log)
-    wall = time.perf_counter() - t0
     with out:
-        files = {}
-        for s, runs in results.items():
-            for p, r in runs.items():
-                files[f"{s}/{p}"] = write_csv(out.tmp / csv_name(r, f"{p}-{s}"), r).name
+        results = run_comparison(cfg, fmu_path, jobs=args.jobs, log=log, csv_dir=out.tmp)
+        wall = time.perf_counter() - t0
+        files = {f"{s}/{p}": r.meta.pop("csv") for s, runs in results.items()
+                 for p, r in runs.items()}
         figures = {}
         if not args.no_plots:
             from .plots import compare_figures

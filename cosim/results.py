@@ -20,6 +20,7 @@ import json
 import math
 import os
 import shutil
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -44,8 +45,10 @@ class OutputDir:
 
     ``with OutputDir(path, force) as out: write into out.tmp``; on a clean
     exit (or an explicit ``commit()``) the folder becomes ``path``. On an
-    exception the temporary folder is renamed to ``path`` too when it holds
-    anything, so partial results are kept, but only if ``path`` is free.
+    exception (a crash, Ctrl-C) nothing is renamed: what was written stays in
+    the temporary folder, whose name says it is incomplete, and ``path`` is
+    untouched. (A run stopped by an FMU error is not an exception: its rows
+    are written as ``*.partial.csv`` and the folder is committed.)
     """
 
     def __init__(self, path: str | Path, force: bool = False):
@@ -81,11 +84,14 @@ class OutputDir:
         return self.path
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if not self.committed and self.tmp.exists():
-            if exc_type is None or any(self.tmp.iterdir()):
-                self.commit()
-            else:
-                shutil.rmtree(self.tmp, ignore_errors=True)
+        if self.committed or not self.tmp.exists():
+            return
+        if exc_type is None:
+            self.commit()
+        elif not any(self.tmp.iterdir()):
+            shutil.rmtree(self.tmp, ignore_errors=True)
+        else:
+            print(f"incomplete output left in {self.tmp}", file=sys.stderr)
 
 
 def _atomic_write_text(path: Path, text: str) -> None:

@@ -142,3 +142,22 @@ def test_installed_entry_point_or_module_exit_status(tmp_path):
     assert proc.returncode == 2
     assert "simulation.step" in proc.stderr and proc.stdout == ""
     assert not (tmp_path / "results").exists()
+
+
+def test_output_dir_commit_and_crash(tmp_path):
+    from cosim.results import OutputDir, OutputError
+    final = tmp_path / "r"
+    with OutputDir(final) as out:
+        assert out.tmp.name.startswith("r.tmp-")
+        (out.tmp / "a.txt").write_text("1")
+        assert not final.exists()
+    assert (final / "a.txt").exists() and not out.tmp.exists()
+    with pytest.raises(OutputError, match="already exists"):
+        OutputDir(final)
+    # a crash leaves the old folder alone and the new data in the temporary one
+    with pytest.raises(KeyboardInterrupt):
+        with OutputDir(final, force=True) as out2:
+            (out2.tmp / "b.txt").write_text("2")
+            raise KeyboardInterrupt
+    assert (final / "a.txt").exists() and not (final / "b.txt").exists()
+    assert (out2.tmp / "b.txt").exists()

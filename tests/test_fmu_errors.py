@@ -293,3 +293,16 @@ def test_bad_fmu_states_and_log_categories():
                  match=r"value reference 36 \(m\) is not an output or derivative")
     expect_error(fmu, log, fmu.getDirectionalDerivative, [VR["U1"]], [VR["Ct"]], [1.0],
                  match=r"value reference 42 \(Ct\) is not a state or input")
+
+
+def test_status_queries():
+    fmu, log = make_instance()
+    fmu.doStep(0.0, 0.25)
+    assert fmu.getRealStatus(kind=2) == 0.25  # fmi2LastSuccessfulTime
+    status = ctypes.c_int(-1)
+    assert fmu.fmi2GetStatus(fmu.component, 0, ctypes.byref(status)) == 0 and status.value == 0
+    expect_error(fmu, log, fmu.fmi2GetRealStatus, fmu.component, 0, None,
+                 match=r"fmi2GetRealStatus: argument value is NULL")
+    expect_error(fmu, log, fmu.fmi2GetBooleanStatus, fmu.component, 3,
+                 ctypes.byref(ctypes.c_int()), match=r"this status kind is not provided")
+    expect_error(fmu, log, fmu.fmi2CancelStep, fmu.component, match=r"nothing to cancel")

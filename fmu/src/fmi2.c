@@ -688,9 +688,10 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     return fmi2Error;
 }
 
-static fmi2Status no_status(fmi2Component c, const void *value, const char *fn)
+/* Steps are synchronous: only the doStep status and the last successful
+ * time are meaningful. */
+static fmi2Status no_status(Instance *in, const void *value, const char *fn)
 {
-    Instance *in = enter(c, ANY_PHASE, fmi2CoSimulation, fn);
     if (in == NULL) return fmi2Error;
     if (value == NULL) return NULL_ARG(in, fn, "value");
     log_msg(in, fmi2Error, "%s: this status kind is not provided", fn);
@@ -701,10 +702,10 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 {
     Instance *in = enter(c, ANY_PHASE, fmi2CoSimulation, "fmi2GetStatus");
     if (in != NULL && value != NULL && s == fmi2DoStepStatus) {
-        *value = fmi2OK; /* steps are synchronous: the last one has completed */
+        *value = fmi2OK; /* the last step has completed */
         return fmi2OK;
     }
-    return no_status(c, value, "fmi2GetStatus");
+    return no_status(in, value, "fmi2GetStatus");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
@@ -714,25 +715,28 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
         *value = in->s.time;
         return fmi2OK;
     }
-    return no_status(c, value, "fmi2GetRealStatus");
+    return no_status(in, value, "fmi2GetRealStatus");
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
 {
     (void)s;
-    return no_status(c, value, "fmi2GetIntegerStatus");
+    return no_status(enter(c, ANY_PHASE, fmi2CoSimulation, "fmi2GetIntegerStatus"), value,
+                     "fmi2GetIntegerStatus");
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
     (void)s;
-    return no_status(c, value, "fmi2GetBooleanStatus");
+    return no_status(enter(c, ANY_PHASE, fmi2CoSimulation, "fmi2GetBooleanStatus"), value,
+                     "fmi2GetBooleanStatus");
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
 {
     (void)s;
-    return no_status(c, value, "fmi2GetStringStatus");
+    return no_status(enter(c, ANY_PHASE, fmi2CoSimulation, "fmi2GetStringStatus"), value,
+                     "fmi2GetStringStatus");
 }
 
 /* ---- model exchange ------------------------------------------------------ */

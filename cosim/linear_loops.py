@@ -338,12 +338,12 @@ class LinearLoop:
         return float(np.max(np.abs(np.linalg.eigvals(self.discrete_matrix(T, extra_delay)))))
 
     def max_stable_step(self, extra_delay: int = 0, T_min: float = 1e-5, T_max: float = 10.0,
-                        rel_tol: float = 1e-6):
+                        rel_tol: float = 1e-6, n_scan: int = 120):
         """Smallest step at which the sampled loop loses stability (the
         largest step below which every step is stable): a log scan from
         ``T_min`` then bisection to ``rel_tol``. ``math.inf`` if stable up to
         ``T_max``; 0.0 if unstable already at ``T_min``."""
-        grid = np.geomspace(T_min, T_max, 120)
+        grid = np.geomspace(T_min, T_max, n_scan)
         if self.spectral_radius(grid[0], extra_delay) >= 1.0:
             return 0.0
         lo = grid[0]
@@ -573,6 +573,19 @@ def thrust_limit_loop(loop: LinearLoop, blocks: dict, point: OperatingPoint,
                    G0=np.zeros_like(loop.Mx), k=np.ones((1, 1)), S=loop.Mx.copy(), limit=float(limit))
 
 
+def frequency_response(sys, points) -> np.ndarray:
+    """SISO ``C (pI - A)^-1 B + D`` at the complex ``points`` (s or z),
+    batched with numpy (python-control evaluates point by point)."""
+    A, B, C, D = (np.asarray(M, float) for M in (sys.A, sys.B, sys.C, sys.D))
+    pts = np.asarray(points, complex).ravel()
+    n = A.shape[0]
+    if n == 0:
+        return np.full(pts.shape, complex(D[0, 0]))
+    M = pts[:, None, None] * np.eye(n)[None] - A[None]
+    X = np.linalg.solve(M, np.broadcast_to(B.astype(complex), (len(pts), n, 1)))
+    return (C[None].astype(complex) @ X)[:, 0, 0] + D[0, 0]
+
+
 def _sat_df(a, limit: float):
     import control
     F = control.saturation_nonlinearity(limit)
@@ -589,11 +602,11 @@ def describing_function_check(sl: SatLoop, T: float | None = None, extra_delay: 
     if T is None:
         H = sl.H()
         w = np.geomspace(1e-3, 1e4, n_freq)
-        Hw = np.array([complex(H(1j * wi)) for wi in w])
+        Hw = frequency_response(H, 1j * w)
     else:
         H = sl.H_discrete(T, extra_delay)
         w = np.geomspace(1e-3, math.pi / T, n_freq)
-        Hw = np.array([complex(H(np.exp(1j * wi * T))) for wi in w])
+        Hw = frequency_response(H, np.exp(1j * w * T))
     found = []
     im = Hw.imag
     for i in range(len(w) - 1):

@@ -162,23 +162,36 @@ def _design_poles(name: str, blocks: dict) -> list[float] | None:
 
 
 def outer_grid(plant: PlantLinearization, ctrl: ControllerLinearization, ref_attitude,
-               omega_f: float, point: OperatingPoint, kp_values, kd_values) -> dict:
+               omega_f: float, point: OperatingPoint, kp_values, kd_values,
+               step_limits: bool = False, period: int = 1, extra_delay: int = 0) -> dict:
     """Least stable pole and smallest damping of the position loop on a grid
-    (rows: kd, columns: kp)."""
+    (rows: kd, columns: kp); with ``step_limits`` also the largest stable
+    communication step at each point (relative accuracy 1e-4)."""
     nr, nc = len(kd_values), len(kp_values)
     mrp = np.zeros((nr, nc))
     mdz = np.zeros((nr, nc))
+    tmax = np.full((nr, nc), np.nan)
     for i, kd in enumerate(kd_values):
         for j, kp in enumerate(kp_values):
-            p = position_loop(plant, ctrl, ref_attitude, omega_f, kp, kd, point).poles()
+            loop = position_loop(plant, ctrl, ref_attitude, omega_f, kp, kd, point)
+            p = loop.poles()
             mrp[i, j] = float(np.max(p.real))
             mdz[i, j] = float(min(-q.real / abs(q) for q in p if abs(q) > 0))
-    return {"kp": [float(v) for v in kp_values], "kd": [float(v) for v in kd_values],
-            "max_real_pole": _mat(mrp), "min_damping": _mat(mdz),
-            "stable": [[bool(v < 0) for v in row] for row in mrp],
-            "all_stable": bool(np.all(mrp < 0)),
-            "worst_max_real_pole": float(np.max(mrp)),
-            "worst_min_damping": float(np.min(mdz))}
+            if step_limits:
+                tmax[i, j] = loop.max_stable_step(extra_delay, T_min=1e-4, rel_tol=1e-4,
+                                                  n_scan=50) / period
+    out = {"kp": [float(v) for v in kp_values], "kd": [float(v) for v in kd_values],
+           "max_real_pole": _mat(mrp), "min_damping": _mat(mdz),
+           "stable": [[bool(v < 0) for v in row] for row in mrp],
+           "all_stable": bool(np.all(mrp < 0)),
+           "worst_max_real_pole": float(np.max(mrp)),
+           "worst_min_damping": float(np.min(mdz))}
+    if step_limits:
+        i, j = np.unravel_index(np.nanargmin(tmax), tmax.shape)
+        out["max_stable_step_s"] = _mat(tmax)
+        out["smallest_max_stable_step"] = {"step_s": float(tmax[i, j]), "kp": float(kp_values[j]),
+                                           "kd": float(kd_values[i])}
+    return out
 
 
 def _position_point(name, plant, ctrl, blocks, point, refs, step, period, extra_delay) -> dict:
@@ -326,7 +339,8 @@ def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
                       f"derivative form ({blocks['reference_attitude'].derivative}) and yaw "
                       f"rotation ({blocks['reference_attitude'].rotate_by_yaw})")
     outer["grid"] = outer_grid(plant, ctrl, blocks["reference_attitude"], omega_f, point,
-                               kp_grid, kd_grid)
+                               kp_grid, kd_grid, step_limits=compute_sampling, period=period,
+                               extra_delay=extra_delay)
     outer["extended_grid"] = outer_grid(plant, ctrl, blocks["reference_attitude"], omega_f,
                                         point, np.linspace(0.0, 2.0, extended_n),
                                         np.linspace(0.0, 1.2, extended_n))
@@ -351,6 +365,10 @@ def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
         limiting = min(finite, key=finite.get)
         report["sampling"]["limiting_loop"] = limiting
         report["sampling"]["limiting_step_s"] = finite[limiting]
+        sm = outer["grid"]["smallest_max_stable_step"]
+        report["sampling"]["fuzzy_gain_range"] = {
+            "max_stable_step_s": sm["step_s"], "at_kp": sm["kp"], "at_kd": sm["kd"],
+            "note": "smallest step limit of the position loop over the frozen-gain grid"}
     return report
 
 
@@ -448,13 +466,18 @@ def make_figures(report: dict, out: Path) -> list[str]:
     sats = report["saturation"]
     fig, axes = plt.subplots(1, len(sats), figsize=(3.2 * len(sats), 3.4))
     for ax, (name, rep) in zip(np.atleast_1d(axes), sats.items()):
+        from .linear_loops import frequency_response
         H = rep["_H"]
         w = np.geomspace(1e-3, 1e4, 3000)
-        Hw = np.array([complex(H(1j * wi)) for wi in w])
+        Hw = frequency_response(H, 1j * w)
         ax.plot(Hw.real, Hw.imag, label="H(jω)")
         ax.plot(Hw.real, -Hw.imag, color="C0", ls=":", lw=0.8)
-        xl = min(-1.5, float(np.min(Hw.real)) * 1.1)
+        re_lo = max(float(np.min(Hw.real)), -5.0)
+        xl = min(-1.5, re_lo * 1.1)
         ax.plot([xl, -1.0], [0, 0], color="C3", lw=3, label="−1/N(a)")
+        ax.set_xlim(xl, max(0.5, float(np.max(Hw.real)) * 1.1))
+        ylim = min(max(float(np.max(np.abs(Hw.imag))), 0.5), 5.0) * 1.1
+        ax.set_ylim(-ylim, ylim)
         ax.axhline(0, color="k", lw=0.5)
         ax.axvline(0, color="k", lw=0.5)
         verdict = "limit cycle" if rep["continuous"]["limit_cycle_predicted"] else "no limit cycle"
@@ -498,6 +521,24 @@ def make_figures(report: dict, out: Path) -> list[str]:
         fig.savefig(out / fname, dpi=120)
         plt.close(fig)
         names.append(fname)
+    g = outer["grid"]
+    if "max_stable_step_s" in g:
+        kp, kd = np.array(g["kp"]), np.array(g["kd"])
+        M = np.array(g["max_stable_step_s"], float)
+        fig, ax = plt.subplots(figsize=(6.4, 4.6))
+        im = ax.pcolormesh(kp, kd, M, shading="nearest", cmap="viridis")
+        fig.colorbar(im, ax=ax, label="max stable communication step (s)")
+        sm = g["smallest_max_stable_step"]
+        ax.plot(sm["kp"], sm["kd"], "x", color="r", ms=10, mew=2,
+                label=f"smallest: {sm['step_s']:.4g} s")
+        ax.set_xlabel("Kp")
+        ax.set_ylabel("Kd")
+        ax.set_title("Position loop: sampling limit over the fuzzy gain range", fontsize=9)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "outer_step_limit.png", dpi=120)
+        plt.close(fig)
+        names.append("outer_step_limit.png")
     return names
 
 
@@ -557,12 +598,19 @@ def render_markdown(report: dict, figures: list[str]) -> str:
             continue
         dm = report["inner_loops"].get(name, {}).get("discrete", {}).get("margins", {})
         gs = dm.get("gain_by_scaling", {}).get("upper")
-        lines.append(f"| {name} | {_fmt(v['max_stable_step_s'], 6)} | {_fmt(v['spectral_radius_at_step'], 8)} | "
+        lines.append(f"| {name} | {_fmt(v['max_stable_step_s'], 6)} | {_fmt(v.get('spectral_radius_at_step'), 8)} | "
                      f"{_fmt(gs)} | {_fmt(dm.get('phase_deg'))} |")
     if "limiting_loop" in s:
-        lines += ["", f"The limiting loop is **{s['limiting_loop']}**: above a communication step of "
-                      f"**{s['limiting_step_s']:.6g} s** it is unstable (at T = {T:g} s every loop is stable "
-                      "if all spectral radii above are < 1)."]
+        ok = all(v.get("spectral_radius_at_step", 0.0) < 1.0 for v in s.values() if isinstance(v, dict))
+        lines += ["", f"At the operating point the limiting loop is **{s['limiting_loop']}**: above a "
+                      f"communication step of **{s['limiting_step_s']:.6g} s** it is unstable. At the "
+                      f"configured step T = {T:g} s every loop is "
+                      f"{'stable' if ok else '**not** stable'}."]
+    if "fuzzy_gain_range" in s:
+        fr = s["fuzzy_gain_range"]
+        lines += ["", f"Over the fuzzy gain range (frozen gains, grid below) the position loop needs a "
+                      f"step below **{fr['max_stable_step_s']:.4g} s** (smallest at Kp = {fr['at_kp']:.3g}, "
+                      f"Kd = {fr['at_kd']:.3g})."]
     lines += ["", "## Saturation (describing functions)", "",
               "| nonlinearity | loop | limit | continuous: limit cycle? | sampled: limit cycle? | min distance of H to the −1/N locus |",
               "|---|---|---|---|---|---|"]

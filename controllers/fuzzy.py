@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
@@ -119,15 +120,12 @@ def _mf_scalar(tr, x: float) -> float:
 
 def _mf_array(tr, x: np.ndarray) -> np.ndarray:
     a, b, c, d = tr
-    y = np.zeros_like(x, dtype=float)
-    if b > a:
-        m = (x > a) & (x < b)
-        y[m] = (x[m] - a) / (b - a)
-    y[(x >= b) & (x <= c)] = 1.0
-    if d > c:
-        m = (x > c) & (x < d)
-        y[m] = (d - x[m]) / (d - c)
-    return y
+    x = np.asarray(x, dtype=float)
+    rise = (x - a) * (1.0 / (b - a)) if b > a else np.where(x >= a, 1.0, 0.0)
+    fall = (d - x) * (1.0 / (d - c)) if d > c else np.where(x <= d, 1.0, 0.0)
+    mu = np.minimum(rise, fall)
+    np.minimum(mu, 1.0, out=mu)
+    return np.maximum(mu, 0.0, out=mu)
 
 
 def _check_range(where: str, value) -> tuple[float, float]:
@@ -280,6 +278,7 @@ class RuleBase:
         set_(self, "_edges", np.array(edges, dtype=float).reshape(-1, 2))
         set_(self, "_fixed", np.array(sorted(fixed)))
         set_(self, "_masks", masks)
+        set_(self, "_rule_index", tuple(np.flatnonzero(m.ravel()) for m in masks))
 
     # ------------------------------------------------------------------ public
     def clip_inputs(self, e: float, de: float) -> tuple[float, float]:
@@ -318,7 +317,7 @@ class RuleBase:
         }
 
 
-def evaluate_exact(rb: RuleBase, e, de, chunk: int = 4096) -> np.ndarray:
+def evaluate_exact(rb: RuleBase, e, de, chunk: int = 2048) -> np.ndarray:
     """Exact centroid outputs of ``rb`` at arrays of points (e[k], de[k]).
 
     Inputs are clipped to their ranges. The aggregated set
@@ -340,9 +339,9 @@ def evaluate_exact(rb: RuleBase, e, de, chunk: int = 4096) -> np.ndarray:
         n = ee.size
         me = np.stack([_mf_array(tr, ee) for tr in rb._e_tr], axis=1)     # n x ne
         md = np.stack([_mf_array(tr, dd) for tr in rb._d_tr], axis=1)     # n x nd
-        fire = np.minimum(md[:, :, None], me[:, None, :])                  # n x nd x ne
-        alpha = np.stack([np.where(m[None], fire, 0.0).max(axis=(1, 2))
-                          for m in rb._masks], axis=1)                     # n x nout
+        fire = np.minimum(md[:, :, None], me[:, None, :]).reshape(n, -1)   # n x (nd ne)
+        alpha = np.stack([fire[:, idx].max(axis=1) if idx.size else np.zeros(n)
+                          for idx in rb._rule_index], axis=1)             # n x nout
         # candidate abscissae
         if edges.shape[0]:
             ycross = (alpha[:, None, :] - edges[None, :, 0, None]) / edges[None, :, 1, None]
@@ -495,9 +494,9 @@ class FastEvaluator:
         self.d_lo, self.d_hi = rbs[0].error_rate_range
         self._ie = (n_e - 1) / (self.e_hi - self.e_lo)
         self._id = (n_de - 1) / (self.d_hi - self.d_lo)
-        #: per rule base: (values, anti) flat lists; values[j * n_e + i] is the
-        #: output at (e_i, de_j); anti[j * n_e + i] is True when cell (i, j) is
-        #: split along its anti-diagonal.
+        #: per rule base: (values, anti), flat: values[j * n_e + i] (array of
+        #: doubles) is the output at (e_i, de_j); anti[j * n_e + i] (bytes) is 1
+        #: when cell (i, j) is split along its anti-diagonal.
         self.tables = [self._table(r) for r in rbs]
 
     def _table(self, rb: RuleBase):
@@ -517,7 +516,9 @@ class FastEvaluator:
             anti = 0.5 * (V[:-1, 1:] + V[1:, :-1])
             flags = np.zeros((nd, ne), dtype=bool)
             flags[:-1, :-1] = np.abs(anti - C) < np.abs(main - C)
-            tab = (V.ravel().tolist(), flags.ravel().tolist())
+            # contiguous storage (array of doubles, bytes of flags): random access is
+            # about twice as fast as a list of Python floats (cache misses)
+            tab = (array("d", V.ravel().tolist()), bytes(flags.ravel().tolist()))
             _TABLE_CACHE[key] = tab
         return tab
 

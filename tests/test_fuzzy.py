@@ -141,23 +141,38 @@ def test_tables_are_the_papers():
 
 # ----------------------------------------------------------------- fast evaluator
 def test_fast_evaluator_within_1e3_of_range_on_dense_grid():
-    """Four dense points per table cell (cell corners, quarters, centres), edges included,
-    plus random points: |fast - exact| <= 1e-3 of the output range."""
+    """|fast - exact| <= 1e-3 of the output range on a grid twice as dense as the
+    table (every table node, cell centre and edge midpoint, so the range edges and
+    corners too) and on 300 000 random points."""
     sched = FuzzyGainScheduler()
-    n = 4 * (FAST_GRID[0] - 1) + 1
-    e = np.linspace(-1, 1, n)
-    d = np.linspace(-10, 10, 4 * (FAST_GRID[1] - 1) + 1)
+    e = np.linspace(-1, 1, 2 * (FAST_GRID[0] - 1) + 1)
+    d = np.linspace(-10, 10, 2 * (FAST_GRID[1] - 1) + 1)
     rng = np.random.default_rng(7)
     E, D = np.meshgrid(e, d)
-    E = np.concatenate([E.ravel(), rng.uniform(-1, 1, 100_000)])
-    D = np.concatenate([D.ravel(), rng.uniform(-10, 10, 100_000)])
+    E = np.concatenate([E.ravel(), rng.uniform(-1, 1, 300_000)])
+    D = np.concatenate([D.ravel(), rng.uniform(-10, 10, 300_000)])
     step = sched.step
     fast = np.array([step(0.0, a, b, 0.0, 0.0)[:2] for a, b in zip(E.tolist(), D.tolist())])
+    worst = {}
     for k, name in enumerate(("kp", "kd")):
         exact = evaluate_exact(RB[name], E, D)
         width = RB[name].output_range[1] - RB[name].output_range[0]
-        err = np.abs(fast[:, k] - exact).max() / width
-        assert err <= 1e-3, (name, err)
+        worst[name] = np.abs(fast[:, k] - exact).max() / width
+    assert max(worst.values()) <= 1e-3, worst
+    # measured: about 3.3e-4 (Kp) and 1.7e-4 (Kd) of the range with the 401 x 401 table
+    assert max(worst.values()) <= 5e-4, worst
+
+
+def test_fast_evaluator_finer_check_near_the_origin():
+    """Four points per cell where the Kp surface is sharpest (its VS peak at 0, 0)."""
+    sched = FuzzyGainScheduler()
+    h_e, h_d = 2.0 / (FAST_GRID[0] - 1), 20.0 / (FAST_GRID[1] - 1)
+    e = np.arange(-40, 41) * h_e / 4
+    d = np.arange(-40, 41) * h_d / 4
+    E, D = (a.ravel() for a in np.meshgrid(e, d))
+    fast = np.array([sched.step(0.0, a, b, 0.0, 0.0)[:2] for a, b in zip(E, D)])
+    for k, name in enumerate(("kp", "kd")):
+        assert np.abs(fast[:, k] - evaluate_exact(RB[name], E, D)).max() <= 1e-3 * 0.5
 
 
 def test_fast_evaluator_class_equals_scheduler():

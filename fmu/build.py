@@ -28,7 +28,8 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 SOURCE_DIR = PACKAGE_DIR / "src"
 MODEL_DESCRIPTION = PACKAGE_DIR / "modelDescription.xml"
 DOCUMENTATION_DIR = PACKAGE_DIR / "documentation"
-PROJECT_ROOT = PACKAGE_DIR.parent
+#: The source checkout (editable install); for a plain install, the working directory.
+PROJECT_ROOT = PACKAGE_DIR.parent if (PACKAGE_DIR.parent / "pyproject.toml").is_file() else Path.cwd()
 
 #: C files compiled into the binary, in order.
 C_SOURCES = ("model.c", "fmi2.c")

@@ -43,28 +43,28 @@ def snapshot(fmu):
 
 # ---- instantiation -------------------------------------------------------
 
-def raw_instantiate(name=b"plant", kind=1, guid=None, resources=b"file:///tmp", cb=True):
+def raw_instantiate(name=b"plant", kind=1, guid=b"", resources=b"file:///tmp", cb=True):
+    """fmi2Instantiate itself; guid b"" means the FMU's own, None a NULL pointer."""
     directory, real_guid = unzipped()
     fmu = FMU2Slave(guid=real_guid, unzipDirectory=directory, modelIdentifier="Quadcopter")
     log = Log()
     functions = callbacks(log) if cb is True else cb
-    guid = real_guid.encode() if guid is None else guid
+    guid = real_guid.encode() if guid == b"" else guid
     ptr = ctypes.byref(functions) if functions is not None else None
     component = fmu.fmi2Instantiate(name, kind, guid, resources, ptr, 0, 0)
     return fmu, component, log
 
 
-@pytest.mark.parametrize("guid, shown", [(b"{00000000-0000-0000-0000-000000000000}",
-                                          "{00000000-0000-0000-0000-000000000000}"),
-                                         (b"%s%n%x", "%s%n%x"), (None, "(null)")])
+@pytest.mark.parametrize("guid, shown", [
+    (b"{00000000-0000-0000-0000-000000000000}", "{00000000-0000-0000-0000-000000000000}"),
+    (b"%s%n%x", "%s%n%x"),  # printf directives are text, not a format
+    (None, "(null)"),
+])
 def test_wrong_guid(guid, shown):
-    fmu, component, log = raw_instantiate(guid=guid if guid is not None else b"")
-    if guid is None:  # a NULL GUID through the raw ctypes call
-        directory, real_guid = unzipped()
-        component = fmu.fmi2Instantiate(b"p", 1, None, None, ctypes.byref(callbacks(log)), 0, 0)
+    fmu, component, log = raw_instantiate(guid=guid)
     assert component is None
-    message = log.messages(ERROR)[-1]
-    assert f'fmuGUID = "{shown}" does not match' in message
+    assert log.messages(ERROR) == [
+        f'fmi2Instantiate: fmuGUID = "{shown}" does not match {unzipped()[1]}']
 
 
 def test_wrong_resource_location():

@@ -48,7 +48,7 @@ def outputs(fmu):
 @pytest.mark.parametrize("seed", range(4))
 def test_directional_derivatives_match_central_differences(seed):
     rng = np.random.default_rng(seed)
-    params = {"drag_x": 0.1, "drag_y": 0.2, "drag_z": 0.3, "Iz": 0.004}  # exercise every term
+    params = {"drag_x": 0.1, "drag_y": 0.2, "drag_z": 0.3, "Iy": 0.0017, "Iz": 0.004}  # every term
     fmu, _ = make_instance(kind="me", start=params)
     x, u = set_point(fmu, rng)
     knowns = STATES + INPUTS
@@ -69,7 +69,9 @@ def test_directional_derivatives_match_central_differences(seed):
         numeric[:, j] = (columns[0] - columns[1]) / (2 * h)
     scale = np.abs(analytic).max(axis=1, keepdims=True) + 1e-12
     np.testing.assert_allclose(analytic / scale, numeric / scale, rtol=0, atol=1e-6)
-    # a combined direction is the matching linear combination
+    # back at the point, a combined direction is the matching linear combination
+    fmu.setContinuousStates((ctypes.c_double * 12)(*x), 12)
+    fmu.setReal([VR[i] for i in INPUTS], list(u))
     direction = rng.standard_normal(len(knowns))
     combined = fmu.getDirectionalDerivative([VR[n] for n in unknowns], [VR[k] for k in knowns],
                                             list(direction))

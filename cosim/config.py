@@ -453,7 +453,7 @@ class Config:
 
 def _deep_update(base: dict, upd: dict) -> None:
     for k, v in upd.items():
-        if isinstance(v, dict) and isinstance(base.get(k), dict) and k not in ("plant", "fuzzy"):
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
             _deep_update(base[k], v)
         else:
             base[k] = v

@@ -7,6 +7,8 @@ import re
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2EventInfo, fmi2Real, fmi2ValueReference
 from fmpy.fmi1 import FMICallException
 
@@ -306,3 +308,44 @@ def test_status_queries():
     expect_error(fmu, log, fmu.fmi2GetBooleanStatus, fmu.component, 3,
                  ctypes.byref(ctypes.c_int()), match=r"this status kind is not provided")
     expect_error(fmu, log, fmu.fmi2CancelStep, fmu.component, match=r"nothing to cancel")
+
+
+PARAMETER_VRS = range(VR["m"], VR["psi_dot_0"] + 1)
+POSITIVE = {VR[n] for n in ("m", "Ix", "Iy", "Iz", "h_internal")}
+NON_NEGATIVE = {VR[n] for n in ("l", "Ct", "Cd", "drag_x", "drag_y", "drag_z", "Omega_max")}
+
+
+def acceptable(vr: int, value: float, initialized: bool) -> bool:
+    if not math.isfinite(value):
+        return False
+    if VR["Omega1"] <= vr <= VR["dU4"]:
+        return True
+    if vr in PARAMETER_VRS and not initialized:
+        return value > 0 if vr in POSITIVE else value >= 0 if vr in NON_NEGATIVE else True
+    return False
+
+
+@settings(max_examples=60, deadline=None)
+@given(calls=st.lists(st.tuples(st.integers(0, 70), st.floats(allow_nan=True, allow_infinity=True)),
+                      min_size=1, max_size=6),
+       initialized=st.booleans())
+def test_any_set_real_is_either_applied_or_leaves_the_instance_unchanged(calls, initialized):
+    fmu, log = make_instance(init=initialized)
+    if not initialized:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+    readable = list(range(61))
+    for vr, value in calls:
+        before = fmu.getReal(readable)
+        log.clear()
+        try:
+            fmu.setReal([vr], [value])
+            status = 0
+        except FMICallException as error:
+            status = error.status
+        after = fmu.getReal(readable)
+        if acceptable(vr, value, initialized):
+            assert status == 0 and after[vr] == value
+        else:
+            assert status == ERROR and len(log.messages(ERROR)) == 1
+            assert np.array_equal(np.array(before), np.array(after), equal_nan=True)

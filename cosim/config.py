@@ -463,7 +463,20 @@ def config_from_dict(data: dict[str, Any], source: str | None = None) -> Config:
     """Validate a configuration given as nested dicts (the TOML schema)."""
     merged = _merge("", DEFAULTS, data)
     _validate(merged)
-    return Config(merged, source)
+    cfg = Config(merged, source)
+    _validate_controllers(cfg)
+    return cfg
+
+
+def _validate_controllers(cfg: "Config") -> None:
+    """Build the (cheap, fixed-gain) controller blocks once so that a gain or
+    model value the blocks refuse is reported on load, naming its key."""
+    try:
+        from .diagram import controller_blocks
+        import controllers.presets  # noqa: F401
+    except ImportError:  # pragma: no cover - controllers not there
+        return
+    controller_blocks(cfg, "pd")
 
 
 def default_config() -> Config:

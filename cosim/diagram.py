@@ -172,15 +172,25 @@ def controller_blocks(cfg, preset: str) -> dict[str, Any]:
     ctl = cfg["controller"]
     dt = cfg.step * cfg["simulation"]["controller_period"]
     overrides: dict[str, Any] = {"signs": ctl["signs"]}
+    where = {"signs": "controller.signs"}
     if ctl["max_tilt"]:
         overrides["max_tilt"] = ctl["max_tilt"]
+        where["max_tilt"] = "controller.max_tilt"
     for table in ("attitude", "thrust", "reference_derivatives"):
         overrides.update(ctl[table])
+        where.update({k: f"controller.{table}.{k}" for k in ctl[table]})
     try:
-        return build_controller_blocks(preset, dt, controller_parameters(cfg),
-                                       cfg["fuzzy"] or None, **overrides)
+        params = controller_parameters(cfg)
     except (ValueError, TypeError) as exc:
-        raise ConfigError("controller", overrides, f"rejected by the controller blocks: {exc}") from None
+        raise ConfigError("controller.model", ctl["model"], f"rejected: {exc}") from None
+    try:
+        return build_controller_blocks(preset, dt, params, cfg["fuzzy"] or None, **overrides)
+    except (ValueError, TypeError) as exc:
+        msg = str(exc)
+        for name, key in where.items():
+            if msg.startswith(name + " ") or f" {name} " in msg:
+                raise ConfigError(key, overrides[name], f"rejected by the controller blocks: {msg}") from None
+        raise ConfigError("controller", overrides, f"rejected by the controller blocks: {msg}") from None
 
 
 def paper_diagram(cfg, preset: str, scenario: str, fmu_path: str | Path | None = None,

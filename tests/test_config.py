@@ -105,3 +105,17 @@ def test_example_configurations_load():
         load_config(f)
     paper = load_config(files[[f.name for f in files].index("paper.toml")])
     assert paper.to_dict() == default_config().to_dict()
+
+
+@pytest.mark.parametrize("data,key", [
+    ({"controller": {"max_tilt": 2.0}}, "controller.max_tilt"),
+    ({"controller": {"reference_derivatives": {"omega_f": -3.0}}},
+     "controller.reference_derivatives.omega_f"),
+    ({"controller": {"model": {"m": -1.0}}}, "controller.model.m"),
+    ({"fuzzy": {"kp": {"output_range": [2.0, 1.0]}}}, "fuzzy"),
+    ({"fuzzy": {"kq": {}}}, "fuzzy"),
+])
+def test_values_refused_by_the_controller_blocks_name_their_key(data, key):
+    with pytest.raises(ConfigError) as info:
+        config_from_dict(data)
+    assert info.value.key == key, str(info.value)

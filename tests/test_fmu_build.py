@@ -123,3 +123,13 @@ def test_value_references_api():
     vr = fmu.value_references()
     assert vr["x"] == 0 and vr["Omega1"] == 24 and vr["U1"] == 32 and vr["psi_dot_0"] == 60
     assert fmu.start_values()["m"] == 1.5
+
+
+def test_cli_sanitize_flag_builds_an_instrumented_binary(tmp_path):
+    result = cli("--sanitize", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    with zipfile.ZipFile(result.stdout.strip()) as zf:
+        zf.extract("binaries/linux64/Quadcopter.so", tmp_path)
+    nm = subprocess.run(["nm", "-D", str(tmp_path / "binaries/linux64/Quadcopter.so")],
+                        capture_output=True, text=True, check=True).stdout
+    assert "__asan_" in nm and "__ubsan_" in nm

@@ -82,6 +82,11 @@ def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
             log(f"[{i}/{len(pairs)}] {preset}/{scenario} {r.status} "
                 f"({time.perf_counter() - t0:.1f} s)")
 
+    # Build each preset's blocks once here: the fuzzy lookup tables are cached
+    # per process, and forked workers inherit them instead of rebuilding.
+    from .diagram import controller_blocks
+    for p in cfg["compare"]["presets"]:
+        controller_blocks(cfg, p)
     if jobs == 1:
         for i, (s, p) in enumerate(pairs, start=1):
             done(i, *_one(cfg, p, s, str(fmu_path), csv_dir))

@@ -38,7 +38,7 @@ from .linear_loops import (INNER_LOOPS, ControllerLinearization, LinearLoop, blo
 from .linear_plant import (GENERALIZED, INPUTS, OUTPUTS, STATES, ModelExchangePlant,
                            OperatingPoint, PlantLinearization, analytic_jacobian, hover_point)
 
-__all__ = ["configure", "main", "analyse", "write_report", "controller_blocks_for",
+__all__ = ["configure", "main", "analyse", "write_report", "linearization_report", "controller_blocks_for",
            "operating_point_from_run", "validate_report", "SCHEMA", "LOOPS", "KP_RANGE", "KD_RANGE"]
 
 SCHEMA = "quadcosim.linearization/1"
@@ -656,6 +656,21 @@ def write_report(report: dict, out: Path) -> list[str]:
     tmp.write_text(text, encoding="utf-8")
     tmp.replace(out / "linearization.md")
     return figures
+
+
+def linearization_report(cfg=None, out_dir: str | Path = "linearization", *, force: bool = False,
+                         fmu_path=None, grid_n: int = 11) -> Path:
+    """Analyse and write the report into ``out_dir`` (written under a
+    temporary name, renamed when complete; an existing non-empty folder is
+    refused unless ``force``). Returns the path of ``linearization.md``: the
+    hook for ``quadcosim compare`` to link to."""
+    from .results import OutputDir
+    report = analyse(cfg, fmu_path=fmu_path, grid_n=grid_n)
+    out = OutputDir(out_dir, force=force)
+    with out:
+        write_report(report, out.tmp)
+        out.commit()
+    return Path(out_dir) / "linearization.md"
 
 
 # --------------------------------------------------------------------------

@@ -307,3 +307,18 @@ def test_gap_in_membership_gives_mid_range():
         "rules": [["VS", "VL"], ["VL", "VS"]]}})["kp"]
     assert rb.evaluate(0.0, 3.0) == pytest.approx(1.05)
     assert math.isfinite(rb.evaluate(1.0, 10.0))
+
+
+def test_documented_example_loads():
+    """The TOML example of docs/controllers.md is a valid [fuzzy] table."""
+    import re
+    import tomllib
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "controllers.md").read_text()
+    block = re.search(r"```toml\n(.*?)```", text, re.S).group(1)
+    rbs = load_rule_bases(tomllib.loads(block)["fuzzy"])
+    assert rbs["kd"].output_range == (0.2, 0.9)
+    assert dict(rbs["kd"].error_mfs)["NB"] == (-1.0, -1.0, -0.7, -0.4)
+    assert rbs["kp"].rules[2][2] == "S"
+    FuzzyGainScheduler(rbs, grid=(41, 41)).step(0.0, 0.3, 0.0, 0.0, 0.0)

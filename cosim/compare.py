@@ -211,6 +211,31 @@ def _markdown_table(summary: dict) -> str:
     return "\n".join(rows)
 
 
+ABLATION_STEPS = [
+    ("pd", "pd_error_rate", "the derivative on the error rate instead of the velocity (baseline gains)"),
+    ("pd", "fixed_mid", "fixed mid-range gains Kp 1.05, Kd 0.55 with the fuzzy preset's derivative "
+                        "form and yaw rotation"),
+    ("fixed_mid", "fuzzy", "the fuzzy scheduler instead of the fixed mid-range gains"),
+    ("fuzzy_velocity", "fuzzy", "the derivative on the error rate instead of the velocity "
+                                "(fuzzy gains)"),
+]
+
+
+def ablation_lines(summary: dict) -> list[str]:
+    """One line per ablation step: the x/y RMSE change from one preset to another."""
+    out = []
+    for s, runs in summary["results"].items():
+        for a, b, what in ABLATION_STEPS:
+            if a in runs and b in runs:
+                ra, rb = runs[a]["rmse"], runs[b]["rmse"]
+                out.append(f"- {s}: `{a}` -> `{b}` ({what}): x {improvement(ra['x'], rb['x']):+.1f} %, "
+                           f"y {improvement(ra['y'], rb['y']):+.1f} %, z {improvement(ra['z'], rb['z']):+.1f} % "
+                           "(positive: lower RMSE)")
+    if not out:
+        out.append("- (the ablation presets were not run)")
+    return out
+
+
 def write_report(path: Path, summary: dict) -> None:
     from .results import _atomic_write_text
     figs = summary.get("figures", {})
@@ -251,6 +276,12 @@ def write_report(path: Path, summary: dict) -> None:
         "The initial error (all states start at 0.01 while the spiral starts at (0, 0, 0) with "
         "x velocity pi/5 m/s) weighs on every RMSE; the paper does not say over which window it "
         "computed the RMSE (we use the whole run).",
+        "",
+        "## Ablation: where the improvement comes from",
+        "",
+    ]
+    lines += ablation_lines(summary)
+    lines += [
         "",
         "## Presets",
         "",

@@ -20,8 +20,9 @@ from cosim.linear_loops import (INNER_LOOPS, SatLoop, block_jacobian, derivative
 from cosim.linear_plant import (GENERALIZED, INPUTS, OUTPUTS, STATES, ModelExchangePlant,
                                 OperatingPoint, analytic_jacobian, hover_point,
                                 hover_rotor_speed, mixer_jacobian)
-from cosim.linearize import (SCHEMA, analyse, controller_blocks_for, operating_point_from_run,
-                             validate_report)
+from cosim.linearize import (SCHEMA, _public, analyse, controller_blocks_for,
+                             operating_point_from_run, validate_report)
+from cosim.results import _jsonable
 
 TOL = 1e-6
 
@@ -290,6 +291,16 @@ def test_operating_point_from_a_recorded_run(tmp_path, me_plant, default_blocks)
     np.testing.assert_allclose(lin.B, B, rtol=TOL, atol=TOL)
     ctrl = linearize_controllers(default_blocks, pt, refs)
     assert ctrl.K_U.shape == (4, 12)
+    # the whole report at that point: the SMC cancels f, so the attitude poles stay put
+    rep = analyse(cfg, point=pt, refs=refs, grid_n=2, extended_n=2)
+    assert validate_report(json.loads(json.dumps(_jsonable(_public(rep))))) == []
+    assert "run.csv at t = 1.5 s" in rep["operating_point"]["label"]
+    roll = sorted(p[0] for p in rep["inner_loops"]["roll"]["poles"])
+    assert roll == pytest.approx([-3.5, -1.4], abs=TOL)
+    # a file without the needed columns is refused with exit status 2
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time [s],x [m]\n0,0\n", encoding="utf-8")
+    assert _cli(["--run", str(bad), "--out", str(tmp_path / "o")]) == 2
 
 
 # ---------------------------------------------------------------- CLI, config, JSON
@@ -337,8 +348,6 @@ def test_cli_bad_config_exit_2(tmp_path, capsys):
 
 
 def test_validate_report_rejects_broken_documents(default_report):
-    from cosim.linearize import _public
-    from cosim.results import _jsonable
     doc = json.loads(json.dumps(_jsonable(_public(default_report))))
     assert validate_report(doc) == []
     broken = json.loads(json.dumps(doc))

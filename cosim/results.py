@@ -36,8 +36,15 @@ class OutputError(ValueError):
 
 
 def default_out(command: str) -> Path:
+    """``results/<command>-<YYYYmmdd-HHMMSS>``, with ``-2``, ``-3``, ... appended
+    when that folder already exists (the default never collides)."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return Path("results") / f"{command}-{stamp}"
+    base = Path("results") / f"{command}-{stamp}"
+    path, n = base, 1
+    while path.exists() or list(path.parent.glob(f"{path.name}.tmp-*")):
+        n += 1
+        path = base.with_name(f"{base.name}-{n}")
+    return path
 
 
 class OutputDir:

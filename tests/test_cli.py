@@ -161,3 +161,13 @@ def test_output_dir_commit_and_crash(tmp_path):
             raise KeyboardInterrupt
     assert (final / "a.txt").exists() and not (final / "b.txt").exists()
     assert (out2.tmp / "b.txt").exists()
+
+
+def test_default_output_folder_is_fresh(tmp_path, monkeypatch):
+    from cosim.results import default_out
+    monkeypatch.chdir(tmp_path)
+    a = default_out("run")
+    assert a.parent == Path("results") and a.name.startswith("run-")
+    a.mkdir(parents=True)
+    b = default_out("run")
+    assert b != a and not b.exists()

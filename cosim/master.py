@@ -20,6 +20,7 @@ protocol's); there is no per-step dispatch over a schedule list.
 """
 from __future__ import annotations
 
+import math
 import operator
 import struct
 import sys
@@ -305,7 +306,8 @@ def tty_progress(label: str = "", stream=None) -> Callable[[int, int], None] | N
         frac = k / n if n else 1.0
         el = _time.perf_counter() - t0
         end = "\n" if k >= n else ""
-        stream.write(f"\r{label} {100 * frac:5.1f}%  {el:5.1f} s" + end)
+        pct = math.floor(1000 * frac) / 10
+        stream.write(f"\r{label} {pct:5.1f}%  {el:5.1f} s" + end)
         stream.flush()
 
     return show

@@ -358,6 +358,8 @@ def _validate(data: dict) -> None:
     for name, v in data["plant"].items():
         if name in ("m", "g", "Ix", "Iy", "Iz", "l", "Ct", "Cd", "Omega_max", "h_internal") and v <= 0:
             raise ConfigError(f"plant.{name}", v, "must be > 0")
+        if name in ("drag_x", "drag_y", "drag_z") and v < 0:
+            raise ConfigError(f"plant.{name}", v, "must be >= 0")
 
     dist = data["disturbance"]
     if len(dist["amplitude"]) != 4:

@@ -197,3 +197,18 @@ def test_disturbance_is_deterministic_and_bounded():
     assert not np.array_equal(a, Disturbance(seed=4, duration=5.0).profile(t))
     with pytest.raises(ValueError, match="amplitude"):
         Disturbance(amplitude=(1.0, 2.0))
+
+
+def test_fmu_refusing_a_parameter_at_start_gives_an_empty_partial_result(fmu_path, short, tmp_path):
+    from cosim.plots import run_figures
+    from cosim.results import run_summary, write_csv, write_json
+    cfg = short.replace()
+    cfg.data["plant"]["h_internal"] = -1.0  # bypass validation: the FMU itself refuses it
+    r = simulate(cfg, "pd", "ideal", fmu_path=fmu_path)
+    assert r.status == "partial" and len(r.time) == 0
+    assert "h_internal" in r.error["message"] and "must be > 0" in r.error["message"]
+    s = run_summary(r)
+    assert s["rows"] == 0 and math.isnan(s["rmse"]["x"])
+    write_json(tmp_path / "s.json", s)
+    write_csv(tmp_path / "r.partial.csv", r)
+    run_figures({"ideal": {"pd": r}}, tmp_path)

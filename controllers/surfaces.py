@@ -82,8 +82,9 @@ def _plot_membership(rb: RuleBase, title: str, path: Path) -> None:
         ax.set_ylim(-0.02, 1.05)
         ax.set_xlim(*rng)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, ncol=5, loc="upper center", bbox_to_anchor=(0.5, 1.18))
-    fig.suptitle(f"{title}: membership functions", y=1.08)
+        ax.legend(fontsize=8, ncol=5, loc="lower center", bbox_to_anchor=(0.5, 1.0),
+                  frameon=False)
+    fig.suptitle(f"{title}: membership functions")
     fig.tight_layout()
     _atomic_write(path, lambda p: fig.savefig(p, dpi=120, bbox_inches="tight", format="png"))
     plt.close(fig)

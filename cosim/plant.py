@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import collections
 import ctypes
-import math
 import shutil
 from pathlib import Path
 from typing import Any, Mapping
@@ -91,8 +90,8 @@ class FMUPlant:
         self._vr_out = vr(self.outputs)
         self._u = (fmi2Real * len(self.inputs))()
         self._y = (fmi2Real * len(self.outputs))()
-        self._n_in = len(self.inputs)
-        self._n_out = len(self.outputs)
+        self._n_in = ctypes.c_size_t(len(self.inputs))
+        self._n_out = ctypes.c_size_t(len(self.outputs))
         self._unzip: str | None = None
         self._slave: FMU2Slave | None = None
         self._callbacks = self._make_callbacks()
@@ -138,10 +137,14 @@ class FMUPlant:
         slave.instantiate(callbacks=self._callbacks, loggingOn=False)
         self._slave = slave
         fn = slave._functions
-        self._set = fn["fmi2SetReal"]
-        self._get = fn["fmi2GetReal"]
-        self._do = fn["fmi2DoStep"]
-        self._c = slave.component
+        # Own function pointers for the per-step get/set, without argtypes:
+        # every argument is passed as a prebuilt ctypes object (the instance
+        # as c_void_p, counts as c_size_t, arrays by pointer), which skips
+        # ctypes' per-argument conversion (about 0.5 us a call here).
+        self._set = _raw(slave.dll, "fmi2SetReal")
+        self._get = _raw(slave.dll, "fmi2GetReal")
+        self._do = fn["fmi2DoStep"]  # takes Python floats: keeps fmpy's argtypes
+        self._c = ctypes.c_void_p(slave.component)
         self.h = float(step)
         try:
             if self.parameters:
@@ -150,7 +153,7 @@ class FMUPlant:
                     *[self.variables[n].valueReference for n in names])
                 vals = (fmi2Real * len(names))(*[float(self.parameters[n]) for n in names])
                 self._check("fmi2SetReal (parameters)",
-                            self._set(self._c, vrs, len(names), vals), start_time)
+                            self._set(self._c, vrs, ctypes.c_size_t(len(names)), vals), start_time)
             self._check("fmi2SetupExperiment",
                         fn["fmi2SetupExperiment"](self._c, 0, 0.0, start_time, 1, stop_time),
                         start_time)
@@ -211,12 +214,16 @@ class FMUPlant:
             raise RuntimeError("the FMU is not running")
         vrs = (fmi2ValueReference * len(names))(*[self.variables[n].valueReference for n in names])
         vals = (fmi2Real * len(names))()
-        self._check("fmi2GetReal", self._get(self._c, vrs, len(names), vals), None)
+        self._check("fmi2GetReal", self._get(self._c, vrs, ctypes.c_size_t(len(names)), vals), None)
         return list(vals)
 
     def start_values(self) -> dict[str, Any]:
         return {n: v.start for n, v in self.variables.items()}
 
 
-def _finite(x: float) -> bool:
-    return math.isfinite(x)
+def _raw(dll, name: str):
+    """A fresh foreign function (not fmpy's) returning fmi2Status, no argtypes."""
+    f = dll[name]
+    f.restype = ctypes.c_int
+    f.argtypes = None
+    return f

@@ -497,21 +497,43 @@ def make_figures(report: dict, out: Path) -> list[str]:
         kp, kd = np.array(g["kp"]), np.array(g["kd"])
         M = np.array(g["max_real_pole"])
         fig, ax = plt.subplots(figsize=(6.4, 4.6))
-        vmax = max(abs(M.min()), abs(M.max()), 1e-3)
-        im = ax.pcolormesh(kp, kd, M, shading="nearest", cmap="RdYlGn_r",
-                           vmin=-vmax, vmax=vmax)
+        if M.max() < 0 and key == "grid":
+            im = ax.pcolormesh(kp, kd, M, shading="nearest", cmap="viridis")
+        else:
+            vmax = max(abs(M.min()), abs(M.max()), 1e-3)
+            im = ax.pcolormesh(kp, kd, M, shading="nearest", cmap="RdYlGn_r",
+                               vmin=-vmax, vmax=vmax)
         fig.colorbar(im, ax=ax, label="max Re(pole) (1/s)")
         if M.min() < 0 < M.max():
             cs = ax.contour(kp, kd, M, levels=[0.0], colors="k", linewidths=2)
             ax.clabel(cs, fmt="stable boundary", fontsize=7)
         if key == "extended_grid":
-            ax.add_patch(__import__("matplotlib.patches", fromlist=["Rectangle"]).Rectangle(
-                (KP_RANGE[0], KD_RANGE[0]), KP_RANGE[1] - KP_RANGE[0], KD_RANGE[1] - KD_RANGE[0],
-                fill=False, ec="b", lw=1.5, label="fuzzy range"))
+            from matplotlib.patches import Rectangle
+            ax.add_patch(Rectangle((KP_RANGE[0], KD_RANGE[0]), KP_RANGE[1] - KP_RANGE[0],
+                                   KD_RANGE[1] - KD_RANGE[0], fill=False, ec="b", lw=1.5,
+                                   label="fuzzy range"))
+        elif len(kp) <= 11 and len(kd) <= 11:
+            for i, kdv in enumerate(kd):
+                for j, kpv in enumerate(kp):
+                    ax.text(kpv, kdv, f"{M[i, j]:.2f}", ha="center", va="center", fontsize=5,
+                            color="w")
+        outside = []
         for pname, mk in (("fuzzy", "o"), ("fixed_mid", "s"), ("pd", "^")):
             pt = outer["points"][pname]
-            ax.plot(pt["kp"], pt["kd"], mk, color="k", mfc="w", ms=8,
-                    label=f"{pname} (max Re {pt['max_real_pole']:.3g})")
+            inside = (kp[0] - 1e-9 <= pt["kp"] <= kp[-1] + 1e-9
+                      and kd[0] - 1e-9 <= pt["kd"] <= kd[-1] + 1e-9)
+            form = "" if (pt["derivative"], pt["rotate_by_yaw"]) == (
+                outer["points"]["fuzzy"]["derivative"], outer["points"]["fuzzy"]["rotate_by_yaw"]) \
+                else f", own loop: {pt['derivative']}, yaw rotation {pt['rotate_by_yaw']}"
+            if inside:
+                ax.plot(pt["kp"], pt["kd"], mk, color="k", mfc="w", ms=8,
+                        label=f"{pname} (max Re {pt['max_real_pole']:.3g}{form})")
+            else:
+                outside.append(f"{pname} ({pt['kp']:.3g}, {pt['kd']:.3g}): max Re "
+                               f"{pt['max_real_pole']:.3g}")
+        if outside:
+            ax.text(0.01, 0.01, "outside the map: " + "; ".join(outside), transform=ax.transAxes,
+                    fontsize=6, va="bottom", bbox={"fc": "w", "alpha": 0.8})
         ax.set_xlabel("Kp")
         ax.set_ylabel("Kd")
         state = "all stable" if g["all_stable"] else "stable where max Re < 0"

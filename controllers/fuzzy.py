@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import warnings
 from array import array
 from dataclasses import dataclass
 from pathlib import Path
@@ -497,7 +498,12 @@ class FastEvaluator:
         #: per rule base: (values, anti), flat: values[j * n_e + i] (array of
         #: doubles) is the output at (e_i, de_j); anti[j * n_e + i] (bytes) is 1
         #: when cell (i, j) is split along its anti-diagonal.
-        self.tables = [self._table(r) for r in rbs]
+        built = [self._table(r) for r in rbs]
+        self.tables = [t for t, _ in built]
+        #: per rule base: the largest |table - exact| at the cell centres, as a
+        #: fraction of the output range (a build-time check of the grid; a
+        #: RuntimeWarning is issued above 1e-3).
+        self.centre_error = tuple(err for _, err in built)
 
     def _table(self, rb: RuleBase):
         key = (rb, self.n_e, self.n_de)
@@ -516,11 +522,17 @@ class FastEvaluator:
             anti = 0.5 * (V[:-1, 1:] + V[1:, :-1])
             flags = np.zeros((nd, ne), dtype=bool)
             flags[:-1, :-1] = np.abs(anti - C) < np.abs(main - C)
+            width = rb.output_range[1] - rb.output_range[0]
+            centre_error = float(np.minimum(np.abs(anti - C), np.abs(main - C)).max()) / width
             # contiguous storage (array of doubles, bytes of flags): random access is
             # about twice as fast as a list of Python floats (cache misses)
-            tab = (array("d", V.ravel().tolist()), bytes(flags.ravel().tolist()))
+            tab = (array("d", V.ravel().tolist()), bytes(flags.ravel().tolist()), centre_error)
             _TABLE_CACHE[key] = tab
-        return tab
+            if centre_error > 1e-3:
+                warnings.warn(f"fast fuzzy table of {rb.name} ({self.n_e} x {self.n_de}) is off "
+                              f"by {centre_error:.2g} of the output range at a cell centre; "
+                              f"use a finer grid", RuntimeWarning, stacklevel=3)
+        return tab[:2], tab[2]
 
     def __call__(self, e: float, de: float) -> tuple[float, ...]:
         """Outputs of every rule base at (e, de), in the order given."""

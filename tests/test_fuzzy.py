@@ -184,6 +184,13 @@ def test_fast_evaluator_class_equals_scheduler():
         assert ev(e, d) == pytest.approx((kp, kd), abs=1e-15)
 
 
+def test_fast_table_centre_error_is_reported():
+    ev = FastEvaluator((RB["kp"], RB["kd"]))
+    assert all(0 < err < 5e-4 for err in ev.centre_error), ev.centre_error
+    with pytest.warns(RuntimeWarning, match="finer grid"):
+        FastEvaluator((RB["kp"],), 9, 9)
+
+
 def test_fast_table_is_cached():
     FuzzyGainScheduler()
     key = (RB["kp"], FAST_GRID[0], FAST_GRID[1])
@@ -321,4 +328,5 @@ def test_documented_example_loads():
     assert rbs["kd"].output_range == (0.2, 0.9)
     assert dict(rbs["kd"].error_mfs)["NB"] == (-1.0, -1.0, -0.7, -0.4)
     assert rbs["kp"].rules[2][2] == "S"
-    FuzzyGainScheduler(rbs, grid=(41, 41)).step(0.0, 0.3, 0.0, 0.0, 0.0)
+    with pytest.warns(RuntimeWarning, match="finer grid"):     # a coarse table, on purpose
+        FuzzyGainScheduler(rbs, grid=(41, 41)).step(0.0, 0.3, 0.0, 0.0, 0.0)

@@ -10,7 +10,8 @@ Prints (not a timed test):
   source blocks (trajectory, disturbance, noise), measured in a second run
   with every block's ``step`` wrapped by a timer (timer cost calibrated and
   subtracted);
-* the master's own share: the plain wall time minus the blocks' times;
+* the master's own share: the plain wall time minus the blocks' times
+  (each the best of ``--repeat`` runs, so the shares are robust to load);
 * as a cross-check, the run with every block replaced by a stub that returns
   a constant tuple (the master's cost plus a bare Python call per block).
 """
@@ -97,40 +98,44 @@ def main() -> int:
     def fresh():
         return build_diagram(cfg, args.preset, args.scenario, fmu_path=fmu)
 
-    # 1. plain runs
-    walls = []
+    # Plain, instrumented and stub runs interleaved, best of --repeat each,
+    # so that all three see the same machine load.
+    cost = timer_cost()
+    walls: list[float] = []
+    best: dict[str, float] = {}
+    stub = float("inf")
     for _ in range(args.repeat):
+        # 1. plain run
         d = fresh()
         t0 = time.perf_counter()
         r = run_diagram(d, cfg.start_time, cfg.stop_time, cfg.step)
         walls.append(time.perf_counter() - t0)
         d.blocks["plant"].close()
         assert r.complete, r.error
+        # 2. every block's step timed
+        d = fresh()
+        for name in list(d.blocks):
+            d.blocks[name] = Timed(d.blocks[name])
+        run_diagram(d, cfg.start_time, cfg.stop_time, cfg.step)
+        d.blocks["plant"].block.close()
+        for name, b in d.blocks.items():
+            best[name] = min(best.get(name, float("inf")), b.total)
+        # 3. stubs: the master with trivial blocks
+        d = fresh()
+        d.blocks["plant"].close()
+        for name in list(d.blocks):
+            d.blocks[name] = Stub(d.blocks[name])
+        t0 = time.perf_counter()
+        run_diagram(d, cfg.start_time, cfg.stop_time, cfg.step)
+        stub = min(stub, time.perf_counter() - t0)
     wall = min(walls)
-
-    # 2. instrumented run
-    d = fresh()
-    for name in list(d.blocks):
-        d.blocks[name] = Timed(d.blocks[name])
-    run_diagram(d, cfg.start_time, cfg.stop_time, cfg.step)
-    d.blocks["plant"].block.close()
-    cost = timer_cost()
     calls = {name: n + 1 for name in d.blocks}
     calls["plant"] = n
-    inner = {name: max(0.0, b.total - cost * calls[name]) for name, b in d.blocks.items()}
+    inner = {name: max(0.0, best[name] - cost * calls[name]) for name in d.blocks}
     fmu_t = inner["plant"]
     ctl_t = sum(inner[b] for b in CONTROLLERS if b in inner)
     src_t = sum(inner[b] for b in SOURCES if b in inner)
     master_t = wall - fmu_t - ctl_t - src_t
-
-    # 3. stubs: the master with trivial blocks
-    d = fresh()
-    d.blocks["plant"].close()
-    for name in list(d.blocks):
-        d.blocks[name] = Stub(d.blocks[name])
-    t0 = time.perf_counter()
-    run_diagram(d, cfg.start_time, cfg.stop_time, cfg.step)
-    stub = time.perf_counter() - t0
 
     print(f"30 s spiral, {n} steps of {cfg.step * 1e3:g} ms, preset {args.preset}, "
           f"scenario {args.scenario}, {len(d.blocks)} blocks")

@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from .config import ConfigError, check_preset, check_scenario, load_config
-from .results import OutputDir, OutputError, csv_name, default_out, run_summary, write_csv, write_json
+from .results import (OutputDir, OutputError, csv_name, default_out, run_summary, versions,
+                      write_csv, write_json)
 
 __all__ = ["configure", "main", "fail", "add_common_arguments"]
 
@@ -87,6 +88,7 @@ def main(args: argparse.Namespace) -> int:
             "status": result.status,
             "results": {args.scenario: {args.preset: {**run_summary(result), "csv": csv.name}}},
             "fmu": str(fmu_path),
+            "versions": versions(),
             "config": cfg.to_dict(),
         }
         if result.error is not None:

@@ -22,7 +22,8 @@ from typing import Any
 
 from .commands import add_common_arguments, fail, report_partial, resolve_fmu
 from .config import Config, ConfigError, load_config
-from .results import OutputDir, OutputError, csv_name, default_out, run_summary, write_csv, write_json
+from .results import (OutputDir, OutputError, csv_name, default_out, run_summary, versions,
+                      write_csv, write_json)
 
 __all__ = ["configure", "main", "PAPER", "run_comparison", "comparison_summary", "format_table",
            "claim"]
@@ -146,6 +147,7 @@ def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | N
         "presets": {p: DESCRIPTIONS.get(p, p) for p in cfg["compare"]["presets"]},
         "fmu": str(fmu_path),
         "wall_time": wall,
+        "versions": versions(),
         "figures": figures or {},
         "config": cfg.to_dict(),
     }

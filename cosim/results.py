@@ -158,6 +158,15 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     return {n: data[:, i] for i, n in enumerate(names)}
 
 
+def versions() -> dict[str, str]:
+    """Versions of the pieces that shape the numbers."""
+    import platform
+
+    import fmpy
+    return {"python": platform.python_version(), "numpy": np.__version__,
+            "fmpy": getattr(fmpy, "__version__", "?"), "platform": platform.platform()}
+
+
 def run_summary(result: SimulationResult) -> dict[str, Any]:
     """The JSON-able summary of one run."""
     meta = dict(result.meta)
@@ -169,6 +178,10 @@ def run_summary(result: SimulationResult) -> dict[str, Any]:
         "rows": len(result.data),
         "simulated_time": float(result.time[-1] - result.time[0]) if len(result.data) else 0.0,
     }
+    if len(result.data):
+        out["max_abs_error"] = {a: float(np.max(np.abs(e))) for a, e in result.errors().items()}
+        if "saturated" in result:
+            out["saturated_fraction"] = float(np.mean(result["saturated"] > 0.5))
     if result.error is not None:
         out["error"] = result.error
     meta.pop("order", None)

@@ -373,3 +373,46 @@ def test_block_jacobian_is_exact_on_the_linear_smc(default_blocks):
     assert J["U2"]["phi_dot"] == pytest.approx(-Ix * (c + 1 + K), rel=1e-9)
     assert J["U2"]["phi_ref_ddot"] == pytest.approx(Ix, rel=1e-9)
     assert dataclasses.is_dataclass(smc.params)
+
+
+def test_sampled_model_reproduces_the_master_schedule():
+    """The ZOH model without extra delay (what the report uses) follows a
+    real co-simulation step by step; a model with one more step of delay
+    does not. Position loop of `fixed_mid` (fixed gains), hover, yaw 0,
+    T = 50 ms, all states starting at 0.01."""
+    from controllers.reference_derivatives import discretize
+    from cosim.linear_loops import HORIZONTAL_STATES, IDX, reference_attitude_rows
+    from cosim.simulation import simulate
+    from fmu import build_fmu
+    T, n = 0.05, 60
+    cfg = config_from_dict({**HOVER_CFG, "simulation": {"stop_time": n * T, "step": T}})
+    res = simulate(cfg, preset="fixed_mid", scenario="ideal")
+    with ModelExchangePlant(build_fmu()) as mp:
+        pt = hover_point(mp.parameters, psi=0.0)
+        lin = mp.linearize(pt)
+    blocks = controller_blocks_for(cfg, "fixed_mid")
+    ctrl = linearize_controllers(blocks, pt)
+    wf = blocks["reference_derivatives"].omega_f
+    kp, kd = blocks["scheduler_x"].kp, blocks["scheduler_x"].kd
+    loop = position_loop(lin, ctrl, blocks["reference_attitude"], wf, kp, kd, pt)
+    R = reference_attitude_rows(blocks["reference_attitude"], pt, ctrl.refs, kp, kd, kp, kd)
+    x0 = np.full(len(HORIZONTAL_STATES), 0.01)
+    r0 = R[:, [IDX[s] for s in HORIZONTAL_STATES]] @ x0
+    Gb = discretize(wf, T)[2]
+    # ReferenceDerivatives starts at x1 = u0, x2 = 0; standard-form state x - Gb u
+    w0 = np.concatenate([np.array([r, 0.0]) - Gb * r for r in r0])
+    sim = res["phi"][:n + 1]
+    err = {}
+    for delay in (0, 1):
+        M = loop.discrete_matrix(T, delay)
+        z = np.zeros(M.shape[0])
+        z[:len(x0)] = x0
+        z[-4:] = w0
+        traj = [z[2]]
+        for _ in range(n):
+            z = M @ z
+            traj.append(z[2])
+        err[delay] = float(np.max(np.abs(np.array(traj) - sim)))
+    amp = float(np.max(np.abs(sim)))
+    assert err[0] < 0.02 * amp, err      # second-order (nonlinear) terms only
+    assert err[1] > 0.2 * amp, err       # one more step of delay is clearly wrong

@@ -212,3 +212,15 @@ def test_fmu_refusing_a_parameter_at_start_gives_an_empty_partial_result(fmu_pat
     write_json(tmp_path / "s.json", s)
     write_csv(tmp_path / "r.partial.csv", r)
     run_figures({"ideal": {"pd": r}}, tmp_path)
+
+
+def test_controller_period_holds_the_commands(fmu_path, short):
+    cfg = short.replace(simulation__controller_period=5)
+    r = simulate(cfg, "fuzzy", "ideal", fmu_path=fmu_path)
+    assert r.complete
+    u = r["U2_cmd"]
+    k = np.arange(len(u))
+    assert np.array_equal(u, u[k - k % 5])
+    assert not np.array_equal(r["x"][1:6], np.full(5, r["x"][0]))  # the plant still moves every step
+    rm, rm1 = r.rmse(), simulate(short, "fuzzy", "ideal", fmu_path=fmu_path).rmse()
+    assert all(abs(rm[a] - rm1[a]) / rm1[a] < 0.1 for a in "xyz")

@@ -94,11 +94,12 @@ class Diagram:
         return self
 
     def replace(self, name: str, block: Any) -> "Diagram":
-        """Swap a block for another with the same ports (a user's controller)."""
+        """Swap a block for another with the same port names (a user's controller)."""
         old = self.blocks.get(name)
         if old is None:
             raise KeyError(f"no block {name!r} in the diagram (blocks: {', '.join(self.blocks)})")
-        if tuple(block.inputs) != tuple(old.inputs) or tuple(block.outputs) != tuple(old.outputs):
+        # Connections are by port name, so the order of the ports may differ.
+        if set(block.inputs) != set(old.inputs) or set(block.outputs) != set(old.outputs):
             raise ValueError(
                 f"block {name!r}: the replacement must have the same ports; "
                 f"inputs {tuple(old.inputs)} -> {tuple(block.inputs)}, "

@@ -350,6 +350,23 @@ def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
         pr = _position_point(preset, plant, ctrl, b, point, refs, step, period, extra_delay)
         points[preset] = pr
     outer["points"] = points
+    # The whole closed loop: all twelve states, every controller, the filter.
+    fz = points["fuzzy"]
+    whole = position_loop(plant, ctrl, blocks["reference_attitude"], omega_f, fz["kp"], fz["kd"],
+                          point, name="closed_loop", full=True)
+    wp = whole.poles()
+    report["closed_loop"] = {
+        "preset": "fuzzy", "kp": fz["kp"], "kd": fz["kd"],
+        "note": "all 12 states and the 4 filter states under every controller block, fuzzy "
+                "gains frozen at the operating point",
+        "poles": _pairs(wp), "max_real_pole": float(np.max(wp.real)),
+        "min_damping": float(min(-q.real / abs(q) for q in wp if abs(q) > 0)),
+    }
+    if compute_sampling:
+        Tw = whole.max_stable_step(extra_delay)
+        report["closed_loop"]["max_stable_step_s"] = Tw / period
+        report["closed_loop"]["spectral_radius_at_step"] = whole.spectral_radius(step * period,
+                                                                                 extra_delay)
     for preset, pr in points.items():
         loops[f"position_{preset}"] = pr["_loop"]
     report["_loops"] = loops
@@ -628,6 +645,11 @@ def render_markdown(report: dict, figures: list[str]) -> str:
                       f"communication step of **{s['limiting_step_s']:.6g} s** it is unstable. At the "
                       f"configured step T = {T:g} s every loop is "
                       f"{'stable' if ok else '**not** stable'}."]
+    cl = report.get("closed_loop")
+    if cl and "max_stable_step_s" in cl:
+        lines += ["", f"The whole closed loop (all {len(cl['poles'])} states, every block, fuzzy gains "
+                      f"frozen) has its least stable pole at {cl['max_real_pole']:.4g} 1/s and loses "
+                      f"stability above a step of {cl['max_stable_step_s']:.6g} s."]
     if "fuzzy_gain_range" in s:
         fr = s["fuzzy_gain_range"]
         lines += ["", f"Over the fuzzy gain range (frozen gains, grid below) the position loop needs a "

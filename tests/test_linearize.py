@@ -188,6 +188,10 @@ def test_report_structure_and_default_numbers(default_report):
     assert g["all_stable"]
     assert r["outer_loop"]["points"]["pd"]["max_real_pole"] < 0
     assert r["sampling"]["limiting_loop"] == "position_fuzzy"
+    # the whole closed loop (16 states) is limited by exactly that loop
+    cl = r["closed_loop"]
+    assert len(cl["poles"]) == 16 and cl["max_real_pole"] < 0
+    assert cl["max_stable_step_s"] == pytest.approx(r["sampling"]["limiting_step_s"], rel=1e-5)
 
 
 def test_outer_grid_point_equals_direct_loop(hover_lin, default_blocks, default_report):

@@ -256,14 +256,16 @@ def test_sat_split_comes_from_the_block(hover_lin, default_blocks):
 # ---------------------------------------------------------------- the co-simulation
 
 def test_sampling_limit_is_real_in_a_cosimulation():
-    """The position loop of the fuzzy preset (fuzzy gains frozen at hover)
-    has the smallest step limit; a hover co-simulation through the master at
-    0.9x that step stays bounded and at 1.3x diverges."""
+    """The whole closed loop of the fuzzy preset (fuzzy gains frozen at
+    hover) loses stability at the step limit of its position loop (the
+    limiting loop, about 0.13 s at the defaults); a hover co-simulation
+    through the master at 0.9x that step stays bounded and at 1.3x diverges."""
     from cosim.simulation import simulate
     r = analyse(config_from_dict(HOVER_CFG), grid_n=2, extended_n=2)
     s = r["sampling"]
+    T_lim = r["closed_loop"]["max_stable_step_s"]
+    assert T_lim == pytest.approx(s["limiting_step_s"], rel=1e-5)
     assert s["limiting_loop"] == "position_fuzzy"
-    T_lim = s["position_fuzzy"]["max_stable_step_s"]
     assert 0.05 < T_lim < 0.5
     for factor, bounded in ((0.9, True), (1.3, False)):
         T = factor * T_lim

@@ -157,13 +157,16 @@ class CompiledDiagram:
         return self.names.index(name)
 
 
-def _generate_loop(cd: CompiledDiagram, order: list[str], plant: str | None):
+def _generate_loop(cd: CompiledDiagram, order: list[str], plant: str | None,
+                   checked: bool = False):
     """Compile the schedule into one Python function (no per-step dispatch).
 
     The generated function runs steps ``k0 .. k1-1``; each block call is a
     line ``values[a:b] = step_i(t, <inputs>)`` where inputs with few ports are
     read by constant index and larger ones with an ``itemgetter``. On an
     exception it attaches the step index and the number of recorded rows.
+    ``checked`` makes a slower variant that verifies the number of values
+    each block returns (used for the first step, where every block runs).
     """
     d = cd.diagram
     env: dict[str, Any] = {}
@@ -179,7 +182,13 @@ def _generate_loop(cd: CompiledDiagram, order: list[str], plant: str | None):
         else:
             env[f"g{i}"] = operator.itemgetter(*idx)
             args = f", *g{i}(values)"
+        if checked:
+            env[f"n{i}"] = name
+            return (f"o = f{i}(t{args}); "
+                    f"_check(n{i}, o, {z - a}); values[{a}:{z}] = o")
         return f"values[{a}:{z}] = f{i}(t{args})"
+
+    env["_check"] = _check_outputs
 
     for i, name in enumerate(order):
         rate = d.rates.get(name, 1)
@@ -206,6 +215,16 @@ def _generate_loop(cd: CompiledDiagram, order: list[str], plant: str | None):
     loop = env["loop"]
     loop.source = code
     return loop
+
+
+def _check_outputs(name: str, out: Any, n: int) -> None:
+    try:
+        m = len(out)
+    except TypeError:
+        raise DiagramError(f"block {name!r} returned {type(out).__name__}, "
+                           f"not a sequence of {n} outputs") from None
+    if m != n:
+        raise DiagramError(f"block {name!r} returned {m} values for its {n} outputs")
 
 
 def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
@@ -236,7 +255,9 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
     for b in d.blocks.values():
         b.reset()
     plant = d.blocks[plant_name] if plant_name is not None else None
-    loop = _generate_loop(cd, [b for b in cd.order if b != plant_name], plant_name)
+    order = [b for b in cd.order if b != plant_name]
+    loop = _generate_loop(cd, order, plant_name)
+    first = _generate_loop(cd, order, plant_name, checked=True)
     started = False
     rows = 0
     k = 0
@@ -253,10 +274,15 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
             init = getattr(plant, "initial_outputs", None)
             if init is not None:
                 values[pa:pz] = init()
-        for k0 in range(0, n_steps + 1, chunk):
-            k1 = min(k0 + chunk, n_steps + 1)
+        n_values = cd.n_values
+        bounds = [(0, 1)] + [(k0, min(k0 + chunk, n_steps + 1))
+                             for k0 in range(1, n_steps + 1, chunk)]
+        for k0, k1 in bounds:
             try:
-                loop(values, k0, k1, start_time, step, n_steps, pack, mem, row_bytes)
+                (first if k0 == 0 else loop)(values, k0, k1, start_time, step, n_steps,
+                                             pack, mem, row_bytes)
+                if len(values) != n_values:
+                    raise DiagramError("a block changed its number of outputs during the run")
             except Exception as exc:
                 k = getattr(exc, "_cosim_k", k0)
                 rows = getattr(exc, "_cosim_rows", k0)
@@ -264,7 +290,7 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
                 raise
             rows = k1
             k = k1 - 1
-            if progress is not None:
+            if progress is not None and (k1 % chunk == 1 or k1 == n_steps + 1):
                 progress(k, n_steps)
     except Exception as exc:  # noqa: BLE001 - any block failure ends the run as partial
         error = {

@@ -197,3 +197,23 @@ def test_compiled_slices_are_contiguous():
     cd = CompiledDiagram(loop())
     assert cd.names[0] == "time"
     assert sorted(cd.slices.values()) == [(1, 2), (2, 3), (3, 4), (4, 5)]
+
+
+def test_wrong_number_of_outputs_is_named():
+    class Short(Gain):
+        outputs = ("u",)
+
+        def step(self, t, *u):
+            return ()
+
+    d = loop()
+    d.blocks["ctl"] = Short(1.0)
+    r = run_diagram(d, 0.0, 0.1, 0.01)
+    assert r.status == "partial" and "block 'ctl' returned 0 values for its 1 outputs" in r.error["message"]
+    assert r.error["type"] == "DiagramError"
+
+
+def test_progress_is_reported_per_chunk():
+    seen = []
+    run_diagram(loop(), 0.0, 1.0, 0.001, progress=lambda k, n: seen.append((k, n)), chunk=250)
+    assert seen[-1] == (1000, 1000) and len(seen) == 5

@@ -217,3 +217,54 @@ def test_progress_is_reported_per_chunk():
     seen = []
     run_diagram(loop(), 0.0, 1.0, 0.001, progress=lambda k, n: seen.append((k, n)), chunk=250)
     assert seen[-1] == (1000, 1000) and len(seen) == 5
+
+
+from hypothesis import given, settings, strategies as st
+
+
+class Sum:
+    def __init__(self, n_in, c):
+        self.inputs = tuple(f"i{j}" for j in range(n_in))
+        self.outputs = ("o",)
+        self.c = c
+
+    def reset(self):
+        pass
+
+    def step(self, t, *u):
+        return (self.c + 0.5 * sum(u),)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 9).flatmap(lambda n: st.tuples(
+    st.just(n),
+    st.lists(st.lists(st.integers(0, n - 1), max_size=3), min_size=n, max_size=n),
+    st.permutations(range(n)))))
+def test_random_dags_order_and_results_do_not_depend_on_declaration(case):
+    n, parents, perm = case
+    # block j may only read blocks < j (a DAG), plus the plant
+    parents = [sorted({p for p in ps if p < j}) for j, ps in enumerate(parents)]
+
+    def build(order):
+        d = Diagram()
+        for j in order:
+            d.add(f"b{j}", Sum(len(parents[j]) + 1, float(j)))
+        d.add("plant", Integrator(0.01))
+        for j in order:
+            for m, p in enumerate(parents[j]):
+                d.connect(f"b{p}.o", f"b{j}.i{m}")
+            d.connect("plant.y", f"b{j}.i{len(parents[j])}")
+        d.connect(f"b{n - 1}.o", "plant.u")
+        return d
+
+    d1, d2 = build(range(n)), build(perm)
+    order = execution_order(d2)
+    pos = {b: i for i, b in enumerate(order)}
+    for j in range(n):
+        for p in parents[j]:
+            assert pos[f"b{p}"] < pos[f"b{j}"]
+    assert order[-1] == "plant"
+    r1 = run_diagram(d1, 0.0, 0.05, 0.01)
+    r2 = run_diagram(d2, 0.0, 0.05, 0.01)
+    for j in range(n):
+        assert np.array_equal(r1[f"b{j}.o"], r2[f"b{j}.o"])

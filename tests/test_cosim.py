@@ -103,11 +103,13 @@ def test_measurement_noise_reaches_the_controllers_only(fmu_path, short):
     assert n[1] == n[0] and n[10] != n[9]
 
 
-def test_communication_step_1ms_vs_10ms_changes_rmse_by_less_than_10_percent(fmu_path):
+@pytest.mark.parametrize("scenario", ["ideal", "disturbed"])
+def test_communication_step_1ms_vs_10ms_changes_rmse_by_less_than_10_percent(fmu_path, scenario):
+    """The full 30 s spiral; the controllers follow the communication step."""
     base = default_config()
     for preset in ("fuzzy", "pd"):
-        r1 = simulate(base, preset, "ideal", fmu_path=fmu_path).rmse()
-        r10 = simulate(base.replace(simulation__step=1e-2), preset, "ideal",
+        r1 = simulate(base, preset, scenario, fmu_path=fmu_path).rmse()
+        r10 = simulate(base.replace(simulation__step=1e-2), preset, scenario,
                        fmu_path=fmu_path).rmse()
         for a in "xyz":
             assert abs(r10[a] - r1[a]) / r1[a] < 0.10, (preset, a, r1, r10)

@@ -53,6 +53,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
     parser.add_argument("--jobs", type=int, default=None, metavar="N",
                         help="runs in parallel (default: the number of CPUs, at most 4)")
+    parser.add_argument("--no-linearize", action="store_true",
+                        help="skip the linearisation report (quadcosim linearize) in linearization/")
 
 
 def _one(cfg: Config, preset: str, scenario: str, fmu_path: str, csv_dir: str | None):
@@ -290,6 +292,11 @@ def write_report(path: Path, summary: dict) -> None:
     ]
     for p, d in summary["presets"].items():
         lines.append(f"- `{p}`: {d}")
+    if summary.get("linearization"):
+        lines += ["", "## Stability", "",
+                  f"The linearisation report of the same FMU and controller blocks (inner-loop poles "
+                  f"and margins, sampling limits, describing functions, the gain map over the fuzzy "
+                  f"range): [{summary['linearization']}]({summary['linearization']})."]
     lines += ["", "## Figures", ""]
     titles = {
         "trajectory_ideal": "3D trajectory, ideal conditions (paper Fig. 8)",
@@ -332,6 +339,10 @@ def main(args: argparse.Namespace) -> int:
             from .plots import compare_figures
             figures = compare_figures(results, out.tmp)
         summary = comparison_summary(cfg, results, fmu_path, files, figures, wall)
+        if not args.no_linearize:
+            from .linearize import linearization_report
+            report = linearization_report(cfg, out.tmp / "linearization", fmu_path=fmu_path)
+            summary["linearization"] = str(report.relative_to(out.tmp))
         write_json(out.tmp / "summary.json", summary)
         write_report(out.tmp / "report.md", summary)
     print(format_table(summary))

@@ -55,6 +55,15 @@ def test_report_embeds_figures_and_table(compared):
     for name in ("trajectory_3d_ideal.png", "disturbances.png", "error_x_disturbed.png"):
         assert f"]({name})" in text
     assert "How close to the paper" in text
+    assert "](linearization/linearization.md)" in text
+
+
+def test_compare_writes_and_links_the_linearization_report(compared):
+    _, out = compared
+    s = json.loads((out / "summary.json").read_text())
+    assert s["linearization"] == "linearization/linearization.md"
+    lin = json.loads((out / "linearization" / "linearization.json").read_text())
+    assert set(lin["inner_loops"]) >= {"roll", "pitch", "yaw", "altitude"}
 
 
 def test_improvement_and_claim_logic():

@@ -8,15 +8,15 @@ and it runs last (``doStep`` from ``t_k`` to ``t_k + h`` with the inputs just
 computed). What is left must be acyclic; an algebraic loop is refused with
 the ports that form it, and so is an unconnected or doubly connected input.
 
-Schedule. All port values live in one flat Python list; slot 0 is the time,
-and each block's outputs occupy a contiguous slice. The schedule is compiled
-once per run into a small generated Python function in which each block is
-one line, ``values[a:b] = step_i(t, values[i], values[j], ...)`` (inputs by
-constant index, or through a prebuilt ``operator.itemgetter`` for blocks with
-many inputs), followed by one ``struct.pack_into`` of the list into the
-recorder's preallocated array and the plant's step. The loop creates no lists
-or arrays of its own (the tuples returned by the blocks are the block
-protocol's); there is no per-step dispatch over a schedule list.
+Schedule. Every port value has a slot; slot 0 is the time, and each block's
+outputs occupy a contiguous range of slots. The schedule is compiled once per
+run into a small generated Python function in which every slot is a local
+variable and each block is one line, ``[v17, v18] = step_i(t, v1, v4, ...)``,
+followed by one ``struct.pack_into`` of all slots into the recorder's
+preallocated array and the plant's step. The loop creates no lists or arrays
+of its own (the tuples returned by the blocks are the block protocol's);
+there is no per-step dispatch over a schedule list. Between chunks of steps
+the slots live in one flat Python list, ``values``.
 """
 from __future__ import annotations
 
@@ -161,60 +161,77 @@ def _generate_loop(cd: CompiledDiagram, order: list[str], plant: str | None,
                    checked: bool = False):
     """Compile the schedule into one Python function (no per-step dispatch).
 
-    The generated function runs steps ``k0 .. k1-1``; each block call is a
-    line ``values[a:b] = step_i(t, <inputs>)`` where inputs with few ports are
-    read by constant index and larger ones with an ``itemgetter``. On an
-    exception it attaches the step index and the number of recorded rows.
-    ``checked`` makes a slower variant that verifies the number of values
-    each block returns (used for the first step, where every block runs).
+    The generated function runs steps ``k0 .. k1-1``. In it every value slot
+    ``i`` is a local variable ``v{i}`` (the cheapest storage in CPython), so
+    each block call is a line ``[v17, v18] = f2(t, v1, v4)``; the slots are
+    read from ``values`` on entry and written back on a normal exit, so that
+    held outputs (multirate blocks, the plant's) carry over to the next call.
+    On an exception it attaches the step index and the number of recorded
+    rows. ``checked`` makes a slower variant that verifies the number of
+    values each block returns (used for the first step, where every block
+    runs); later, a wrong number fails the unpacking, and ``loop.blocks``
+    (line number -> block name) lets :func:`_unpack_error` name the block.
     """
     d = cd.diagram
-    env: dict[str, Any] = {}
-    body: list[str] = []
-
-    def call(name: str, i: int) -> str:
-        blk = d.blocks[name]
-        env[f"f{i}"] = blk.step
-        a, z = cd.slices[name]
-        idx = cd.input_slots[name]
-        if len(idx) <= 8:
-            args = "".join(f", values[{j}]" for j in idx)
-        else:
-            env[f"g{i}"] = operator.itemgetter(*idx)
-            args = f", *g{i}(values)"
-        if checked:
-            env[f"n{i}"] = name
-            return (f"o = f{i}(t{args}); "
-                    f"_check(n{i}, o, {z - a}); values[{a}:{z}] = o")
-        return f"values[{a}:{z}] = f{i}(t{args})"
-
-    env["_check"] = _check_outputs
-
-    for i, name in enumerate(order):
-        rate = d.rates.get(name, 1)
-        line = call(name, i)
-        body.append(line if rate == 1 else f"if k % {rate} == 0: {line}")
-    body.append("values[0] = t")
-    body.append("pack(mem, k * row_bytes, *values)")
-    body.append("done = k + 1")
-    if plant is not None:
-        body.append(f"if k < last: {call(plant, len(order))}")
+    env: dict[str, Any] = {"_check": _check_outputs}
+    slots = "".join(f", v{i}" for i in range(1, cd.n_values))
     src = ["def loop(values, k0, k1, t0, h, last, pack, mem, row_bytes):",
+           f"    [_{slots}] = values",
            "    done = k0",
            "    k = k0",
            "    try:",
            "        for k in range(k0, k1):",
            "            t = t0 + k * h"]
-    src += [f"            {line}" for line in body]
+    blocks: dict[int, str] = {}
+
+    def add(name: str, i: int, prefix: str = "") -> None:
+        env[f"f{i}"] = d.blocks[name].step
+        a, z = cd.slices[name]
+        args = "".join(f", v{j}" for j in cd.input_slots[name])
+        outs = ", ".join(f"v{j}" for j in range(a, z))
+        if checked:
+            env[f"n{i}"] = name
+            line = f"o = f{i}(t{args}); _check(n{i}, o, {z - a}); [{outs}] = o"
+        else:
+            line = f"[{outs}] = f{i}(t{args})"
+        src.append(f"            {prefix}{line}")
+        blocks[len(src)] = name
+
+    for i, name in enumerate(order):
+        rate = d.rates.get(name, 1)
+        add(name, i, "" if rate == 1 else f"if k % {rate} == 0: ")
+    src.append(f"            pack(mem, k * row_bytes, t{slots})")
+    src.append("            done = k + 1")
+    if plant is not None:
+        add(plant, len(order), "if k < last: ")
     src += ["    except Exception as exc:",
             "        exc._cosim_k = k",
             "        exc._cosim_rows = done",
-            "        raise"]
+            "        raise",
+            f"    values[1:] = [{slots[2:]}]"]
     code = "\n".join(src)
     exec(compile(code, "<cosim master loop>", "exec"), env)
     loop = env["loop"]
     loop.source = code
+    loop.blocks = blocks
     return loop
+
+
+def _unpack_error(exc: Exception, loop) -> DiagramError | None:
+    """The error for a block that returned a wrong number of values, else None.
+
+    That error is raised by the unpacking in the generated loop itself, i.e.
+    the innermost frame of the traceback is the loop's, on a block's line.
+    """
+    if not isinstance(exc, (ValueError, TypeError)) or "unpack" not in str(exc):
+        return None
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_frame.f_code is not loop.__code__:
+        tb = tb.tb_next
+    if tb is None or tb.tb_next is not None or tb.tb_lineno not in loop.blocks:
+        return None
+    return DiagramError(f"block {loop.blocks[tb.tb_lineno]!r} changed its number of outputs "
+                        f"during the run ({exc})")
 
 
 def _check_outputs(name: str, out: Any, n: int) -> None:
@@ -274,19 +291,19 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
             init = getattr(plant, "initial_outputs", None)
             if init is not None:
                 values[pa:pz] = init()
-        n_values = cd.n_values
         bounds = [(0, 1)] + [(k0, min(k0 + chunk, n_steps + 1))
                              for k0 in range(1, n_steps + 1, chunk)]
         for k0, k1 in bounds:
+            run = first if k0 == 0 else loop
             try:
-                (first if k0 == 0 else loop)(values, k0, k1, start_time, step, n_steps,
-                                             pack, mem, row_bytes)
-                if len(values) != n_values:
-                    raise DiagramError("a block changed its number of outputs during the run")
+                run(values, k0, k1, start_time, step, n_steps, pack, mem, row_bytes)
             except Exception as exc:
                 k = getattr(exc, "_cosim_k", k0)
                 rows = getattr(exc, "_cosim_rows", k0)
                 t = start_time + k * step
+                wrong = _unpack_error(exc, run)
+                if wrong is not None:
+                    raise wrong from exc
                 raise
             rows = k1
             k = k1 - 1

@@ -17,6 +17,7 @@ from __future__ import annotations
 import collections
 import ctypes
 import shutil
+import struct
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -92,6 +93,12 @@ class FMUPlant:
         self._y = (fmi2Real * len(self.outputs))()
         self._n_in = ctypes.c_size_t(len(self.inputs))
         self._n_out = ctypes.c_size_t(len(self.outputs))
+        # struct moves the values in and out of the ctypes arrays faster than
+        # slicing them (and is exact: both are C doubles).
+        self._pack_u = struct.Struct(f"{len(self.inputs)}d").pack_into
+        self._unpack_y = struct.Struct(f"{len(self.outputs)}d").unpack_from
+        self._t = ctypes.c_double(0.0)  # the communication point for fmi2DoStep
+        self._per_step: tuple | None = None
         self._unzip: str | None = None
         self._slave: FMU2Slave | None = None
         self._callbacks = self._make_callbacks()
@@ -137,15 +144,19 @@ class FMUPlant:
         slave.instantiate(callbacks=self._callbacks, loggingOn=False)
         self._slave = slave
         fn = slave._functions
-        # Own function pointers for the per-step get/set, without argtypes:
+        # Own function pointers for the per-step calls, without argtypes:
         # every argument is passed as a prebuilt ctypes object (the instance
-        # as c_void_p, counts as c_size_t, arrays by pointer), which skips
-        # ctypes' per-argument conversion (about 0.5 us a call here).
+        # as c_void_p, counts as c_size_t, arrays by pointer, the times as
+        # c_double), which skips ctypes' per-argument conversion (about
+        # 0.3-0.5 us a call here).
         self._set = _raw(slave.dll, "fmi2SetReal")
         self._get = _raw(slave.dll, "fmi2GetReal")
-        self._do = fn["fmi2DoStep"]  # takes Python floats: keeps fmpy's argtypes
         self._c = ctypes.c_void_p(slave.component)
         self.h = float(step)
+        # Everything step() needs, read with one attribute lookup.
+        self._per_step = (self._pack_u, self._unpack_y, self._set, _raw(slave.dll, "fmi2DoStep"),
+                          self._get, self._c, self._vr_in, self._n_in, self._u,
+                          self._vr_out, self._n_out, self._y, self._t, ctypes.c_double(self.h))
         try:
             if self.parameters:
                 names = list(self.parameters)
@@ -171,21 +182,25 @@ class FMUPlant:
 
     def step(self, t: float, *u: float) -> tuple[float, ...]:
         """Set the inputs, advance from ``t`` by one communication step, read the outputs."""
-        self._u[:] = u
-        st = self._set(self._c, self._vr_in, self._n_in, self._u)
+        (pack_u, unpack_y, set_real, do_step, get_real, c, vr_in, n_in, u_buf,
+         vr_out, n_out, y_buf, t_c, h_c) = self._per_step
+        pack_u(u_buf, 0, *u)
+        st = set_real(c, vr_in, n_in, u_buf)
         if st > 1:
             self._check("fmi2SetReal", st, t)
-        st = self._do(self._c, t, self.h, 1)
+        t_c.value = t
+        st = do_step(c, t_c, h_c, 1)
         if st > 1:
             self._check("fmi2DoStep", st, t)
-        st = self._get(self._c, self._vr_out, self._n_out, self._y)
+        st = get_real(c, vr_out, n_out, y_buf)
         if st > 1:
             self._check("fmi2GetReal", st, t)
-        return self._y[:]
+        return unpack_y(y_buf)
 
     def finish(self) -> None:
         """Terminate and free the instance (safe to call twice)."""
         slave, self._slave = self._slave, None
+        self._per_step = None
         if slave is None:
             return
         try:

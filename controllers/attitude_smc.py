@@ -73,6 +73,10 @@ class AttitudeSMC:
         self._ay = (p.Iz - p.Ix) / p.Iy
         self._az = (p.Ix - p.Iy) / p.Iz
         self._Ix, self._Iy, self._Iz = p.Ix, p.Iy, p.Iz
+        # step() reads all its constants with one attribute lookup
+        self._constants = (self.c_phi, self.c_theta, self.c_psi,
+                           self.K_phi, self.K_theta, self.K_psi,
+                           self._Ix, self._Iy, self._Iz, self._ax, self._ay, self._az)
 
     def reset(self) -> None:
         """Stateless: nothing to reset."""
@@ -81,28 +85,21 @@ class AttitudeSMC:
              phi_ref, phi_ref_dot, phi_ref_ddot,
              theta_ref, theta_ref_dot, theta_ref_ddot,
              psi_ref, psi_ref_dot, psi_ref_ddot):
-        c = self.c_phi
-        ep = phi - phi_ref
+        c_phi, c_theta, c_psi, K_phi, K_theta, K_psi, Ix, Iy, Iz, ax, ay, az = self._constants
         ed = phi_dot - phi_ref_dot
-        s_phi = c * ep + ed
+        s_phi = c_phi * (phi - phi_ref) + ed
         # s' = -s - K sat(s)  <=>  b U = -c ed - f + ref'' - s - K sat(s)
         sp = 1.0 if s_phi >= 1.0 else (-1.0 if s_phi <= -1.0 else s_phi)
-        U2 = self._Ix * (-c * ed - theta_dot * psi_dot * self._ax + phi_ref_ddot
-                         - s_phi - self.K_phi * sp)
-        c = self.c_theta
-        ep = theta - theta_ref
+        U2 = Ix * (-c_phi * ed - theta_dot * psi_dot * ax + phi_ref_ddot - s_phi - K_phi * sp)
         ed = theta_dot - theta_ref_dot
-        s_theta = c * ep + ed
+        s_theta = c_theta * (theta - theta_ref) + ed
         sp = 1.0 if s_theta >= 1.0 else (-1.0 if s_theta <= -1.0 else s_theta)
-        U3 = self._Iy * (-c * ed - phi_dot * psi_dot * self._ay + theta_ref_ddot
-                         - s_theta - self.K_theta * sp)
-        c = self.c_psi
-        ep = psi - psi_ref
+        U3 = Iy * (-c_theta * ed - phi_dot * psi_dot * ay + theta_ref_ddot
+                   - s_theta - K_theta * sp)
         ed = psi_dot - psi_ref_dot
-        s_psi = c * ep + ed
+        s_psi = c_psi * (psi - psi_ref) + ed
         sp = 1.0 if s_psi >= 1.0 else (-1.0 if s_psi <= -1.0 else s_psi)
-        U4 = self._Iz * (-c * ed - phi_dot * theta_dot * self._az + psi_ref_ddot
-                         - s_psi - self.K_psi * sp)
+        U4 = Iz * (-c_psi * ed - phi_dot * theta_dot * az + psi_ref_ddot - s_psi - K_psi * sp)
         if not _isfinite(U2 + U3 + U4):
             raise bad_input("AttitudeSMC", self.inputs,
                             (phi, theta, psi, phi_dot, theta_dot, psi_dot,

@@ -646,37 +646,40 @@ class FuzzyGainScheduler:
             j = self._nj2
         fy -= j
         n = self._n
-        k = j * n + i
+        k = j * n + i  # the cell's corners: k, k1 (next e), kn (next de), kn1
+        k1 = k + 1
+        kn = k + n
+        kn1 = kn + 1
         # Kp
         v = self._vkp
         v00 = v[k]
         if self._akp[k]:
             if fx + fy <= 1.0:
-                kp = v00 + fx * (v[k + 1] - v00) + fy * (v[k + n] - v00)
+                kp = v00 + fx * (v[k1] - v00) + fy * (v[kn] - v00)
             else:
-                v11 = v[k + n + 1]
-                kp = v11 + (1.0 - fx) * (v[k + n] - v11) + (1.0 - fy) * (v[k + 1] - v11)
+                v11 = v[kn1]
+                kp = v11 + (1.0 - fx) * (v[kn] - v11) + (1.0 - fy) * (v[k1] - v11)
         elif fx >= fy:
-            v10 = v[k + 1]
-            kp = v00 + fx * (v10 - v00) + fy * (v[k + n + 1] - v10)
+            v10 = v[k1]
+            kp = v00 + fx * (v10 - v00) + fy * (v[kn1] - v10)
         else:
-            v01 = v[k + n]
-            kp = v00 + fy * (v01 - v00) + fx * (v[k + n + 1] - v01)
+            v01 = v[kn]
+            kp = v00 + fy * (v01 - v00) + fx * (v[kn1] - v01)
         # Kd
         v = self._vkd
         v00 = v[k]
         if self._akd[k]:
             if fx + fy <= 1.0:
-                kd = v00 + fx * (v[k + 1] - v00) + fy * (v[k + n] - v00)
+                kd = v00 + fx * (v[k1] - v00) + fy * (v[kn] - v00)
             else:
-                v11 = v[k + n + 1]
-                kd = v11 + (1.0 - fx) * (v[k + n] - v11) + (1.0 - fy) * (v[k + 1] - v11)
+                v11 = v[kn1]
+                kd = v11 + (1.0 - fx) * (v[kn] - v11) + (1.0 - fy) * (v[k1] - v11)
         elif fx >= fy:
-            v10 = v[k + 1]
-            kd = v00 + fx * (v10 - v00) + fy * (v[k + n + 1] - v10)
+            v10 = v[k1]
+            kd = v00 + fx * (v10 - v00) + fy * (v[kn1] - v10)
         else:
-            v01 = v[k + n]
-            kd = v00 + fy * (v01 - v00) + fx * (v[k + n + 1] - v01)
+            v01 = v[kn]
+            kd = v00 + fy * (v01 - v00) + fx * (v[kn1] - v01)
         return (kp, kd, e, de)
 
 

@@ -106,6 +106,9 @@ class ReferenceDerivatives:
         self._h1, self._h2 = float(Gb[0]), float(Gb[1])
         self._w2 = self.omega_f ** 2
         self._2w = 2.0 * self.omega_f
+        # step() reads all its coefficients with one attribute lookup
+        self._coefficients = (self._a11, self._a12, self._a21, self._a22, self._g1, self._g2,
+                              self._h1, self._h2, self._w2, self._2w)
         self.reset()
 
     def reset(self) -> None:
@@ -141,8 +144,7 @@ class ReferenceDerivatives:
             self._q1, self._q2, self._uq = theta_ref, 0.0, theta_ref
             self._started = True
             return (0.0, 0.0, 0.0, 0.0)
-        a11, a12, a21, a22 = self._a11, self._a12, self._a21, self._a22
-        g1, g2, h1, h2 = self._g1, self._g2, self._h1, self._h2
+        a11, a12, a21, a22, g1, g2, h1, h2, w2, w2w = self._coefficients
         p1, p2, u0 = self._p1, self._p2, self._up
         du = phi_ref - u0
         p1, p2 = (a11 * p1 + a12 * p2 + g1 * u0 + h1 * du,
@@ -151,7 +153,6 @@ class ReferenceDerivatives:
         dv = theta_ref - v0
         q1, q2 = (a11 * q1 + a12 * q2 + g1 * v0 + h1 * dv,
                   a21 * q1 + a22 * q2 + g2 * v0 + h2 * dv)
-        w2, w2w = self._w2, self._2w
         p_dd = w2 * (phi_ref - p1) - w2w * p2
         q_dd = w2 * (theta_ref - q1) - w2w * q2
         if not _isfinite(p_dd + q_dd):

@@ -90,6 +90,10 @@ class ThrustHSMC:
         self._dx = p.drag_x / p.m
         self._dy = p.drag_y / p.m
         self._dz = p.drag_z / p.m
+        # step() reads all its constants with one attribute lookup
+        self._constants = (self.c_x, self.c_y, self.c_z, self.lambda1, self.lambda2, self._l12,
+                           self._inv_m, self._g, self._dx, self._dy, self._dz,
+                           self.K, self.eta, self.denominator_min, self.U1_max)
         #: 1.0 when the last step used the denominator guard, else 0.0.
         self.guarded = 0.0
 
@@ -98,32 +102,27 @@ class ThrustHSMC:
 
     def step(self, t, x, y, z, vx, vy, vz, phi, theta, psi, x_ref, y_ref, z_ref,
              vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref):
-        cx, cy, cz = self.c_x, self.c_y, self.c_z
+        cx, cy, cz, l1, l2, l12, im, g, dx, dy, dz, K, eta, dmin, U1_max = self._constants
         evx = vx - vx_ref
         evy = vy - vy_ref
         evz = vz - vz_ref
-        S3 = (self.lambda2 * (self.lambda1 * (cx * (x - x_ref) + evx)
-                              + cy * (y - y_ref) + evy)
-              + cz * (z - z_ref) + evz)
+        S3 = l2 * (l1 * (cx * (x - x_ref) + evx) + cy * (y - y_ref) + evy) + cz * (z - z_ref) + evz
         cph = _cos(phi)
         sph = _sin(phi)
         cth = _cos(theta)
         sth = _sin(theta)
         cps = _cos(psi)
         sps = _sin(psi)
-        im = self._inv_m
         bx = (cph * sth * cps + sph * sps) * im
         by = (cph * sth * sps - sph * cps) * im
         bz = cph * cth * im
         # n_i = -c_i e_i' + i_ref'' - f_i
-        nx = -cx * evx + ax_ref + self._dx * vx
-        ny = -cy * evy + ay_ref + self._dy * vy
-        nz = -cz * evz + az_ref + self._g + self._dz * vz
-        l2 = self.lambda2
-        den = self._l12 * bx + l2 * by + bz
+        nx = -cx * evx + ax_ref + dx * vx
+        ny = -cy * evy + ay_ref + dy * vy
+        nz = -cz * evz + az_ref + g + dz * vz
+        den = l12 * bx + l2 * by + bz
         sat = 1.0 if S3 >= 1.0 else (-1.0 if S3 <= -1.0 else S3)
-        num = self._l12 * nx + l2 * ny + nz - self.K * S3 - self.eta * sat
-        dmin = self.denominator_min
+        num = l12 * nx + l2 * ny + nz - K * S3 - eta * sat
         if -dmin < den < dmin:
             den = _copysign(dmin, den) if den != 0.0 else dmin
             self.guarded = 1.0
@@ -136,6 +135,6 @@ class ThrustHSMC:
                              vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref))
         if U1 < 0.0:
             U1 = 0.0
-        elif U1 > self.U1_max:
-            U1 = self.U1_max
+        elif U1 > U1_max:
+            U1 = U1_max
         return (U1, S3)

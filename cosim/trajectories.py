@@ -10,6 +10,9 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
+_sin = math.sin
+_cos = math.cos
+
 __all__ = [
     "TRAJECTORY_OUTPUTS",
     "Spiral",
@@ -76,11 +79,15 @@ class Spiral(_Trajectory):
 
     def step(self, t: float) -> tuple[float, ...]:
         r, w = self.radius, self.w
-        s = math.sin(w * t + self.phase)
-        c = math.cos(w * t + self.phase)
-        return (self.cx + r * s, self.cy + r * c, self.z_start + self.climb_rate * t,
-                r * w * c, -r * w * s, self.climb_rate,
-                -r * w * w * s, -r * w * w * c, 0.0,
+        a = w * t + self.phase
+        s = _sin(a)
+        c = _cos(a)
+        rw = r * w  # (-r) * w * s == -(r * w) * s exactly: the products keep their order
+        rww = rw * w
+        climb = self.climb_rate
+        return (self.cx + r * s, self.cy + r * c, self.z_start + climb * t,
+                rw * c, -rw * s, climb,
+                -rww * s, -rww * c, 0.0,
                 self.yaw, 0.0, 0.0)
 
     __call__ = step

@@ -147,7 +147,7 @@ def main() -> int:
     print("  per block:")
     for name, t in sorted(inner.items(), key=lambda kv: -kv[1]):
         print(f"    {name:<24} {t:6.3f} s  {t / calls[name] * 1e6:6.2f} us/call")
-    print(f"master with stub blocks (loop, getters, slices, recorder, stub calls): {stub:.3f} s "
+    print(f"master with stub blocks (generated loop, recorder, stub calls): {stub:.3f} s "
           f"({stub / n * 1e6:.2f} us/step)")
     print(f"target 0.3 s: {'met' if wall <= 0.3 else 'NOT met'}")
     return 0

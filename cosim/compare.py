@@ -26,7 +26,7 @@ from .results import (OutputDir, OutputError, csv_name, default_out, run_summary
                       write_csv, write_json)
 
 __all__ = ["configure", "main", "PAPER", "run_comparison", "comparison_summary", "format_table",
-           "claim"]
+           "claim", "claim_verdict"]
 
 # The paper's Tables 4 (ideal) and 5 (disturbed), RMSE in metres.
 PAPER = {
@@ -107,12 +107,23 @@ def improvement(base: float, new: float) -> float:
     return 100.0 * (base - new) / base if base else float("nan")
 
 
-def claim(results) -> dict[str, Any]:
-    """Does fuzzy lower x, y RMSE by >= 40 % vs pd, with z not worse by > 10 %?"""
+def claim(results, status: dict[str, dict[str, str]] | None = None) -> dict[str, Any]:
+    """Does fuzzy lower x, y RMSE by >= 40 % vs pd, with z not worse by > 10 %?
+
+    ``results[scenario][preset]`` is an RMSE dict ``{"x", "y", "z"}``;
+    ``status[scenario][preset]`` the run's status (default: all complete).
+    A scenario whose ``fuzzy`` or ``pd`` run is not complete (stopped early,
+    or diverged) is *undetermined*: its ``holds`` is None, and the claim as a
+    whole holds only if every scenario holds. ``holds`` is True, False (a
+    scenario that was decided does not hold, or nothing was checked) or None
+    (undetermined; ``reason`` names the runs).
+    """
     out: dict[str, Any] = {"criterion": f"x and y RMSE lowered by >= {CLAIM_XY:g} % vs pd; "
                                         f"z RMSE not worse by more than {CLAIM_Z:g} %",
                            "scenarios": {}}
-    ok_all = True
+    status = status or {}
+    decided_false = False
+    incomplete: list[str] = []
     any_checked = False
     for scenario, runs in results.items():
         if "fuzzy" not in runs or "pd" not in runs:
@@ -120,11 +131,41 @@ def claim(results) -> dict[str, Any]:
         any_checked = True
         f, b = runs["fuzzy"], runs["pd"]
         imp = {a: improvement(b[a], f[a]) for a in ("x", "y", "z")}
-        ok = imp["x"] >= CLAIM_XY and imp["y"] >= CLAIM_XY and imp["z"] >= -CLAIM_Z
-        out["scenarios"][scenario] = {"improvement_percent": imp, "holds": bool(ok)}
-        ok_all = ok_all and ok
-    out["holds"] = bool(ok_all and any_checked)
+        st = {p: status.get(scenario, {}).get(p, "complete") for p in ("fuzzy", "pd")}
+        bad = [p for p in ("fuzzy", "pd") if st[p] != "complete"]
+        entry: dict[str, Any] = {"improvement_percent": imp}
+        if bad:
+            entry["holds"] = None
+            entry["reason"] = ("run " + ", ".join(f"{p}/{scenario} ({st[p]})" for p in bad)
+                               + " did not complete")
+            incomplete += [f"{p}/{scenario}" for p in bad]
+        else:
+            ok = imp["x"] >= CLAIM_XY and imp["y"] >= CLAIM_XY and imp["z"] >= -CLAIM_Z
+            entry["holds"] = bool(ok)
+            decided_false = decided_false or not ok
+        out["scenarios"][scenario] = entry
+    if not any_checked:
+        out["holds"] = False
+        out["reason"] = "no scenario has both a fuzzy and a pd run"
+    elif decided_false:
+        out["holds"] = False
+    elif incomplete:
+        out["holds"] = None
+        out["reason"] = f"run {', '.join(incomplete)} did not complete"
+    else:
+        out["holds"] = True
     return out
+
+
+def claim_verdict(c: dict[str, Any]) -> str:
+    """``HOLDS``, ``DOES NOT HOLD`` or ``UNDETERMINED (run X/Y did not complete)``."""
+    if c["holds"] is None:
+        return f"UNDETERMINED ({c.get('reason', 'a run did not complete')})"
+    return "HOLDS" if c["holds"] else "DOES NOT HOLD"
+
+
+def _statuses(results) -> dict[str, dict[str, str]]:
+    return {s: {p: r.status for p, r in runs.items()} for s, runs in results.items()}
 
 
 def _rmse_table(results) -> dict[str, dict[str, dict[str, float]]]:
@@ -140,7 +181,7 @@ def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | N
         "status": "complete" if all(s == "complete" for s in statuses) else "partial",
         "results": {},
         "improvement_percent": {},
-        "claim": claim(rm),
+        "claim": claim(rm, _statuses(results)),
         "paper": {"tables": {"ideal": "Table 4", "disturbed": "Table 5"}, "rmse": PAPER,
                   "improvement_percent": {
                       s: {a: improvement(PAPER[s]["pd"][a], PAPER[s]["fuzzy"][a]) for a in "xyz"}
@@ -192,7 +233,7 @@ def format_table(summary: dict) -> str:
                          + f"  {ptxt}")
         lines.append("")
     c = summary["claim"]
-    lines.append(f"claim ({c['criterion']}): {'HOLDS' if c['holds'] else 'DOES NOT HOLD'}")
+    lines.append(f"claim ({c['criterion']}): {claim_verdict(c)}")
     return "\n".join(lines)
 
 
@@ -257,7 +298,7 @@ def write_report(path: Path, summary: dict) -> None:
         "",
         _markdown_table(summary),
         "",
-        f"**Claim** ({c['criterion']}): **{'holds' if c['holds'] else 'does not hold'}**"
+        f"**Claim** ({c['criterion']}): **{claim_verdict(c).lower()}**"
         + "".join(f"; {s}: x {v['improvement_percent']['x']:.1f} %, y {v['improvement_percent']['y']:.1f} %,"
                   f" z {v['improvement_percent']['z']:.1f} %" for s, v in c["scenarios"].items())
         + ".",

@@ -4,7 +4,7 @@ import json
 import pytest
 
 from cosim import cli
-from cosim.compare import PAPER, claim, format_table, improvement
+from cosim.compare import PAPER, claim, claim_verdict, format_table, improvement
 
 
 @pytest.fixture(scope="module")
@@ -75,6 +75,58 @@ def test_improvement_and_claim_logic():
     weak_y = {"pd": ok["pd"], "fuzzy": {"x": 0.5, "y": 0.61, "z": 0.1}}
     assert not claim({"ideal": weak_y})["holds"]
     assert not claim({})["holds"]
+
+
+def test_claim_is_undetermined_when_a_run_did_not_complete():
+    """A partial (shorter window) or diverged run's RMSE must not decide the claim."""
+    ok = {"pd": {"x": 1.0, "y": 1.0, "z": 0.1}, "fuzzy": {"x": 0.5, "y": 0.5, "z": 0.1}}
+    rm = {"ideal": ok, "disturbed": ok}
+    done = {"ideal": {"fuzzy": "complete", "pd": "complete"},
+            "disturbed": {"fuzzy": "complete", "pd": "complete"}}
+    assert claim(rm, done)["holds"] is True
+    for bad in ("partial", "diverged"):
+        st = {**done, "disturbed": {"fuzzy": "complete", "pd": bad}}
+        c = claim(rm, st)
+        assert c["holds"] is None
+        assert c["scenarios"]["ideal"]["holds"] is True
+        assert c["scenarios"]["disturbed"]["holds"] is None
+        assert "pd/disturbed" in c["scenarios"]["disturbed"]["reason"]
+        assert claim_verdict(c) == "UNDETERMINED (run pd/disturbed did not complete)"
+    # a scenario that was decided and fails makes the claim fail, whatever the others
+    worse = {"pd": ok["pd"], "fuzzy": {"x": 0.9, "y": 0.5, "z": 0.1}}
+    st = {**done, "disturbed": {"fuzzy": "partial", "pd": "complete"}}
+    c = claim({"ideal": worse, "disturbed": ok}, st)
+    assert c["holds"] is False and claim_verdict(c) == "DOES NOT HOLD"
+
+
+def _fake_result(err, status="complete", rows=11):
+    """A SimulationResult whose tracking error is ``err`` on every axis and row."""
+    import numpy as np
+    from cosim.recorder import SimulationResult
+    names = ["time", "x", "y", "z", "x_ref", "y_ref", "z_ref"]
+    data = np.zeros((rows, len(names)))
+    data[:, 0] = np.linspace(0.0, 1.0, rows)
+    data[:, 4:] = err
+    return SimulationResult(names=names, data=data, status=status,
+                            error=None if status == "complete" else {"time": 0.5, "message": "x"})
+
+
+def test_summary_and_table_of_a_partial_run_say_undetermined(tmp_path):
+    from cosim import default_config
+    from cosim.compare import comparison_summary, write_report
+    cfg = default_config().replace(compare__presets=["fuzzy", "pd"])
+    results = {"ideal": {"fuzzy": _fake_result(0.1), "pd": _fake_result(1.0)},
+               "disturbed": {"fuzzy": _fake_result(0.1), "pd": _fake_result(1.0, "partial", 3)}}
+    s = comparison_summary(cfg, results, "Quadcopter.fmu")
+    assert s["claim"]["holds"] is None
+    assert s["claim"]["scenarios"]["ideal"]["holds"] is True
+    assert s["claim"]["reason"] == "run pd/disturbed did not complete"
+    assert format_table(s).splitlines()[-1].endswith(
+        ": UNDETERMINED (run pd/disturbed did not complete)")
+    write_report(tmp_path / "report.md", s)
+    assert "**undetermined (run pd/disturbed did not complete)**" in (tmp_path / "report.md").read_text()
+    results["disturbed"]["pd"] = _fake_result(1.0)
+    assert comparison_summary(cfg, results, "Quadcopter.fmu")["claim"]["holds"] is True
 
 
 def test_paper_improvements_match_its_text():

@@ -4,7 +4,8 @@
 
 Writes ``DIR/<preset>-<scenario>.csv`` (``.partial.csv`` if the run stopped
 early), ``DIR/summary.json`` and, unless ``--no-plots``, the trajectory and
-error figures. Exit status: 0 success, 2 bad input, 1 a failed run.
+error figures. Exit status: 0 success, 2 bad input, 1 a failed run (stopped
+early, or diverged: ``cosim.simulation.divergence``).
 """
 from __future__ import annotations
 
@@ -56,8 +57,13 @@ def resolve_fmu(path: str | None) -> Path:
 
 
 def report_partial(command: str, label: str, result) -> None:
+    """One line on stderr for a run that did not complete (stopped early or diverged)."""
     err = result.error or {}
     log = err.get("fmu_log") or []
+    if result.status == "diverged":
+        print(f"quadcosim {command}: {label} {err.get('message', 'diverged')} "
+              "(all rows kept in the .diverged.csv)", file=sys.stderr)
+        return
     print(f"quadcosim {command}: {label} stopped at t = {err.get('time', float('nan')):.6g} s: "
           f"{err.get('message', '?')}", file=sys.stderr)
     for line in log[-5:]:

@@ -178,7 +178,8 @@ def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | N
     statuses = [r.status for runs in results.values() for r in runs.values()]
     summary: dict[str, Any] = {
         "command": "compare",
-        "status": "complete" if all(s == "complete" for s in statuses) else "partial",
+        "status": ("complete" if all(s == "complete" for s in statuses)
+                   else "partial" if "partial" in statuses else "diverged"),
         "results": {},
         "improvement_percent": {},
         "claim": claim(rm, _statuses(results)),
@@ -223,7 +224,7 @@ def format_table(summary: dict) -> str:
             r = entry["rmse"]
             paper = PAPER.get(s, {}).get(p)
             ptxt = "".join(f" {paper[a]:8.4f}" for a in "xyz") if paper else ""
-            mark = "" if entry["status"] == "complete" else "  (partial)"
+            mark = "" if entry["status"] == "complete" else f"  ({entry['status']})"
             lines.append(f"{s:<10} {p:<15} {r['x']:8.4f} {r['y']:8.4f} {r['z']:8.4f}  {ptxt}{mark}")
         imp = summary["improvement_percent"].get(s)
         if imp:
@@ -245,7 +246,7 @@ def _markdown_table(summary: dict) -> str:
             r = entry["rmse"]
             paper = PAPER.get(s, {}).get(p)
             pt = " | ".join(f"{paper[a]:.4f}" for a in "xyz") if paper else " |  | "
-            st = "" if entry["status"] == "complete" else " (partial)"
+            st = "" if entry["status"] == "complete" else f" ({entry['status']})"
             rows.append(f"| {s} | `{p}`{st} | {r['x']:.4f} | {r['y']:.4f} | {r['z']:.4f} | {pt} |")
         imp = summary["improvement_percent"].get(s)
         if imp:
@@ -353,7 +354,11 @@ def write_report(path: Path, summary: dict) -> None:
     for key, name in figs.items():
         lines.append(f"### {titles.get(key, key.replace('_', ' '))}\n\n![{key}]({name})\n")
     if summary["status"] != "complete":
-        lines.insert(2, "**Partial: at least one run stopped early; see summary.json.**\n")
+        bad = [f"`{p}/{sc}` {e['status']}" + (f" ({e['error']['message']})" if e.get("error") else "")
+               for sc, runs in summary["results"].items() for p, e in runs.items()
+               if e["status"] != "complete"]
+        lines.insert(2, "**Not every run completed (stopped early or diverged; see summary.json): "
+                     + "; ".join(bad) + ".**\n")
     _atomic_write_text(path, "\n".join(lines) + "\n")
 
 

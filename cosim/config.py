@@ -12,7 +12,8 @@ The tables:
 
 ``[simulation]``  start_time, stop_time, step (communication step, s), seed,
                   controller_period (controller sample period as a multiple of
-                  the communication step).
+                  the communication step), max_position_error (m, the
+                  divergence bound of ``cosim.simulation.divergence``).
 ``[trajectory]``  kind = spiral | figure_eight | square | hover, and one
                   sub-table per kind with its parameters.
 ``[plant]``       FMU parameter overrides by FMU variable name.
@@ -90,6 +91,7 @@ DEFAULTS: dict[str, Any] = {
         "step": 1e-3,
         "seed": 0,
         "controller_period": 1,
+        "max_position_error": 10.0,
     },
     "trajectory": {
         "kind": "spiral",
@@ -162,6 +164,7 @@ TYPES: dict[str, str] = {
     "simulation.step": _NUMBER,
     "simulation.seed": _INT,
     "simulation.controller_period": _INT,
+    "simulation.max_position_error": _NUMBER,
     "trajectory.kind": _STR,
     "trajectory.spiral.radius": _NUMBER,
     "trajectory.spiral.period": _NUMBER,
@@ -330,6 +333,7 @@ def _validate(data: dict) -> None:
         raise ConfigError("simulation.controller_period", sim["controller_period"], "must be >= 1")
     if sim["seed"] < 0:
         raise ConfigError("simulation.seed", sim["seed"], "must be >= 0")
+    _positive(sim, "simulation", "max_position_error")
 
     tr = data["trajectory"]
     if tr["kind"] not in TRAJECTORY_KINDS:

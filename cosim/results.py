@@ -11,7 +11,9 @@ Data safety:
 * each file is itself written to a temporary name and renamed;
 * a run that stopped early (FMU error) still writes its rows, in CSV files
   named ``*.partial.csv``, and ``summary.json`` says ``"status": "partial"``
-  with the error's time and message.
+  with the error's time and message; a run that diverged
+  (``cosim.simulation.divergence``) keeps all its rows in ``*.diverged.csv``
+  with ``"status": "diverged"``.
 """
 from __future__ import annotations
 
@@ -132,7 +134,10 @@ def write_json(path: str | Path, data: dict[str, Any]) -> Path:
 
 
 def csv_name(result: SimulationResult, stem: str) -> str:
-    return f"{stem}.partial.csv" if not result.complete else f"{stem}.csv"
+    """``stem.csv``; ``stem.partial.csv`` (stopped early) or ``stem.diverged.csv``."""
+    if result.complete:
+        return f"{stem}.csv"
+    return f"{stem}.diverged.csv" if result.status == "diverged" else f"{stem}.partial.csv"
 
 
 def write_csv(path: str | Path, result: SimulationResult) -> Path:

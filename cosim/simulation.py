@@ -6,15 +6,21 @@
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Callable, Mapping
+
+import numpy as np
 
 from .config import Config, check_preset, check_scenario, config_from_dict, load_config
 from .diagram import Diagram, paper_diagram
 from .master import run_diagram
 from .recorder import SimulationResult
 
-__all__ = ["simulate", "as_config", "build_diagram"]
+__all__ = ["simulate", "as_config", "build_diagram", "divergence", "TILT_LIMIT"]
+
+#: |phi| or |theta| at or beyond this (90 degrees) counts as diverged.
+TILT_LIMIT = math.pi / 2
 
 
 def as_config(config: Config | str | Path | Mapping[str, Any] | None) -> Config:
@@ -35,6 +41,40 @@ def build_diagram(config: Config, preset: str, scenario: str, fmu_path: str | Pa
     return d
 
 
+def divergence(result: SimulationResult, max_position_error: float) -> dict[str, Any] | None:
+    """The divergence criterion, checked on the recorded rows after a run.
+
+    A run has diverged when the vehicle tilted past 90 degrees (``|phi|`` or
+    ``|theta|`` >= pi/2) or a position error ``|x_ref - x|``, ``|y_ref - y|``
+    or ``|z_ref - z|`` exceeded ``max_position_error`` (m,
+    ``[simulation] max_position_error``). Returns ``{"time", "message"}`` of
+    the first row where that happened (the earliest of the signals), or None.
+    Signals the result does not have are not checked.
+    """
+    if not len(result.data):
+        return None
+    hits = []
+    for name in ("phi", "theta"):
+        if name in result:
+            v = result[name]
+            k = np.flatnonzero(np.abs(v) >= TILT_LIMIT)
+            if k.size:
+                hits.append((int(k[0]), f"|{name}| = {abs(v[k[0]]):.4g} rad >= pi/2 "
+                                        "(the vehicle tilted past 90 degrees)"))
+    for a in ("x", "y", "z"):
+        if a in result and f"{a}_ref" in result:
+            e = result[f"{a}_ref"] - result[a]
+            k = np.flatnonzero(np.abs(e) > max_position_error)
+            if k.size:
+                hits.append((int(k[0]), f"|{a}_ref - {a}| = {abs(e[k[0]]):.4g} m > "
+                                        f"simulation.max_position_error = {max_position_error:g} m"))
+    if not hits:
+        return None
+    k, what = min(hits, key=lambda h: h[0])
+    t = float(result.time[k])
+    return {"time": t, "message": f"diverged at t = {t:.6g} s: {what}"}
+
+
 def simulate(config: Config | str | Path | Mapping[str, Any] | None = None, preset: str = "fuzzy",
              scenario: str = "ideal", *, fmu_path: str | Path | None = None,
              replace: Mapping[str, Any] | None = None, diagram: Diagram | None = None,
@@ -51,7 +91,12 @@ def simulate(config: Config | str | Path | Mapping[str, Any] | None = None, pres
     replace : block name -> a block with the same ports (your own controller)
     diagram : a ready diagram (then preset/scenario only label the result)
     progress : callback ``(k, n_steps)`` called every 1000 steps
-    raise_on_error : raise ``RuntimeError`` instead of returning a partial result
+    raise_on_error : raise ``RuntimeError`` instead of returning a partial
+        or diverged result
+
+    A complete run that meets the divergence criterion (:func:`divergence`)
+    gets ``status = "diverged"`` and ``error = {"time", "message"}`` (the
+    first exceedance); its rows are all kept.
     """
     cfg = as_config(config)
     check_preset(preset)
@@ -66,7 +111,14 @@ def simulate(config: Config | str | Path | Mapping[str, Any] | None = None, pres
         close = getattr(plant, "close", None)
         if diagram is None and close is not None:
             close()
+    if result.complete:
+        div = divergence(result, cfg["simulation"]["max_position_error"])
+        if div is not None:
+            result.status = "diverged"
+            result.error = div
     if raise_on_error and not result.complete:
+        if result.status == "diverged":
+            raise RuntimeError(f"{preset}/{scenario} {result.error['message']}")
         raise RuntimeError(f"{preset}/{scenario} stopped at t = {result.error['time']:.6g} s: "
                            f"{result.error['message']}")
     return result

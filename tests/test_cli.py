@@ -131,6 +131,25 @@ def test_fmu_error_mid_run_exit_1_and_partial_files(tmp_path, short_cfg, capsys,
     assert len(read_csv(out / "fuzzy-disturbed.partial.csv")["time"]) == 251
 
 
+def test_diverged_run_exit_1_with_message_and_files(tmp_path, capsys):
+    cfg = tmp_path / "strong.toml"
+    cfg.write_text("[simulation]\nstop_time = 5.0\n"
+                   "[disturbance]\namplitude = [1.5, 0.02, 0.02, 0.0005]\n")
+    out = tmp_path / "out"
+    status, stdout, err = run_cli(["run", "--preset", "pd", "--scenario", "disturbed",
+                                   "--config", str(cfg), "--out", str(out), "--no-plots"], capsys)
+    assert status == 1
+    assert "RMSE x =" in stdout
+    assert "quadcosim run: pd/disturbed diverged at t = " in err
+    assert len(err.strip().splitlines()) == 1
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "diverged"
+    entry = s["results"]["disturbed"]["pd"]
+    assert entry["status"] == "diverged" and entry["csv"] == "pd-disturbed.diverged.csv"
+    assert 3.0 < s["error"]["time"] < 4.5 and s["error"]["message"].startswith("diverged at t =")
+    assert len(read_csv(out / "pd-disturbed.diverged.csv")["time"]) == 5001
+
+
 def test_installed_entry_point_or_module_exit_status(tmp_path):
     """A real process: bad input gives exit status 2 and one line on stderr."""
     p = tmp_path / "bad.toml"

@@ -129,6 +129,24 @@ def test_summary_and_table_of_a_partial_run_say_undetermined(tmp_path):
     assert comparison_summary(cfg, results, "Quadcopter.fmu")["claim"]["holds"] is True
 
 
+def test_summary_and_report_show_a_diverged_run(tmp_path):
+    from cosim import default_config
+    from cosim.compare import comparison_summary, write_report
+    cfg = default_config().replace(compare__presets=["fuzzy", "pd"], compare__scenarios=["disturbed"])
+    pd_run = _fake_result(1.0, "diverged")
+    pd_run.error = {"time": 3.8, "message": "diverged at t = 3.8 s: |phi| = 1.6 rad >= pi/2"}
+    s = comparison_summary(cfg, {"disturbed": {"fuzzy": _fake_result(0.1), "pd": pd_run}}, "Q.fmu")
+    assert s["status"] == "diverged"
+    assert s["results"]["disturbed"]["pd"]["status"] == "diverged"
+    assert s["results"]["disturbed"]["pd"]["error"]["time"] == 3.8
+    assert s["claim"]["holds"] is None
+    assert "disturbed  pd" in format_table(s) and "(diverged)" in format_table(s)
+    write_report(tmp_path / "report.md", s)
+    text = (tmp_path / "report.md").read_text()
+    assert "| disturbed | `pd` (diverged) |" in text
+    assert "`pd/disturbed` diverged (diverged at t = 3.8 s: |phi| = 1.6 rad >= pi/2)" in text
+
+
 def test_paper_improvements_match_its_text():
     # "50.66 % ... 46.3 % ... 9.49 %" (Section 4.1)
     p = PAPER["ideal"]

@@ -44,6 +44,7 @@ BAD = [
     ({"simulation": {"seed": True}}, "simulation.seed", "must be an integer"),
     ({"simulation": {"controller_period": 0}}, "simulation.controller_period", ">= 1"),
     ({"simulation": {"step": 0.0007}}, "simulation.step", "whole number"),
+    ({"simulation": {"max_position_error": 0.0}}, "simulation.max_position_error", "must be > 0"),
     ({"trajectory": {"kind": "circle"}}, "trajectory.kind", "unknown trajectory"),
     ({"trajectory": {"spiral": {"period": -2}}}, "trajectory.spiral.period", "must be > 0"),
     ({"trajectory": {"hover": {"position": [1, 2]}}}, "trajectory.hover.position", "3 numbers"),

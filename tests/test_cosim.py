@@ -126,6 +126,51 @@ def test_paper_claim_holds_on_the_full_30s_spiral(fmu_path):
     assert c["holds"], c
 
 
+# The documented disturbance under which the pd baseline diverges (docs/cosim.md).
+STRONG = [1.5, 0.02, 0.02, 0.0005]
+
+
+def test_diverged_run_is_marked_diverged_with_the_first_exceedance(fmu_path):
+    cfg = default_config().replace(simulation__stop_time=5.0, disturbance__amplitude=STRONG)
+    r = simulate(cfg, "pd", "disturbed", fmu_path=fmu_path)
+    assert r.status == "diverged" and not r.complete
+    assert len(r.time) == 5001  # every row is kept
+    t = r.error["time"]
+    assert 3.0 < t < 4.5, r.error
+    k = int(round(t / cfg.step))
+    assert r.time[k] == t
+    before = slice(0, k)
+    tilt = max(np.max(np.abs(r["phi"][before])), np.max(np.abs(r["theta"][before])))
+    err = max(np.max(np.abs((r[f"{a}_ref"] - r[a])[before])) for a in "xyz")
+    assert tilt < math.pi / 2 and err <= 10.0  # nothing exceeded before the reported row
+    msg = r.error["message"]
+    assert msg.startswith(f"diverged at t = {t:.6g} s: |")
+    assert ("rad >= pi/2" in msg) or ("simulation.max_position_error = 10 m" in msg)
+    with pytest.raises(RuntimeError, match="pd/disturbed diverged at t ="):
+        simulate(cfg, "pd", "disturbed", fmu_path=fmu_path, raise_on_error=True)
+    # the fuzzy controller stays bounded under the same disturbance
+    assert simulate(cfg, "fuzzy", "disturbed", fmu_path=fmu_path).complete
+
+
+def test_divergence_criterion_on_recorded_rows():
+    from cosim.recorder import SimulationResult
+    from cosim.simulation import divergence
+    names = ["time", "x", "x_ref", "y", "y_ref", "z", "z_ref", "phi", "theta"]
+    data = np.zeros((5, len(names)))
+    data[:, 0] = [0.0, 0.1, 0.2, 0.3, 0.4]
+    r = SimulationResult(names=names, data=data)
+    assert divergence(r, 10.0) is None
+    data[3, names.index("theta")] = -math.pi / 2
+    data[4, names.index("y")] = 2.5
+    assert divergence(r, 10.0) == {
+        "time": 0.3, "message": "diverged at t = 0.3 s: |theta| = 1.571 rad >= pi/2 "
+                                "(the vehicle tilted past 90 degrees)"}
+    data[2, names.index("y")] = 2.5
+    d = divergence(r, 2.0)
+    assert d["time"] == 0.2 and "|y_ref - y| = 2.5 m > simulation.max_position_error = 2 m" in d["message"]
+    assert divergence(r, 2.5)["time"] == 0.3  # the bound itself is not an exceedance
+
+
 def nan_after(block, t_bad):
     step = block.step
 

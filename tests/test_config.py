@@ -63,6 +63,21 @@ BAD = [
     ({"compare": {"scenarios": ["windy"]}}, "compare.scenarios[0]", "unknown scenario"),
     ({"compare": {"presets": "fuzzy"}}, "compare.presets", "list of strings"),
     ({"simulation": 3}, "simulation", "must be a table"),
+    ({"simulation": {"step": math.nan}}, "simulation.step", "must be finite"),
+    ({"simulation": {"stop_time": math.inf}}, "simulation.stop_time", "must be finite"),
+    ({"simulation": {"start_time": -math.inf}}, "simulation.start_time", "must be finite"),
+    ({"simulation": {"max_position_error": math.nan}}, "simulation.max_position_error",
+     "must be finite"),
+    ({"plant": {"m": math.nan}}, "plant.m", "must be finite"),
+    ({"controller": {"thrust": {"K": math.inf}}}, "controller.thrust.K", "must be finite"),
+    ({"trajectory": {"spiral": {"center": [0.0, math.nan]}}}, "trajectory.spiral.center",
+     "finite numbers"),
+    ({"trajectory": {"square": {"waypoints": [[0, 0, math.inf]]}}},
+     "trajectory.square.waypoints", "points"),
+    ({"disturbance": {"amplitude": [1.0, math.inf, 0.0, 0.0]}}, "disturbance.amplitude",
+     "finite numbers"),
+    ({"disturbance": {"hold_time": math.nan}}, "disturbance.hold_time", "must be finite"),
+    ({"noise": {"std_rate": -math.inf}}, "noise.std_rate", "must be finite"),
 ]
 
 
@@ -74,6 +89,14 @@ def test_bad_values_name_key_and_value(data, key, problem):
     assert f"'{key}'" in msg and problem in msg
     assert info.value.key == key
     assert "got " in msg
+
+
+@pytest.mark.parametrize("literal", ["nan", "inf", "-inf", "+nan"])
+def test_toml_nan_and_inf_literals_are_refused(tmp_path, literal):
+    p = tmp_path / "c.toml"
+    p.write_text(f"[simulation]\nstep = {literal}\n")
+    with pytest.raises(ConfigError, match="'simulation.step': must be finite"):
+        load_config(p)
 
 
 def test_bad_toml_and_missing_file(tmp_path):

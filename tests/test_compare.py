@@ -42,7 +42,20 @@ def test_summary_schema(compared):
             assert set(rm) == {"x", "y", "z"} and all(v > 0 for v in rm.values())
             assert s["results"][scen][p]["csv"] == f"{p}-{scen}.csv"
         assert set(s["improvement_percent"][scen]) == {"x", "y", "z"}
-    assert s["paper"]["rmse"] == PAPER
+    # the paper's Tables 4 (ideal) and 5 (disturbed), typed in from the paper
+    assert s["paper"]["rmse"] == {
+        "ideal": {"pd": {"x": 0.7147, "y": 0.6936, "z": 0.0453},
+                  "fuzzy": {"x": 0.3527, "y": 0.3724, "z": 0.0410}},
+        "disturbed": {"pd": {"x": 0.6722, "y": 0.8239, "z": 0.0460},
+                      "fuzzy": {"x": 0.3557, "y": 0.3656, "z": 0.0410}}}
+    assert s["paper"]["improvement_percent"]["ideal"]["x"] == pytest.approx(50.65, abs=0.01)
+    # ratio_to_paper is ours / the paper's
+    r = s["results"]["ideal"]["pd"]["rmse"]["x"]
+    assert s["ratio_to_paper"]["ideal"]["pd"]["x"] == pytest.approx(r / 0.7147, rel=1e-12)
+    # the improvement is computed from our two runs
+    f = s["results"]["disturbed"]["fuzzy"]["rmse"]["y"]
+    b = s["results"]["disturbed"]["pd"]["rmse"]["y"]
+    assert s["improvement_percent"]["disturbed"]["y"] == pytest.approx(100 * (b - f) / b, rel=1e-12)
     assert s["config"]["compare"]["presets"] == ["fuzzy", "pd", "fixed_mid"]
     assert s["config"]["simulation"]["stop_time"] == 1.0
     assert "holds" in s["claim"]
@@ -51,7 +64,14 @@ def test_summary_schema(compared):
 def test_report_embeds_figures_and_table(compared):
     _, out = compared
     text = (out / "report.md").read_text()
-    assert "| ideal | `fuzzy` |" in text and "0.3527" in text
+    s = json.loads((out / "summary.json").read_text())
+    for scen in ("ideal", "disturbed"):
+        for p in ("fuzzy", "pd", "fixed_mid"):
+            rm = s["results"][scen][p]["rmse"]
+            row = (f"| {scen} | `{p}` | {rm['x']:.4f} | {rm['y']:.4f} | {rm['z']:.4f} |")
+            assert row in text, row
+    assert (f"| ideal | `fuzzy` | {s['results']['ideal']['fuzzy']['rmse']['x']:.4f} | "
+            in text) and "| 0.3527 | 0.3724 | 0.0410 |" in text
     for name in ("trajectory_3d_ideal.png", "disturbances.png", "error_x_disturbed.png"):
         assert f"]({name})" in text
     assert "How close to the paper" in text
@@ -159,5 +179,17 @@ def test_format_table_prints_paper_side_by_side(compared):
     _, out = compared
     s = json.loads((out / "summary.json").read_text())
     text = format_table(s)
-    assert "paper x" in text and "0.7147" in text and "improvement" in text
-    assert "claim" in text
+    lines = text.splitlines()
+    assert lines[0].split() == ["scenario", "preset", "x", "(m)", "y", "(m)", "z", "(m)",
+                                "paper", "x", "paper", "y", "paper", "z"]
+    rm = s["results"]["ideal"]["pd"]["rmse"]
+    # our computed values next to Table 4's
+    assert (f"ideal      pd              {rm['x']:8.4f} {rm['y']:8.4f} {rm['z']:8.4f}  "
+            "   0.7147   0.6936   0.0453") in lines
+    imp = s["improvement_percent"]["disturbed"]
+    assert (f"disturbed  improvement     {imp['x']:7.1f}% {imp['y']:7.1f}% {imp['z']:7.1f}%  "
+            "    47.1%    55.6%    10.9%") in lines
+    fm = s["results"]["ideal"]["fixed_mid"]["rmse"]
+    assert f"ideal      fixed_mid       {fm['x']:8.4f} {fm['y']:8.4f} {fm['z']:8.4f}  " in lines
+    assert lines[-1] == ("claim (x and y RMSE lowered by >= 40 % vs pd; z RMSE not worse by "
+                         f"more than 10 %): {'HOLDS' if s['claim']['holds'] else 'DOES NOT HOLD'}")

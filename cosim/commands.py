@@ -18,7 +18,7 @@ from .config import ConfigError, check_preset, check_scenario, load_config
 from .results import (OutputDir, OutputError, csv_name, default_out, run_summary, versions,
                       write_csv, write_json)
 
-__all__ = ["configure", "main", "fail", "add_common_arguments"]
+__all__ = ["configure", "main", "fail", "add_common_arguments", "resolve_fmu", "FMUBuildFailed"]
 
 
 def fail(command: str, message: str, status: int) -> int:
@@ -46,14 +46,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
 
 
+class FMUBuildFailed(RuntimeError):
+    """``fmu.build_fmu()`` failed (no compiler, a compile error); one line."""
+
+
 def resolve_fmu(path: str | None) -> Path:
+    """``--fmu FILE``, or the FMU built if needed (``FMUBuildFailed`` if it cannot be)."""
     if path is not None:
         p = Path(path)
         if not p.is_file():
             raise ConfigError("--fmu", path, "file not found")
         return p
-    from fmu import build_fmu
-    return build_fmu()
+    from fmu import BuildError, build_fmu
+    try:
+        return build_fmu()
+    except BuildError as exc:
+        raise FMUBuildFailed(f"cannot build the FMU: {' '.join(str(exc).split())}") from None
 
 
 def report_partial(command: str, label: str, result) -> None:
@@ -75,13 +83,15 @@ def main(args: argparse.Namespace) -> int:
     from .simulation import simulate
 
     try:
-        cfg = load_config(args.config)
+        cfg = load_config(args.config, "--config")
         check_preset(args.preset, "--preset")
         check_scenario(args.scenario, "--scenario")
         out = OutputDir(args.out or default_out("run"), force=args.force)
         fmu_path = resolve_fmu(args.fmu)
     except (ConfigError, OutputError) as exc:
         return fail("run", str(exc), 2)
+    except FMUBuildFailed as exc:
+        return fail("run", str(exc), 1)
 
     label = f"{args.preset}/{args.scenario}"
     result = simulate(cfg, args.preset, args.scenario, fmu_path=fmu_path,

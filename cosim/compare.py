@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from .commands import add_common_arguments, fail, report_partial, resolve_fmu
+from .commands import FMUBuildFailed, add_common_arguments, fail, report_partial, resolve_fmu
 from .config import Config, ConfigError, load_config
 from .results import (OutputDir, OutputError, csv_name, default_out, run_summary, versions,
                       write_csv, write_json)
@@ -364,13 +364,15 @@ def write_report(path: Path, summary: dict) -> None:
 
 def main(args: argparse.Namespace) -> int:
     try:
-        cfg = load_config(args.config)
+        cfg = load_config(args.config, "--config")
         if args.jobs is not None and args.jobs < 1:
             raise ConfigError("--jobs", args.jobs, "must be >= 1")
         out = OutputDir(args.out or default_out("compare"), force=args.force)
         fmu_path = resolve_fmu(args.fmu)
     except (ConfigError, OutputError) as exc:
         return fail("compare", str(exc), 2)
+    except FMUBuildFailed as exc:
+        return fail("compare", str(exc), 1)
 
     tty = sys.stderr.isatty()
     log = (lambda msg: print(msg, file=sys.stderr, flush=True)) if tty else None

@@ -75,6 +75,13 @@ THRUST_GAINS = ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max",
 DERIVATIVE_FILTER = ("omega_f",)
 TRAJECTORY_KINDS = ("spiral", "figure_eight", "square", "hover")
 
+#: Most communication steps of a run: the recorder preallocates n_steps + 1
+#: rows of about 70 float64 signals (1e7 rows: about 5.6 GB).
+MAX_STEPS = 10_000_000
+#: Most held samples of the disturbance and measurement-noise tables, which
+#: are precomputed for the whole run: (duration + 1 s) / hold_time.
+MAX_HELD_SAMPLES = 10_000_000
+
 _NUMBER = "number"
 _INT = "integer"
 _BOOL = "boolean"
@@ -317,6 +324,24 @@ def _positive(d: dict, key: str, name: str, strict: bool = True) -> None:
         raise ConfigError(f"{key}.{name}", v, "must be > 0" if strict else "must be >= 0")
 
 
+def disturbance_duration(sim: dict, dist: dict) -> float:
+    """Seconds from ``disturbance.start_time`` covered by its noise table."""
+    return max(sim["stop_time"] - dist["start_time"], 0.0) + 1.0
+
+
+def noise_duration(sim: dict) -> float:
+    """Seconds from ``simulation.start_time`` covered by the measurement-noise table."""
+    return sim["stop_time"] - sim["start_time"] + 1.0
+
+
+def _held_samples(table: str, duration: float, hold_time: float) -> None:
+    n = duration / hold_time
+    if n > MAX_HELD_SAMPLES:
+        raise ConfigError(f"{table}.hold_time", hold_time,
+                          f"gives {n:.3g} held samples over {duration:.6g} s; at most "
+                          f"{MAX_HELD_SAMPLES:.0e} (make {table}.hold_time larger)")
+
+
 def _validate(data: dict) -> None:
     sim = data["simulation"]
     _positive(sim, "simulation", "step")
@@ -326,6 +351,11 @@ def _validate(data: dict) -> None:
     n = (sim["stop_time"] - sim["start_time"]) / sim["step"]
     if n < 1:
         raise ConfigError("simulation.step", sim["step"], "must not exceed stop_time - start_time")
+    if n > MAX_STEPS:
+        raise ConfigError("simulation.stop_time", sim["stop_time"],
+                          f"gives {n:.3g} communication steps of simulation.step = {sim['step']!r} "
+                          f"from simulation.start_time = {sim['start_time']!r}; at most "
+                          f"{MAX_STEPS:.0e} (the recorder keeps every row in memory)")
     if abs(n - round(n)) > 1e-6 * max(1.0, n):
         raise ConfigError("simulation.step", sim["step"],
                           "must divide stop_time - start_time into a whole number of steps")
@@ -376,11 +406,15 @@ def _validate(data: dict) -> None:
                           "must be a non-empty list of positive frequencies (Hz)")
     _positive(dist, "disturbance", "noise_fraction", strict=False)
     _positive(dist, "disturbance", "hold_time")
+    # No disturbance before disturbance.start_time; at or after stop_time the
+    # run has none. The held-noise table covers start_time .. stop_time + 1 s.
+    _held_samples("disturbance", disturbance_duration(sim, dist), dist["hold_time"])
 
     noise = data["noise"]
     for name in ("std_position", "std_angle", "std_velocity", "std_rate"):
         _positive(noise, "noise", name, strict=False)
     _positive(noise, "noise", "hold_time")
+    _held_samples("noise", noise_duration(sim), noise["hold_time"])
 
     cmp_ = data["compare"]
     if not cmp_["presets"]:
@@ -475,14 +509,27 @@ def config_from_dict(data: dict[str, Any], source: str | None = None) -> Config:
 
 
 def _validate_controllers(cfg: "Config") -> None:
-    """Build the (cheap, fixed-gain) controller blocks once so that a gain or
-    model value the blocks refuse is reported on load, naming its key."""
+    """Build the controller blocks of every preset once, so that a gain, model
+    or rule-base value the blocks refuse is reported on load, naming its key.
+
+    Every preset can be run (``quadcosim run --preset``), so all are built.
+    The fuzzy gain scheduler (its lookup table takes about 1.5 s to build) is
+    built only for a user ``[fuzzy]`` table: the built-in Tables 1 and 2
+    always build, so with them the fuzzy presets' other blocks are checked
+    with fixed gains in place of the scheduler.
+    """
     try:
         from .diagram import controller_blocks
-        import controllers.presets  # noqa: F401
+        from controllers.presets import PRESETS
     except ImportError:  # pragma: no cover - controllers not there
         return
-    controller_blocks(cfg, "pd")
+    scheduler_built = False
+    for name, preset in PRESETS.items():
+        if preset.gains == "fuzzy" and (scheduler_built or not cfg["fuzzy"]):
+            controller_blocks(cfg, name, gains="fixed")
+        else:
+            controller_blocks(cfg, name)
+            scheduler_built = scheduler_built or preset.gains == "fuzzy"
 
 
 def default_config() -> Config:
@@ -490,8 +537,13 @@ def default_config() -> Config:
     return config_from_dict({})
 
 
-def load_config(path: str | Path | None) -> Config:
-    """Load and validate a TOML configuration file (None: the defaults)."""
+def load_config(path: str | Path | None, key: str = "config") -> Config:
+    """Load and validate a TOML configuration file (None: the defaults).
+
+    ``key`` names the file in a :class:`ConfigError` about the file itself
+    (missing, unreadable, not TOML): ``config`` from Python, ``--config``
+    from the command line.
+    """
     if path is None:
         return default_config()
     path = Path(path)
@@ -499,9 +551,9 @@ def load_config(path: str | Path | None) -> Config:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
     except FileNotFoundError:
-        raise ConfigError("--config", str(path), "file not found") from None
+        raise ConfigError(key, str(path), "file not found") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("--config", str(path), f"not valid TOML: {exc}") from None
+        raise ConfigError(key, str(path), f"not valid TOML: {exc}") from None
     except OSError as exc:
-        raise ConfigError("--config", str(path), f"cannot be read: {exc.strerror}") from None
+        raise ConfigError(key, str(path), f"cannot be read: {exc.strerror}") from None
     return config_from_dict(data, source=str(path))

@@ -14,6 +14,7 @@ Replace a block without touching the master::
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -139,20 +140,23 @@ def _disturbance_block(cfg, scenario: str):
     from .disturbances import Disturbance, NoDisturbance
     if scenario == "ideal":
         return NoDisturbance()
+    from .config import disturbance_duration
     d = dict(cfg["disturbance"])
     seed = d.pop("seed")
+    # 0 before d["start_time"] (none in the run when that is at or after stop_time)
     return Disturbance(seed=cfg.seed if seed < 0 else seed,
-                       duration=cfg.stop_time - d["start_time"] + 1.0, **d)
+                       duration=disturbance_duration(cfg["simulation"], d), **d)
 
 
 def _noise_block(cfg):
+    from .config import noise_duration
     from .noise import MeasurementNoise
     n = dict(cfg["noise"])
     seed = n.pop("seed")
     # A seed of its own so that noise and disturbance are independent draws.
     return MeasurementNoise(seed=(cfg.seed + 1000003) if seed < 0 else seed,
                             start_time=cfg.start_time,
-                            duration=cfg.stop_time - cfg.start_time + 1.0, **n)
+                            duration=noise_duration(cfg["simulation"]), **n)
 
 
 def controller_parameters(cfg):
@@ -165,14 +169,32 @@ def controller_parameters(cfg):
     return QuadcopterParameters(**fields)
 
 
-def controller_blocks(cfg, preset: str) -> dict[str, Any]:
-    """The seven controller blocks of a preset, built by the controllers package."""
+def _fuzzy_key(cfg, msg: str) -> tuple[str, Any]:
+    """The ``fuzzy.*`` key (and its value) a rule-base error is about."""
+    fz = cfg["fuzzy"]
+    if "must share input ranges" in msg:  # the user changed one of the two input ranges
+        for rb in ("kp", "kd"):
+            for k in ("error_range", "error_rate_range"):
+                if isinstance(fz.get(rb), dict) and k in fz[rb]:
+                    return f"fuzzy.{rb}.{k}", fz[rb][k]
+    m = re.search(r"\bfuzzy\.(kp|kd)\b", msg)
+    if m and isinstance(fz.get(m.group(1)), dict):
+        return f"fuzzy.{m.group(1)}", "<table>"
+    return "fuzzy", "<table>"
+
+
+def controller_blocks(cfg, preset: str, **extra: Any) -> dict[str, Any]:
+    """The seven controller blocks of a preset, built by the controllers package.
+
+    ``extra``: further overrides of ``build_controller_blocks`` (e.g.
+    ``gains="fixed"``, used by the configuration's validation).
+    """
     from controllers.presets import build_controller_blocks
     from .config import ConfigError
 
     ctl = cfg["controller"]
     dt = cfg.step * cfg["simulation"]["controller_period"]
-    overrides: dict[str, Any] = {"signs": ctl["signs"]}
+    overrides: dict[str, Any] = {"signs": ctl["signs"], **extra}
     where = {"signs": "controller.signs"}
     if ctl["max_tilt"]:
         overrides["max_tilt"] = ctl["max_tilt"]
@@ -188,6 +210,9 @@ def controller_blocks(cfg, preset: str) -> dict[str, Any]:
         return build_controller_blocks(preset, dt, params, cfg["fuzzy"] or None, **overrides)
     except (ValueError, TypeError) as exc:
         msg = str(exc)
+        if cfg["fuzzy"] and ("fuzzy." in msg or "rule base" in msg):
+            key, value = _fuzzy_key(cfg, msg)
+            raise ConfigError(key, value, f"rejected by the fuzzy gain scheduler: {msg}") from None
         for name, key in where.items():
             if msg.startswith(name + " ") or f" {name} " in msg:
                 raise ConfigError(key, overrides[name], f"rejected by the controller blocks: {msg}") from None

@@ -806,10 +806,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from fmu import BuildError
+
     from .config import ConfigError, load_config
     from .results import OutputDir, OutputError, default_out
     try:
-        cfg = load_config(args.config)
+        cfg = load_config(args.config, "--config")
         if args.grid < 2:
             raise ConfigError("--grid", args.grid, "must be >= 2")
     except ConfigError as exc:
@@ -829,6 +831,10 @@ def main(args: argparse.Namespace) -> int:
             t = args.time if args.time is not None else math.inf
             point, refs = operating_point_from_run(args.run, t, params)
         report = analyse(cfg, point=point, refs=refs, grid_n=args.grid)
+    except BuildError as exc:
+        print(f"quadcosim linearize: error: cannot build the FMU: {' '.join(str(exc).split())}",
+              file=sys.stderr)
+        return 1
     except (ConfigError, ValueError, OSError) as exc:
         print(f"quadcosim linearize: {exc}", file=sys.stderr)
         return 2

@@ -150,6 +150,35 @@ def test_diverged_run_exit_1_with_message_and_files(tmp_path, capsys):
     assert len(read_csv(out / "pd-disturbed.diverged.csv")["time"]) == 5001
 
 
+@pytest.mark.parametrize("command", ["run", "compare", "linearize"])
+def test_fmu_build_error_one_line_exit_1(tmp_path, capsys, monkeypatch, command):
+    import fmu
+
+    def broken(*a, **kw):
+        raise fmu.BuildError("compiling the FMU failed:\ngcc -o x\nmodel.c:1: error: boom")
+
+    monkeypatch.setattr(fmu, "build_fmu", broken)
+    argv = [command, "--out", str(tmp_path / "o")]
+    if command == "run":
+        argv += ["--preset", "fuzzy", "--scenario", "ideal"]
+    status, _, err = run_cli(argv, capsys)
+    assert status == 1
+    assert err.strip() == (f"quadcosim {command}: error: cannot build the FMU: compiling the FMU "
+                           "failed: gcc -o x model.c:1: error: boom")
+    assert not (tmp_path / "o").exists()
+
+
+def test_missing_compiler_in_a_real_process_exit_1(tmp_path, short_cfg):
+    env = dict(os.environ, PYTHONPATH=str(ROOT), CC="nonexistcc")
+    proc = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "--preset", "pd",
+                           "--scenario", "ideal", "--config", str(short_cfg)],
+                          capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [
+        "quadcosim run: error: cannot build the FMU: the C compiler CC='nonexistcc' was not found"]
+    assert "Traceback" not in proc.stderr
+
+
 def test_installed_entry_point_or_module_exit_status(tmp_path):
     """A real process: bad input gives exit status 2 and one line on stderr."""
     p = tmp_path / "bad.toml"

@@ -78,6 +78,12 @@ BAD = [
      "finite numbers"),
     ({"disturbance": {"hold_time": math.nan}}, "disturbance.hold_time", "must be finite"),
     ({"noise": {"std_rate": -math.inf}}, "noise.std_rate", "must be finite"),
+    # values that used to pass and then crash or try to allocate TiBs
+    ({"disturbance": {"hold_time": 1e-300}}, "disturbance.hold_time", "held samples"),
+    ({"noise": {"hold_time": 1e-9}}, "noise.hold_time", "at most 1e+07"),
+    ({"simulation": {"stop_time": 1e7}}, "simulation.stop_time", "communication steps"),
+    ({"simulation": {"stop_time": 1e308, "start_time": -1e308}}, "simulation.stop_time",
+     "at most 1e+07"),
 ]
 
 
@@ -99,9 +105,69 @@ def test_toml_nan_and_inf_literals_are_refused(tmp_path, literal):
         load_config(p)
 
 
+def test_size_limits_are_inclusive():
+    from cosim.config import MAX_HELD_SAMPLES, MAX_STEPS
+    assert config_from_dict({"simulation": {"stop_time": MAX_STEPS * 1e-3}}).n_steps == MAX_STEPS
+    with pytest.raises(ConfigError, match="simulation.step = 0.001"):
+        config_from_dict({"simulation": {"stop_time": MAX_STEPS * 1e-3 + 1e-3}})
+    # (stop_time - start_time + 1 s) / hold_time held samples
+    config_from_dict({"noise": {"hold_time": 31.0 / MAX_HELD_SAMPLES}})
+    with pytest.raises(ConfigError, match="'noise.hold_time'"):
+        config_from_dict({"noise": {"hold_time": 31.0 / MAX_HELD_SAMPLES / 1.01}})
+
+
+def test_disturbance_may_start_at_or_after_the_stop_time():
+    """No disturbance before disturbance.start_time: a start at or after the
+    stop time is a run without disturbance (validated, not a crash)."""
+    c = config_from_dict({"simulation": {"stop_time": 1.0}, "disturbance": {"start_time": 100.0}})
+    assert c["disturbance"]["start_time"] == 100.0
+    config_from_dict({"simulation": {"stop_time": 1.0}, "disturbance": {"start_time": 1.0}})
+
+
+def test_fuzzy_values_refused_by_the_scheduler_name_the_fuzzy_key():
+    """The fuzzy presets' blocks are built on load, whatever compare.presets says."""
+    for presets in (["fuzzy", "pd"], ["pd"]):
+        with pytest.raises(ConfigError) as info:
+            config_from_dict({"fuzzy": {"kp": {"error_range": [-2, 2]}},
+                              "compare": {"presets": presets}})
+        assert info.value.key == "fuzzy.kp.error_range", str(info.value)
+        assert info.value.value == [-2, 2]
+        assert "share input ranges" in str(info.value)
+    with pytest.raises(ConfigError) as info:
+        config_from_dict({"fuzzy": {"kd": {"error_rate_range": [-5, 5]}}})
+    assert info.value.key == "fuzzy.kd.error_rate_range"
+    # both changed alike: valid
+    same = {"error_range": [-2.0, 2.0]}
+    c = config_from_dict({"fuzzy": {"kp": dict(same), "kd": dict(same)}})
+    from cosim.diagram import controller_blocks
+    assert controller_blocks(c, "fuzzy")["scheduler_x"].evaluator.e_hi == 2.0
+
+
+def test_every_preset_is_checked_on_load(monkeypatch):
+    import controllers.presets as presets
+    from cosim import config
+    built = []
+    orig = presets.build_controller_blocks
+
+    def spy(preset, *a, **kw):
+        built.append((preset, kw.get("gains")))
+        return orig(preset, *a, **kw)
+
+    monkeypatch.setattr(presets, "build_controller_blocks", spy)
+    config.default_config()
+    assert {p for p, _ in built} == set(presets.PRESETS)
+    # the built-in rule bases are not tabulated on load (they always build)
+    assert all(g == "fixed" for p, g in built if presets.PRESETS[p].gains == "fuzzy")
+
+
 def test_bad_toml_and_missing_file(tmp_path):
-    with pytest.raises(ConfigError, match="not found"):
+    with pytest.raises(ConfigError, match="not found") as info:
         load_config(tmp_path / "nope.toml")
+    # from Python the file is the 'config' argument (the CLI names it --config)
+    assert info.value.key == "config" and "'config'" in str(info.value)
+    with pytest.raises(ConfigError) as info:
+        load_config(tmp_path / "nope.toml", "--config")
+    assert info.value.key == "--config"
     p = tmp_path / "bad.toml"
     p.write_text("[simulation\nstep = 1")
     with pytest.raises(ConfigError, match="not valid TOML"):

@@ -273,6 +273,17 @@ def test_divergence_criterion_on_recorded_rows():
     assert divergence(r, 2.5)["time"] == 0.3  # the bound itself is not an exceedance
 
 
+def test_disturbance_start_time_zero_before_and_none_after_the_stop_time(fmu_path):
+    cfg = default_config().replace(simulation__stop_time=1.0, disturbance__start_time=0.5)
+    r = simulate(cfg, "fuzzy", "disturbed", fmu_path=fmu_path)
+    assert r.complete
+    assert np.all(r["dU1"][r.time < 0.5] == 0.0) and np.all(r["dU1"][r.time >= 0.5] != 0.0)
+    r = simulate(cfg.replace(disturbance__start_time=100.0), "fuzzy", "disturbed",
+                 fmu_path=fmu_path)
+    assert r.complete and len(r.time) == 1001
+    assert all(np.all(r[f"dU{i}"] == 0.0) for i in range(1, 5))
+
+
 def nan_after(block, t_bad):
     step = block.step
 

@@ -7,7 +7,11 @@ Data safety:
   folder, never a half-written ``DIR``);
 * an existing non-empty ``DIR`` is never overwritten silently: it is refused
   with a clear message (exit status 2) unless ``--force`` is given, in which
-  case the old folder is removed only after the new one is complete;
+  case the old folder is removed only after the new one is complete, and
+  only if it is a quadcosim output (a ``summary.json``, ``linearization.json``
+  or ``surfaces.json`` at its top); any other folder is refused even with
+  ``--force``;
+* ``--out .`` and ``--out ..`` name the folder they resolve to;
 * each file is itself written to a temporary name and renamed;
 * a run that stopped early (FMU error) still writes its rows, in CSV files
   named ``*.partial.csv``, and ``summary.json`` says ``"status": "partial"``
@@ -30,7 +34,8 @@ import numpy as np
 
 from .recorder import SimulationResult, unit_of
 
-__all__ = ["OutputError", "OutputDir", "write_csv", "write_json", "read_csv", "default_out"]
+__all__ = ["OutputError", "OutputDir", "write_csv", "write_json", "read_csv", "default_out",
+           "OUTPUT_MARKERS", "looks_like_output"]
 
 
 class OutputError(ValueError):
@@ -49,6 +54,17 @@ def default_out(command: str) -> Path:
     return path
 
 
+#: A folder with one of these files at its top was written by quadcosim
+#: (run/compare, linearize, fuzzy-surfaces): only such a folder is replaced
+#: by ``--force``.
+OUTPUT_MARKERS = ("summary.json", "linearization.json", "surfaces.json")
+
+
+def looks_like_output(path: Path) -> bool:
+    """Does ``path`` have a quadcosim output's marker file at its top?"""
+    return any((path / name).is_file() for name in OUTPUT_MARKERS)
+
+
 class OutputDir:
     """A folder written under a temporary name and renamed when complete.
 
@@ -61,15 +77,26 @@ class OutputDir:
     """
 
     def __init__(self, path: str | Path, force: bool = False):
-        self.path = Path(path)
+        path = Path(path).expanduser()
+        if path.name in ("", ".", ".."):  # "." or "..": name the folder itself
+            path = path.resolve()
+        if not path.name:
+            raise OutputError(f"output folder {path} is a file system root; choose another --out")
+        self.path = path
         self.force = force
         if self.path.exists():
             if not self.path.is_dir():
                 raise OutputError(f"output path {self.path} exists and is not a folder")
-            if any(self.path.iterdir()) and not force:
-                raise OutputError(
-                    f"output folder {self.path} already exists and is not empty; "
-                    "choose another --out or pass --force to replace it")
+            if any(self.path.iterdir()):
+                if not force:
+                    raise OutputError(
+                        f"output folder {self.path} already exists and is not empty; "
+                        "choose another --out or pass --force to replace it")
+                if not looks_like_output(self.path):
+                    raise OutputError(
+                        f"output folder {self.path} is not empty and is not a quadcosim output "
+                        f"(no {', '.join(OUTPUT_MARKERS)} at its top); --force replaces only "
+                        "quadcosim outputs: choose another --out")
         self.tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
         self.committed = False
 
@@ -83,6 +110,14 @@ class OutputDir:
         if self.committed:
             return self.path
         old = None
+        if self.path.is_dir() and not any(self.path.iterdir()):
+            # an existing empty folder (``--out .``: maybe a shell's current
+            # folder) is kept and filled, not replaced
+            for entry in self.tmp.iterdir():
+                os.replace(entry, self.path / entry.name)
+            self.tmp.rmdir()
+            self.committed = True
+            return self.path
         if self.path.exists():
             old = self.path.with_name(f"{self.path.name}.old-{os.getpid()}")
             os.replace(self.path, old)

@@ -60,9 +60,73 @@ def test_existing_output_folder_is_not_overwritten(tmp_path, short_cfg, capsys):
     assert status == 2
     assert "already exists" in err and "--force" in err
     assert (out / "precious.txt").read_text() == "keep me"
+    # --force replaces only a quadcosim output: this folder is not one
+    status, _, err = run_cli(argv + ["--force"], capsys)
+    assert status == 2
+    assert "is not a quadcosim output" in err and "summary.json" in err
+    assert (out / "precious.txt").read_text() == "keep me"
+    assert not list(tmp_path.glob("out.tmp-*"))
+    # a previous run's folder is replaced with --force
+    (out / "precious.txt").unlink()
+    status, _, err = run_cli(argv, capsys)
+    assert status == 0, err
+    (out / "old.txt").write_text("from before")
     status, _, err = run_cli(argv + ["--force"], capsys)
     assert status == 0, err
-    assert not (out / "precious.txt").exists() and (out / "pd-ideal.csv").exists()
+    assert not (out / "old.txt").exists() and (out / "pd-ideal.csv").exists()
+
+
+@pytest.mark.parametrize("marker", ["summary.json", "linearization.json", "surfaces.json"])
+def test_force_replaces_a_folder_with_a_quadcosim_marker(tmp_path, marker):
+    from cosim.results import OutputDir, OutputError
+    final = tmp_path / "r"
+    final.mkdir()
+    (final / "notes.txt").write_text("x")
+    with pytest.raises(OutputError, match="not a quadcosim output"):
+        OutputDir(final, force=True)
+    (final / "sub").mkdir()
+    (final / "sub" / marker).write_text("{}")  # only at the top counts
+    with pytest.raises(OutputError, match="not a quadcosim output"):
+        OutputDir(final, force=True)
+    (final / marker).write_text("{}")
+    with OutputDir(final, force=True) as out:
+        (out.tmp / "new.txt").write_text("1")
+    assert sorted(p.name for p in final.iterdir()) == ["new.txt"]
+
+
+def test_force_never_replaces_the_home_folder(tmp_path, monkeypatch):
+    from cosim.results import OutputDir, OutputError
+    home = tmp_path / "home"
+    home.mkdir()
+    (home / ".bashrc").write_text("keep")
+    monkeypatch.setenv("HOME", str(home))
+    with pytest.raises(OutputError, match="not a quadcosim output"):
+        OutputDir("~", force=True)
+    assert (home / ".bashrc").exists()
+
+
+def test_out_dot_and_dotdot_name_the_resolved_folder(tmp_path, short_cfg, capsys, monkeypatch):
+    from cosim.results import OutputDir, OutputError
+    work = tmp_path / "a" / "work"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    d = OutputDir(".")
+    assert d.path == work and d.tmp.parent == work.parent and d.tmp.name.startswith("work.tmp-")
+    with pytest.raises(OutputError, match="already exists") as info:
+        OutputDir("..")  # "a" holds "work"
+    assert str(tmp_path / "a") in str(info.value)
+    with pytest.raises(OutputError, match="not a quadcosim output"):
+        OutputDir("..", force=True)
+    # the CLI: --out . into the (empty) current folder
+    status, stdout, err = run_cli(["run", "--preset", "pd", "--scenario", "ideal", "--config",
+                                   str(short_cfg), "--out", ".", "--no-plots"], capsys)
+    assert status == 0, err
+    assert (work / "pd-ideal.csv").exists() and (work / "summary.json").exists()
+    assert f"results in {work}" in stdout
+    assert os.path.samefile(os.getcwd(), work)  # the current folder itself was filled, not replaced
+    status, _, err = run_cli(["run", "--preset", "pd", "--scenario", "ideal", "--config",
+                              str(short_cfg), "--out", "..", "--no-plots"], capsys)
+    assert status == 2 and "already exists" in err and "Traceback" not in err
 
 
 BAD_CONFIGS = [
@@ -202,6 +266,7 @@ def test_output_dir_commit_and_crash(tmp_path):
     assert (final / "a.txt").exists() and not out.tmp.exists()
     with pytest.raises(OutputError, match="already exists"):
         OutputDir(final)
+    (final / "summary.json").write_text("{}")  # a quadcosim output: --force may replace it
     # a crash leaves the old folder alone and the new data in the temporary one
     with pytest.raises(KeyboardInterrupt):
         with OutputDir(final, force=True) as out2:

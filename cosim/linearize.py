@@ -76,7 +76,21 @@ def operating_point_from_run(path: str | Path, time: float, parameters: dict):
     data = read_csv(path)
     if "time" not in data:
         raise ValueError(f"{path}: no 'time' column")
-    k = len(data["time"]) - 1 if not math.isfinite(time) else int(np.argmin(np.abs(data["time"] - time)))
+    t = data["time"]
+    if not len(t):
+        raise ValueError(f"{path}: no rows")
+    if math.isfinite(time):
+        # more than one communication step outside the run: an error, not the nearest end
+        h = float(np.max(np.diff(t))) if len(t) > 1 else 0.0
+        if time < t[0] - h * (1 + 1e-9) or time > t[-1] + h * (1 + 1e-9):
+            from .config import ConfigError
+            raise ConfigError("--time", time, f"outside the run {Path(path).name}, which covers "
+                                              f"t = {t[0]:.6g} .. {t[-1]:.6g} s")
+        k = int(np.argmin(np.abs(t - time)))
+    elif time > 0:  # inf: the last row
+        k = len(t) - 1
+    else:
+        raise ValueError(f"--time must be finite, got {time!r}")
     missing = [s for s in STATES if s not in data]
     if missing:
         raise ValueError(f"{path}: columns missing: {missing}")

@@ -309,6 +309,30 @@ def test_operating_point_from_a_recorded_run(tmp_path, me_plant, default_blocks)
     assert _cli(["--run", str(bad), "--out", str(tmp_path / "o")]) == 2
 
 
+def test_time_outside_the_recorded_run_is_refused(tmp_path, capsys):
+    from cosim.config import ConfigError
+    from cosim.results import write_csv
+    from cosim.simulation import simulate
+    cfg = config_from_dict({"simulation": {"stop_time": 0.2, "step": 1e-3}})
+    path = write_csv(tmp_path / "run.csv", simulate(cfg, preset="pd", scenario="ideal"))
+    from cosim.diagram import controller_parameters
+    params = dataclasses.asdict(controller_parameters(cfg))
+    for t in (99.0, -1.0, 0.2 + 1.5e-3):
+        with pytest.raises(ConfigError) as info:
+            operating_point_from_run(path, t, params)
+        assert info.value.key == "--time"
+        assert "covers t = 0 .. 0.2 s" in str(info.value)
+    # within one step of the ends: the nearest row
+    assert "t = 0.2 s" in operating_point_from_run(path, 0.2 + 0.5e-3, params)[0].label
+    assert "t = 0 s" in operating_point_from_run(path, -0.5e-3, params)[0].label
+    assert "t = 0.2 s" in operating_point_from_run(path, math.inf, params)[0].label
+    capsys.readouterr()
+    assert _cli(["--run", str(path), "--time", "99", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "'--time'" in err and "0 .. 0.2 s" in err and "99" in err
+    assert not (tmp_path / "o").exists()
+
+
 # ---------------------------------------------------------------- CLI, config, JSON
 
 def _cli(argv):

@@ -197,6 +197,28 @@ def test_example_configurations_load():
     assert paper.to_dict() == default_config().to_dict()
 
 
+def test_paper_toml_writes_every_default_out():
+    """configs/paper.toml has every table and key of the defaults, with the
+    default value, and nothing else (compared key by key, not after merging)."""
+    import tomllib
+    from pathlib import Path
+    from cosim.config import DEFAULTS
+    path = Path(__file__).resolve().parents[1] / "configs" / "paper.toml"
+    written = tomllib.loads(path.read_text())
+
+    def walk(default, given, where):
+        assert isinstance(given, dict), where
+        assert set(given) == set(default), (where, sorted(set(default) ^ set(given)))
+        for k, v in default.items():
+            if isinstance(v, dict):
+                walk(v, given[k], f"{where}.{k}" if where else k)
+            else:
+                g = given[k]
+                assert g == v and type(g) is type(v), (f"{where}.{k}", g, v)
+
+    walk(DEFAULTS, written, "")
+
+
 @pytest.mark.parametrize("data,key", [
     ({"controller": {"max_tilt": 2.0}}, "controller.max_tilt"),
     ({"controller": {"reference_derivatives": {"omega_f": -3.0}}},

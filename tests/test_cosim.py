@@ -344,6 +344,29 @@ def test_user_block_replaces_a_controller(fmu_path, short):
     assert np.array_equal(r.data, r0.data)
 
 
+@pytest.mark.parametrize("doc", ["README.md", "docs/cosim.md"])
+def test_the_documented_user_block_snippet_runs(fmu_path, doc, monkeypatch):
+    """The docs' Python snippet with ``MyAttitudeController`` is self-contained."""
+    import re
+    from pathlib import Path
+
+    import cosim.simulation
+    root = Path(__file__).resolve().parents[1]
+    blocks = re.findall(r"```python\n(.*?)```", (root / doc).read_text(), re.S)
+    code = next(b for b in blocks if "class MyAttitudeController" in b)
+    orig = cosim.simulation.simulate
+
+    def short(config, *a, **kw):  # the snippet's run, shortened, on the test's FMU
+        cfg = cosim.simulation.as_config(config).replace(simulation__stop_time=0.2)
+        return orig(cfg, *a, fmu_path=fmu_path, **kw)
+
+    monkeypatch.setattr(cosim.simulation, "simulate", short)
+    monkeypatch.chdir(root)
+    ns: dict = {}
+    exec(compile(code, doc, "exec"), ns)
+    assert ns["r"].complete and len(ns["r"].time) == 201
+
+
 def test_disturbance_is_deterministic_and_bounded():
     d1 = Disturbance(seed=3, duration=5.0)
     d2 = Disturbance(seed=3, duration=5.0)

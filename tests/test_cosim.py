@@ -32,7 +32,11 @@ def test_short_run_of_each_preset_and_scenario(fmu_path, short, preset, scenario
     r = simulate(short, preset, scenario, fmu_path=fmu_path)
     assert r.complete, r.error
     assert len(r.time) == 2001 and r.time[-1] == pytest.approx(2.0)
-    assert np.all(np.isfinite(r.data))
+    # every value is finite, except perhaps the applied inputs on the last row
+    # (no interval starts there: nothing was applied after it)
+    applied = [r.names.index(f"U{i}_applied") for i in range(1, 5)]
+    others = [c for c in range(len(r.names)) if c not in applied]
+    assert np.all(np.isfinite(r.data[:, others])) and np.all(np.isfinite(r.data[:-1, applied]))
     rm = r.rmse()
     assert all(0 < v < 1.5 for v in rm.values()), rm
     if scenario == "ideal":
@@ -87,7 +91,7 @@ def test_same_seed_is_bit_identical_and_seed_matters(fmu_path, short):
     a = simulate(cfg, "fuzzy", "disturbed", fmu_path=fmu_path)
     b = simulate(cfg, "fuzzy", "disturbed", fmu_path=fmu_path)
     assert a.names == b.names
-    assert np.array_equal(a.data, b.data)
+    assert np.array_equal(a.data, b.data, equal_nan=True)
     c = simulate(cfg.replace(simulation__seed=7), "fuzzy", "disturbed", fmu_path=fmu_path)
     assert not np.array_equal(a["dU1"], c["dU1"])
     assert not np.array_equal(a["x_meas"], c["x_meas"])
@@ -341,7 +345,7 @@ def test_user_block_replaces_a_controller(fmu_path, short):
     r0 = simulate(short, "fuzzy", "ideal", fmu_path=fmu_path)
     r = simulate(short, "fuzzy", "ideal", fmu_path=fmu_path, replace={"attitude_smc": Wrapped()})
     assert Wrapped.calls == 2001
-    assert np.array_equal(r.data, r0.data)
+    assert np.array_equal(r.data, r0.data, equal_nan=True)
 
 
 @pytest.mark.parametrize("doc", ["README.md", "docs/cosim.md"])

@@ -82,7 +82,7 @@ def controller_step(blocks):
         pd, pdd, td, tdd = rd(t, phi_ref, theta_ref)
         U2, U3, U4, _, _, _ = smc(t, phi, theta, psi, p, q, r, phi_ref, pd, pdd,
                                   theta_ref, td, tdd, 0.5, 0.0, 0.0)
-        U1, _ = hsmc(t, x, y, z, vx, vy, vz, phi, theta, psi, x_ref, y_ref, z_ref,
+        U1, _, _ = hsmc(t, x, y, z, vx, vy, vz, phi, theta, psi, x_ref, y_ref, z_ref,
                      vx_ref, vy_ref, vz_ref, -0.3, 0.2, 0.0)
         return alloc(t, U1, U2, U3, U4)
 

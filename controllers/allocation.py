@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 
-from ._validate import bad_input
+from ._validate import ReadOnly, bad_input, init_readonly
 from .parameters import QuadcopterParameters, as_parameters
 
 _sqrt = math.sqrt
@@ -28,8 +28,11 @@ class Allocation:
     inputs = ("U1", "U2", "U3", "U4")
     outputs = ("Omega1", "Omega2", "Omega3", "Omega4", "saturated")
 
+    #: read-only: step() uses the coefficients precomputed at construction.
+    params = ReadOnly()
+
     def __init__(self, params: QuadcopterParameters | None = None) -> None:
-        self.params = p = as_parameters(params)
+        p = init_readonly(self, "params", as_parameters(params))
         a = p.arm
         self._kA = 0.25 / p.Ct
         self._kB = 0.25 / (a * p.Ct)
@@ -56,6 +59,7 @@ class Allocation:
         wmax = self._wmax
         tol = self._wtol
         sat = 0.0
+        # the four rotors are unrolled on purpose for speed (no loop, no calls)
         if w1 < 0.0:
             if w1 < -tol:
                 sat = 1.0

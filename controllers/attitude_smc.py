@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from ._validate import bad_input, positive
+from ._validate import ReadOnly, bad_input, init_readonly, positive
 from .parameters import QuadcopterParameters, as_parameters
 
 _isfinite = math.isfinite
@@ -58,17 +58,23 @@ class AttitudeSMC:
               "psi_ref", "psi_ref_dot", "psi_ref_ddot")
     outputs = ("U2", "U3", "U4", "s_phi", "s_theta", "s_psi")
 
+    # Read-only: step() uses the constants precomputed at construction, so a
+    # later assignment would be ignored; it raises AttributeError instead.
+    params = ReadOnly()
+    c_phi = ReadOnly()
+    c_theta = ReadOnly()
+    c_psi = ReadOnly()
+    K_phi = ReadOnly()
+    K_theta = ReadOnly()
+    K_psi = ReadOnly()
+
     def __init__(self, params: QuadcopterParameters | None = None, c_phi: float = 3.5,
                  c_theta: float = 3.5, c_psi: float = 0.5, K_phi: float = 0.4,
                  K_theta: float = 0.4, K_psi: float = 0.2) -> None:
-        self.params = as_parameters(params)
-        self.c_phi = positive("c_phi", c_phi)
-        self.c_theta = positive("c_theta", c_theta)
-        self.c_psi = positive("c_psi", c_psi)
-        self.K_phi = positive("K_phi", K_phi)
-        self.K_theta = positive("K_theta", K_theta)
-        self.K_psi = positive("K_psi", K_psi)
-        p = self.params
+        p = init_readonly(self, "params", as_parameters(params))
+        for name, value in (("c_phi", c_phi), ("c_theta", c_theta), ("c_psi", c_psi),
+                            ("K_phi", K_phi), ("K_theta", K_theta), ("K_psi", K_psi)):
+            init_readonly(self, name, positive(name, value))
         self._ax = (p.Iy - p.Iz) / p.Ix
         self._ay = (p.Iz - p.Ix) / p.Iy
         self._az = (p.Ix - p.Iy) / p.Iz
@@ -86,6 +92,7 @@ class AttitudeSMC:
              theta_ref, theta_ref_dot, theta_ref_ddot,
              psi_ref, psi_ref_dot, psi_ref_ddot):
         c_phi, c_theta, c_psi, K_phi, K_theta, K_psi, Ix, Iy, Iz, ax, ay, az = self._constants
+        # the three axes are unrolled on purpose for speed (no loop, no calls)
         ed = phi_dot - phi_ref_dot
         s_phi = c_phi * (phi - phi_ref) + ed
         # s' = -s - K sat(s)  <=>  b U = -c ed - f + ref'' - s - K sat(s)

@@ -30,8 +30,9 @@ Evaluators
   If no rule fires (possible only with membership functions that leave a gap),
   the output is the middle of the output range.
 * :class:`FastEvaluator`: a table of the exact outputs on a regular grid over
-  the input ranges, interpolated bilinearly. With the default grid it agrees
-  with the exact evaluator to within 1e-3 of the output range everywhere
+  the input ranges, each cell split into two triangles and interpolated
+  linearly on the triangle (not bilinearly: see the class). With the default
+  grid it agrees with the exact evaluator to within 1e-3 of the output range everywhere
   (tests/test_fuzzy.py checks a grid denser than the table, edges included).
   Kp and Kd share one lookup. Tables are cached in memory per rule base.
 
@@ -53,7 +54,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ._validate import bad_input, finite, nonnegative
+from ._validate import ReadOnly, bad_input, finite, init_readonly, nonnegative
 
 INPUT_LABELS = ("NB", "NS", "Z", "PS", "PB")
 OUTPUT_LABELS = ("VS", "S", "M", "L", "VL")
@@ -106,17 +107,6 @@ def _as_trap(shape: tuple[float, ...]) -> tuple[float, float, float, float]:
     if len(shape) == 3:
         return (shape[0], shape[1], shape[1], shape[2])
     return tuple(shape)  # type: ignore[return-value]
-
-
-def _mf_scalar(tr, x: float) -> float:
-    a, b, c, d = tr
-    if x < a or x > d:
-        return 0.0
-    if x < b:
-        return (x - a) / (b - a)
-    if x <= c:
-        return 1.0
-    return (d - x) / (d - c)
 
 
 def _mf_array(tr, x: np.ndarray) -> np.ndarray:
@@ -275,29 +265,11 @@ class RuleBase:
         set_(self, "_e_tr", e_tr)
         set_(self, "_d_tr", d_tr)
         set_(self, "_o_tr", o_tr)
-        set_(self, "_cells", cells)
         set_(self, "_edges", np.array(edges, dtype=float).reshape(-1, 2))
         set_(self, "_fixed", np.array(sorted(fixed)))
-        set_(self, "_masks", masks)
         set_(self, "_rule_index", tuple(np.flatnonzero(m.ravel()) for m in masks))
 
     # ------------------------------------------------------------------ public
-    def clip_inputs(self, e: float, de: float) -> tuple[float, float]:
-        """Clip (e, de) to the input ranges."""
-        lo, hi = self.error_range
-        e = lo if e < lo else (hi if e > hi else e)
-        lo, hi = self.error_rate_range
-        de = lo if de < lo else (hi if de > hi else de)
-        return e, de
-
-    def firing_levels(self, e: float, de: float) -> tuple[float, ...]:
-        """Aggregated firing level of each output label at (e, de) (inputs clipped)."""
-        e, de = self.clip_inputs(e, de)
-        me = [_mf_scalar(tr, e) for tr in self._e_tr]
-        md = [_mf_scalar(tr, de) for tr in self._d_tr]
-        return tuple(max((min(md[i], me[j]) for i, j in cl), default=0.0)
-                     for cl in self._cells)
-
     def evaluate(self, e: float, de: float) -> float:
         """Exact Mamdani output at (e, de); inputs are clipped to their ranges."""
         for name, v in (("e", e), ("de", de)):
@@ -598,6 +570,11 @@ class FuzzyGainScheduler:
     inputs = ("ref", "ref_dot", "pos", "vel")
     outputs = ("kp", "kd", "e", "e_dot")
 
+    # Read-only: step() uses the tables built at construction.
+    rule_bases = ReadOnly()
+    evaluator = ReadOnly()
+    dt = ReadOnly()
+
     def __init__(self, rule_bases=None, dt: float | None = None,
                  grid: tuple[int, int] = FAST_GRID) -> None:
         rbs = _as_rule_bases(rule_bases)
@@ -605,11 +582,11 @@ class FuzzyGainScheduler:
             dt = finite("dt", dt)
             if dt <= 0:
                 raise ValueError(f"dt must be > 0, got {dt!r}")
-        self.dt = dt
-        self.rule_bases = rbs
+        init_readonly(self, "dt", dt)
+        init_readonly(self, "rule_bases", rbs)
         if not isinstance(grid, (tuple, list)) or len(grid) != 2:
             raise ValueError(f"grid must be a pair (n_e, n_de), got {grid!r}")
-        self.evaluator = ev = FastEvaluator((rbs["kp"], rbs["kd"]), *grid)
+        ev = init_readonly(self, "evaluator", FastEvaluator((rbs["kp"], rbs["kd"]), *grid))
         (self._vkp, self._akp), (self._vkd, self._akd) = ev.tables
         self._n = ev.n_e
         self._ni2 = ev.n_e - 2
@@ -650,7 +627,9 @@ class FuzzyGainScheduler:
         k1 = k + 1
         kn = k + n
         kn1 = kn + 1
-        # Kp
+        # Kp, then the same for Kd: unrolled on purpose for speed (no call per
+        # system); the same arithmetic as _interp, which tests/test_fuzzy.py
+        # checks bit for bit (test_fast_evaluator_class_equals_scheduler).
         v = self._vkp
         v00 = v[k]
         if self._akp[k]:

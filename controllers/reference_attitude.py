@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 
-from ._validate import bad_input, choice, positive
+from ._validate import ReadOnly, bad_input, choice, init_readonly, positive
 
 _cos = math.cos
 _sin = math.sin
@@ -46,9 +46,14 @@ class ReferenceAttitude:
               "kp_x", "kd_x", "kp_y", "kd_y")
     outputs = ("phi_ref", "theta_ref")
 
+    # Read-only: step() uses the factors derived from them at construction
+    # (rotate_by_yaw and max_tilt are read by step() and may be reassigned).
+    derivative = ReadOnly()
+    signs = ReadOnly()
+
     def __init__(self, derivative: str = "error_rate", rotate_by_yaw: bool = True,
                  max_tilt: float | None = None, signs: str = "consistent") -> None:
-        self.derivative = choice("derivative", derivative, DERIVATIVES)
+        init_readonly(self, "derivative", choice("derivative", derivative, DERIVATIVES))
         if not isinstance(rotate_by_yaw, bool):
             raise ValueError(f"rotate_by_yaw must be True or False, got {rotate_by_yaw!r}")
         self.rotate_by_yaw = rotate_by_yaw
@@ -57,7 +62,7 @@ class ReferenceAttitude:
             if max_tilt >= math.pi / 2:
                 raise ValueError(f"max_tilt must be < pi/2 rad, got {max_tilt!r}")
         self.max_tilt = max_tilt
-        self.signs = choice("signs", signs, SIGNS)
+        init_readonly(self, "signs", choice("signs", signs, SIGNS))
         self._use_ref_rate = 1.0 if self.derivative == "error_rate" else 0.0
         self._sp = -1.0 if self.signs == "printed" else 1.0  # sign of the P terms
 

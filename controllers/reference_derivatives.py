@@ -41,7 +41,7 @@ import math
 import numpy as np
 from scipy.linalg import expm, solve_discrete_lyapunov
 
-from ._validate import bad_input, positive
+from ._validate import ReadOnly, bad_input, init_readonly, positive
 
 _isfinite = math.isfinite
 
@@ -96,9 +96,13 @@ class ReferenceDerivatives:
     inputs = ("phi_ref", "theta_ref")
     outputs = ("phi_ref_dot", "phi_ref_ddot", "theta_ref_dot", "theta_ref_ddot")
 
+    # Read-only: step() uses the coefficients computed at construction.
+    dt = ReadOnly()
+    omega_f = ReadOnly()
+
     def __init__(self, dt: float, omega_f: float = 40.0) -> None:
-        self.dt = positive("dt", dt)
-        self.omega_f = positive("omega_f", omega_f)
+        init_readonly(self, "dt", positive("dt", dt))
+        init_readonly(self, "omega_f", positive("omega_f", omega_f))
         Phi, Ga, Gb = discretize(self.omega_f, self.dt)
         self._a11, self._a12 = float(Phi[0, 0]), float(Phi[0, 1])
         self._a21, self._a22 = float(Phi[1, 0]), float(Phi[1, 1])
@@ -145,6 +149,7 @@ class ReferenceDerivatives:
             self._started = True
             return (0.0, 0.0, 0.0, 0.0)
         a11, a12, a21, a22, g1, g2, h1, h2, w2, w2w = self._coefficients
+        # the two angles are unrolled on purpose for speed (no loop, no calls)
         p1, p2, u0 = self._p1, self._p2, self._up
         du = phi_ref - u0
         p1, p2 = (a11 * p1 + a12 * p2 + g1 * u0 + h1 * du,

@@ -27,14 +27,16 @@ Denominator guard: the denominator D is ~ b_z = 1/m near hover and only
 approaches 0 when the vehicle is tilted by about 90°. If |D| < ``denominator_min``
 (default 1e-3 1/kg, i.e. ~1/670 of the hover value for m = 1.5 kg), D is
 replaced by ``copysign(denominator_min, D)`` (+denominator_min when D == 0):
-U1 stays finite (and is then normally clipped at U1_max, or at 0). Finally U1
-is limited to [0, U1_max] as in [3]; the output ``U1`` is the limited value.
+U1 stays finite (and is then normally clipped at U1_max, or at 0); the output
+``guarded`` is 1.0 in such a step (else 0.0) and ``guard_count`` counts those
+steps since ``reset()``. Finally U1 is limited to [0, U1_max] as in [3]; the
+output ``U1`` is the limited value.
 """
 from __future__ import annotations
 
 import math
 
-from ._validate import bad_input, positive
+from ._validate import ReadOnly, bad_input, init_readonly, positive
 from .parameters import QuadcopterParameters, as_parameters
 
 _cos = math.cos
@@ -44,7 +46,7 @@ _copysign = math.copysign
 
 
 class ThrustHSMC:
-    """Aggregated HSMC producing the collective thrust U1 (N) and S3.
+    """Aggregated HSMC producing the collective thrust U1 (N), S3 and ``guarded``.
 
     Parameters
     ----------
@@ -67,23 +69,31 @@ class ThrustHSMC:
     inputs = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi",
               "x_ref", "y_ref", "z_ref", "vx_ref", "vy_ref", "vz_ref",
               "ax_ref", "ay_ref", "az_ref")
-    outputs = ("U1", "S3")
+    outputs = ("U1", "S3", "guarded")
+
+    _PARAMETERS = ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max",
+                   "denominator_min")
+    # Read-only: step() uses the constants precomputed at construction, so a
+    # later assignment would be ignored; it raises AttributeError instead.
+    params = ReadOnly()
+    c_x = ReadOnly()
+    c_y = ReadOnly()
+    c_z = ReadOnly()
+    lambda1 = ReadOnly()
+    lambda2 = ReadOnly()
+    K = ReadOnly()
+    eta = ReadOnly()
+    U1_max = ReadOnly()
+    denominator_min = ReadOnly()
 
     def __init__(self, params: QuadcopterParameters | None = None, c_x: float = 0.05,
                  c_y: float = 0.05, c_z: float = 1.0, lambda1: float = 0.05,
                  lambda2: float = 0.05, K: float = 0.34, eta: float = 0.25,
                  U1_max: float = 50.0, denominator_min: float = 1e-3) -> None:
-        self.params = as_parameters(params)
-        self.c_x = positive("c_x", c_x)
-        self.c_y = positive("c_y", c_y)
-        self.c_z = positive("c_z", c_z)
-        self.lambda1 = positive("lambda1", lambda1)
-        self.lambda2 = positive("lambda2", lambda2)
-        self.K = positive("K", K)
-        self.eta = positive("eta", eta)
-        self.U1_max = positive("U1_max", U1_max)
-        self.denominator_min = positive("denominator_min", denominator_min)
-        p = self.params
+        p = init_readonly(self, "params", as_parameters(params))
+        values = (c_x, c_y, c_z, lambda1, lambda2, K, eta, U1_max, denominator_min)
+        for name, value in zip(self._PARAMETERS, values):
+            init_readonly(self, name, positive(name, value))
         self._l12 = self.lambda1 * self.lambda2
         self._inv_m = 1.0 / p.m
         self._g = p.g
@@ -94,11 +104,12 @@ class ThrustHSMC:
         self._constants = (self.c_x, self.c_y, self.c_z, self.lambda1, self.lambda2, self._l12,
                            self._inv_m, self._g, self._dx, self._dy, self._dz,
                            self.K, self.eta, self.denominator_min, self.U1_max)
-        #: 1.0 when the last step used the denominator guard, else 0.0.
-        self.guarded = 0.0
+        #: number of steps since the last reset in which the denominator guard acted
+        #: (the output ``guarded`` is 1.0 in those steps).
+        self.guard_count = 0
 
     def reset(self) -> None:
-        self.guarded = 0.0
+        self.guard_count = 0
 
     def step(self, t, x, y, z, vx, vy, vz, phi, theta, psi, x_ref, y_ref, z_ref,
              vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref):
@@ -125,9 +136,10 @@ class ThrustHSMC:
         num = l12 * nx + l2 * ny + nz - K * S3 - eta * sat
         if -dmin < den < dmin:
             den = _copysign(dmin, den) if den != 0.0 else dmin
-            self.guarded = 1.0
+            guarded = 1.0
+            self.guard_count += 1
         else:
-            self.guarded = 0.0
+            guarded = 0.0
         U1 = num / den
         if not _isfinite(U1):
             raise bad_input("ThrustHSMC", self.inputs,
@@ -137,4 +149,4 @@ class ThrustHSMC:
             U1 = 0.0
         elif U1 > U1_max:
             U1 = U1_max
-        return (U1, S3)
+        return (U1, S3, guarded)

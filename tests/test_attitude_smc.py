@@ -7,8 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from controllers.allocation import Allocation
 from controllers.attitude_smc import AttitudeSMC, sat
 from controllers.parameters import QuadcopterParameters
+from controllers.reference_attitude import ReferenceAttitude
 
 P = QuadcopterParameters()
 ang = st.floats(-1.2, 1.2, allow_nan=False)
@@ -135,3 +137,29 @@ def test_bad_params_and_inputs():
     args[8] = float("nan")
     with pytest.raises(ValueError, match="phi_ref_ddot.*nan"):
         b.step(0.0, *args)
+
+
+@pytest.mark.parametrize("name", ["params", "c_phi", "c_theta", "c_psi", "K_phi", "K_theta",
+                                  "K_psi"])
+def test_parameters_are_read_only(name):
+    """step() reads one tuple of constants built at construction: a later
+    assignment (``smc.c_phi = 2``) would be silently ignored, so it raises."""
+    b = AttitudeSMC(P)
+    args = (0.1, -0.2, 0.3, 1.0, -2.0, 0.5, 0.05, 0.2, 3.0, -0.1, 0.1, -1.0, 0.5, 0.0, 0.0)
+    before = b.step(0.0, *args)
+    old = getattr(b, name)
+    with pytest.raises(AttributeError,
+                       match=f"AttitudeSMC.{name} is read-only.*construct a new AttitudeSMC"):
+        setattr(b, name, 2.0)
+    assert getattr(b, name) == old and b.step(0.0, *args) == before
+    assert AttitudeSMC(P, c_phi=2.0).c_phi == 2.0  # the way to change a gain
+
+
+@pytest.mark.parametrize("make, name", [(lambda: Allocation(P), "params"),
+                                        (ReferenceAttitude, "derivative"),
+                                        (ReferenceAttitude, "signs")])
+def test_other_blocks_precomputed_parameters_are_read_only(make, name):
+    """Allocation and ReferenceAttitude precompute from these parameters too."""
+    b = make()
+    with pytest.raises(AttributeError, match=f"{type(b).__name__}.{name} is read-only"):
+        setattr(b, name, getattr(b, name))

@@ -55,7 +55,7 @@ def simulate(preset, T=30.0, dt=1e-3, **overrides):
         p_d, p_dd, t_d, t_dd = b["reference_derivatives"].step(t, phi_r, theta_r)
         U2, U3, U4, *_ = b["attitude_smc"].step(t, phi, theta, psi, pd, td, sd, phi_r, p_d,
                                                 p_dd, theta_r, t_d, t_dd, 0.5, 0.0, 0.0)
-        U1, _ = b["thrust_hsmc"].step(t, X, Y, Z, vx, vy, vz, phi, theta, psi, xr, yr, zr,
+        U1, *_ = b["thrust_hsmc"].step(t, X, Y, Z, vx, vy, vz, phi, theta, psi, xr, yr, zr,
                                       vxr, vyr, vzr, axr, ayr, azr)
         *om, sat = b["allocation"].step(t, U1, U2, U3, U4)
         sat_steps += sat

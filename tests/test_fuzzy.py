@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -175,13 +176,60 @@ def test_fast_evaluator_finer_check_near_the_origin():
         assert np.abs(fast[:, k] - evaluate_exact(RB[name], E, D)).max() <= 1e-3 * 0.5
 
 
-def test_fast_evaluator_class_equals_scheduler():
-    ev = FastEvaluator((RB["kp"], RB["kd"]))
-    sched = FuzzyGainScheduler()
+#: the docs' example (wider Kd range, trapezoidal error sets): other cells, other splits
+EXAMPLE_TABLE = {"kd": {
+    "output_range": [0.2, 0.9],
+    "error_mf": {"NB": [-1.0, -1.0, -0.7, -0.4], "NS": [-0.8, -0.4, 0.0],
+                 "Z": [-0.3, 0.0, 0.3], "PS": [0.0, 0.4, 0.8], "PB": [0.4, 0.7, 1.0, 1.0]},
+}}
+
+
+def _scheduler_vs_evaluator_points(sched, rng, n):
+    """Random points (inside, outside, on the clip edges), every node, and
+    points on the cell diagonals and edges, where the triangle branch flips."""
+    ev = sched.evaluator
+    e_lo, e_hi, d_lo, d_hi = ev.e_lo, ev.e_hi, ev.d_lo, ev.d_hi
+    we, wd = e_hi - e_lo, d_hi - d_lo
+    pts = list(zip(rng.uniform(e_lo - 0.5 * we, e_hi + 0.5 * we, n),
+                   rng.uniform(d_lo - 0.5 * wd, d_hi + 0.5 * wd, n)))
+    pts += list(zip(rng.uniform(e_lo, e_hi, n), rng.uniform(d_lo, d_hi, n)))
+    he, hd = we / (ev.n_e - 1), wd / (ev.n_de - 1)
+    i = rng.integers(0, ev.n_e - 1, n)
+    j = rng.integers(0, ev.n_de - 1, n)
+    f = rng.uniform(0.0, 1.0, n)
+    for ii, jj, ff in zip(i, j, f):
+        e0, d0 = e_lo + ii * he, d_lo + jj * hd
+        pts += [(e0, d0), (e0 + ff * he, d0 + ff * hd),            # main diagonal
+                (e0 + ff * he, d0 + (1.0 - ff) * hd),              # anti-diagonal
+                (e0 + ff * he, d0), (e0, d0 + ff * hd)]            # cell edges
+    pts += [(e_lo, d_lo), (e_hi, d_hi), (e_lo, d_hi), (e_hi, d_lo)]
+    return pts
+
+
+@pytest.mark.parametrize("case", ["default", "example", "coarse"])
+def test_fast_evaluator_class_equals_scheduler(case):
+    """The scheduler's unrolled step and FastEvaluator/_interp are the same
+    arithmetic: bit-identical Kp and Kd (not just close), so the copies
+    cannot drift apart."""
+    if case == "default":
+        sched = FuzzyGainScheduler()
+    elif case == "example":
+        sched = FuzzyGainScheduler(load_rule_bases(EXAMPLE_TABLE))
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            sched = FuzzyGainScheduler(grid=(23, 17))
+    ev = sched.evaluator
+    assert any(ev.tables[0][1]) and any(ev.tables[1][1])  # both splits occur
+    assert not all(ev.tables[0][1][:-ev.n_e])
     rng = np.random.default_rng(11)
-    for e, d in zip(rng.uniform(-1.5, 1.5, 2000), rng.uniform(-15, 15, 2000)):
+    n = 0
+    for e, d in _scheduler_vs_evaluator_points(sched, rng, 20000):
+        e, d = float(e), float(d)
         kp, kd, _, _ = sched.step(0.0, e, d, 0.0, 0.0)
-        assert ev(e, d) == pytest.approx((kp, kd), abs=1e-15)
+        assert ev(e, d) == (kp, kd), (e, d)
+        n += 1
+    assert n > 100000
 
 
 def test_fast_table_centre_error_is_reported():
@@ -330,3 +378,12 @@ def test_documented_example_loads():
     assert rbs["kp"].rules[2][2] == "S"
     with pytest.warns(RuntimeWarning, match="finer grid"):     # a coarse table, on purpose
         FuzzyGainScheduler(rbs, grid=(41, 41)).step(0.0, 0.3, 0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("name", ["rule_bases", "evaluator", "dt"])
+def test_scheduler_parameters_are_read_only(name):
+    """step() uses the tables built at construction: reassigning raises."""
+    s = FuzzyGainScheduler(dt=0.001)
+    with pytest.raises(AttributeError, match=f"FuzzyGainScheduler.{name} is read-only"):
+        setattr(s, name, None)
+    assert s.dt == 0.001 and set(s.rule_bases) == {"kp", "kd"}

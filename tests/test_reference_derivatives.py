@@ -114,3 +114,14 @@ def test_bad_parameters_and_inputs():
     b.step(0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="phi_ref.*inf"):
         b.step(DT, float("inf"), 0.0)
+
+
+@pytest.mark.parametrize("name", ["dt", "omega_f"])
+def test_parameters_are_read_only(name):
+    """The filter coefficients are computed at construction: reassigning dt or
+    omega_f would be silently ignored, so it raises, naming the attribute."""
+    f = ReferenceDerivatives(0.001)
+    with pytest.raises(AttributeError,
+                       match=f"ReferenceDerivatives.{name} is read-only.*construct a new"):
+        setattr(f, name, 0.5)
+    assert (f.dt, f.omega_f) == (0.001, 40.0)

@@ -61,7 +61,7 @@ def test_equals_printed_eq23_27_away_from_zero_b(args):
     b = ThrustHSMC(P, U1_max=1e12)
     u_printed, S3_printed = printed_u1(b, P, *args)
     assume(0.0 < u_printed)
-    U1, S3 = b.step(0.0, *args)
+    U1, S3, _ = b.step(0.0, *args)
     # the printed form cancels terms of size |u_eq| ~ 1 / |b|: compare relative to that
     scale = 1.0 + abs(u_printed) + 10.0 / min(abs(bx), abs(by))
     assert U1 == pytest.approx(u_printed, abs=1e-11 * scale)
@@ -75,7 +75,7 @@ def test_S3_dynamics_eq29_on_nominal_model(drag, args):
     p = QuadcopterParameters(drag_x=drag, drag_y=drag, drag_z=drag)
     b = ThrustHSMC(p, U1_max=1e12)
     x, y, z, vx, vy, vz, phi, theta, psi, xr, yr, zr, vxr, vyr, vzr, axr, ayr, azr = args
-    U1, S3 = b.step(0.0, *args)
+    U1, S3, _ = b.step(0.0, *args)
     assume(U1 > 0.0)
     (fx, bx), (fy, by), (fz, bz) = fb(p, phi, theta, psi, vx, vy, vz)
     ax, ay, az = fx + bx * U1, fy + by * U1, fz + bz * U1       # eq. (4) with drag
@@ -90,12 +90,13 @@ def test_S3_dynamics_eq29_on_nominal_model(drag, args):
 def test_hover_and_level_attitude_finite():
     b = ThrustHSMC(P)
     zero = [0.0] * 18
-    U1, S3 = b.step(0.0, *zero)
-    assert U1 == pytest.approx(P.m * P.g, rel=1e-14) and S3 == 0.0
+    U1, S3, guarded = b.step(0.0, *zero)
+    assert U1 == pytest.approx(P.m * P.g, rel=1e-14) and S3 == 0.0 and guarded == 0.0
     # level attitude with errors: the printed form would divide by b_x = b_y = 0
-    U1, S3 = b.step(0.0, 0.3, -0.2, 1.0, 0.1, 0.2, -0.3, 0.0, 0.0, 0.5,
-                    1.0, 1.0, 2.0, 0.0, 0.0, 0.5, 0.1, 0.1, 0.0)
-    assert math.isfinite(U1) and 0.0 < U1 < 50.0 and b.guarded == 0.0
+    U1, S3, guarded = b.step(0.0, 0.3, -0.2, 1.0, 0.1, 0.2, -0.3, 0.0, 0.0, 0.5,
+                             1.0, 1.0, 2.0, 0.0, 0.0, 0.5, 0.1, 0.1, 0.0)
+    assert math.isfinite(U1) and 0.0 < U1 < 50.0 and guarded == 0.0
+    assert b.guard_count == 0
 
 
 def test_denominator_guard():
@@ -106,15 +107,32 @@ def test_denominator_guard():
     args = [0.0] * 18
     args[6], args[8] = math.pi / 2, psi
     args[11] = 1.0  # z_ref above: positive numerator
-    U1, S3 = b.step(0.0, *args)
-    assert b.guarded == 1.0
+    U1, S3, guarded = b.step(0.0, *args)
+    assert guarded == 1.0 and b.guard_count == 1
     assert U1 == b.U1_max
     args[11] = -1.0
     args[5] = -5.0
-    U1, _ = b.step(0.0, *args)
+    U1, _, guarded = b.step(0.0, *args)
     assert math.isfinite(U1) and 0.0 <= U1 <= b.U1_max
+    assert guarded == 1.0 and b.guard_count == 2
+    # back near hover: the guard does not act, the output says so, the count stays
+    assert b.step(0.0, *[0.0] * 18)[2] == 0.0 and b.guard_count == 2
     b.reset()
-    assert b.guarded == 0.0
+    assert b.guard_count == 0
+
+
+def test_guard_flag_only_below_denominator_min():
+    """``guarded`` is 1.0 exactly when |denominator| < denominator_min."""
+    b = ThrustHSMC(P, denominator_min=0.2)
+    # phi = theta = 0 gives den = b_z = 1/m = 0.667 > 0.2; tilting phi lowers b_z
+    args = [0.0] * 18
+    flags = []
+    for phi in (0.0, 0.5, 1.2, 1.3, 1.5):
+        args[6] = phi
+        den = b.lambda2 * (-math.sin(phi) / P.m) + math.cos(phi) / P.m
+        flags.append((b.step(0.0, *args)[2], 1.0 if abs(den) < 0.2 else 0.0))
+    assert [f for f, _ in flags] == [e for _, e in flags] and (1.0, 1.0) in flags
+    assert (0.0, 0.0) in flags and b.guard_count == sum(e for _, e in flags)
 
 
 def test_limit_to_zero_and_U1_max():
@@ -130,7 +148,22 @@ def test_defaults_and_ports():
     b = ThrustHSMC(P)
     assert (b.c_x, b.c_y, b.c_z, b.lambda1, b.lambda2, b.K, b.eta, b.U1_max) == (
         0.05, 0.05, 1.0, 0.05, 0.05, 0.34, 0.25, 50.0)
-    assert b.outputs == ("U1", "S3") and len(b.inputs) == 18
+    assert b.outputs == ("U1", "S3", "guarded") and len(b.inputs) == 18
+
+
+@pytest.mark.parametrize("name", ["params", "c_x", "c_y", "c_z", "lambda1", "lambda2", "K",
+                                  "eta", "U1_max", "denominator_min"])
+def test_parameters_are_read_only(name):
+    """step() uses constants precomputed at construction: a later assignment
+    would be silently ignored, so it raises, naming the attribute."""
+    b = ThrustHSMC(P, K=0.5)
+    before = b.step(0.0, *[0.1] * 18)
+    old = getattr(b, name)
+    with pytest.raises(AttributeError, match=f"ThrustHSMC.{name} is read-only.*construct a new"):
+        setattr(b, name, 2.0)
+    with pytest.raises(AttributeError, match=f"ThrustHSMC.{name} is read-only"):
+        delattr(b, name)
+    assert getattr(b, name) == old and b.step(0.0, *[0.1] * 18) == before
 
 
 @pytest.mark.parametrize("name", ["c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta",

@@ -153,9 +153,6 @@ class CompiledDiagram:
         self.getters = {b: _getter(idx) for b, idx in self.input_slots.items()}
         self.lead_columns = [slot[_split(ref)] for ref in sorted(d.lead)]
 
-    def signal_index(self, name: str) -> int:
-        return self.names.index(name)
-
 
 def _generate_loop(cd: CompiledDiagram, order: list[str], plant: str | None,
                    checked: bool = False):

@@ -19,7 +19,7 @@ import ctypes
 import shutil
 import struct
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
@@ -231,9 +231,6 @@ class FMUPlant:
         vals = (fmi2Real * len(names))()
         self._check("fmi2GetReal", self._get(self._c, vrs, ctypes.c_size_t(len(names)), vals), None)
         return list(vals)
-
-    def start_values(self) -> dict[str, Any]:
-        return {n: v.start for n, v in self.variables.items()}
 
 
 def _raw(dll, name: str):

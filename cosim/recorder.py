@@ -30,6 +30,7 @@ UNITS: dict[str, str] = {
     **{k: "rad/m" for k in ("kp_x", "kp_y")},
     **{k: "rad*s/m" for k in ("kd_x", "kd_y")},
     "saturated": "1",
+    "guarded": "1",
     **{k: "rad/s" for k in ("s_phi", "s_theta", "s_psi")},
     "S3": "m/s",
 }
@@ -51,10 +52,14 @@ class Recorder:
 
     def result(self, rows: int, lead_columns: list[int], **meta: Any) -> "SimulationResult":
         data = self.buf[:rows]
-        for c in lead_columns:  # applied inputs: move one row earlier
-            if rows > 1:
+        # Applied inputs describe the interval that ends at their communication
+        # point: move them one row earlier, onto the row where that interval
+        # starts. The last row starts no interval (nothing was applied after
+        # it): NaN there, not a copy of inputs that were never applied.
+        for c in lead_columns:
+            if rows:
                 data[:-1, c] = data[1:, c].copy()
-                data[-1, c] = data[-2, c]
+                data[-1, c] = math.nan
         return SimulationResult(names=self.names, data=data, **meta)
 
 

@@ -57,3 +57,31 @@ def test_progress_only_on_a_terminal():
     show(1000, 1000)
     out = s.getvalue()
     assert "\r" in out and "50.0%" in out and out.endswith("\n")
+
+
+def test_thrust_guard_is_recorded_as_column_guarded():
+    """ThrustHSMC's output ``guarded`` becomes the recorded column ``guarded``
+    (port name, unique in the diagram): 0 in the paper's runs, 1.0 in exactly
+    the steps where |denominator| < denominator_min."""
+    from cosim import default_config, simulate
+    from cosim.recorder import unit_of
+    from fmu_helpers import fmu_path
+
+    cfg = default_config().replace(simulation__stop_time=0.5)
+    r = simulate(cfg, "fuzzy", "ideal", fmu_path=fmu_path())
+    assert r.complete and "guarded" in r.names and unit_of("guarded") == "1"
+    assert np.all(r["guarded"] == 0.0)
+    # a threshold just below the hover value 1/m (the denominator is 0.989/m to
+    # 0.9994/m in the first 0.5 s): the guard acts in some steps, not in others
+    dmin = 0.9905 / 1.5
+    g = simulate(cfg.replace(controller__thrust__denominator_min=dmin), "fuzzy", "ideal",
+                 fmu_path=fmu_path())
+    assert g.complete, g.error
+    l1 = l2 = 0.05
+    phi, theta, psi = g["phi"], g["theta"], g["psi"]
+    bx = (np.cos(phi) * np.sin(theta) * np.cos(psi) + np.sin(phi) * np.sin(psi)) / 1.5
+    by = (np.cos(phi) * np.sin(theta) * np.sin(psi) - np.sin(phi) * np.cos(psi)) / 1.5
+    den = l1 * l2 * bx + l2 * by + np.cos(phi) * np.cos(theta) / 1.5
+    expected = (np.abs(den) < dmin).astype(float)
+    assert 0 < expected.sum() < len(expected)
+    np.testing.assert_array_equal(g["guarded"], expected)

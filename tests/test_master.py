@@ -1,5 +1,6 @@
 """The master algorithm on small diagrams of dummy blocks (no FMU needed)."""
 import math
+import re
 
 import numpy as np
 import pytest
@@ -191,6 +192,40 @@ def test_lead_columns_are_shifted():
     r = run_diagram(d, 0.0, 0.1, 0.01)
     r0 = run_diagram(loop(), 0.0, 0.1, 0.01)
     np.testing.assert_array_equal(r["y"][:-1], r0["y"][1:])
+    # the last row starts no interval: nothing was applied after it
+    assert math.isnan(r["y"][-1]) and np.all(np.isfinite(r["y"][:-1]))
+    assert np.all(np.isfinite(np.delete(r.data, r.names.index("y"), axis=1)))
+
+
+def test_lead_column_of_a_partial_run_ends_with_nan():
+    class Failing(Integrator):
+        def step(self, t, u):
+            if t >= 0.05 - 1e-12:
+                raise RuntimeError("plant failed")
+            return super().step(t, u)
+
+    d = loop()
+    d.blocks["plant"] = Failing(0.01)
+    d.lead = {"plant.y"}
+    r = run_diagram(d, 0.0, 0.1, 0.01)
+    r0 = run_diagram(loop(), 0.0, 0.1, 0.01)
+    assert r.status == "partial" and len(r.time) == 6
+    np.testing.assert_array_equal(r["y"][:-1], r0["y"][1:6])
+    assert math.isnan(r["y"][-1])
+
+
+def test_recorder_last_lead_row_is_nan_and_rmse_unaffected():
+    from cosim.recorder import Recorder
+    rec = Recorder(["x", "x_ref", "y", "y_ref", "z", "z_ref", "U1_applied"], 3)
+    rec.buf[:, :] = [[0.0, 1, 1.5, 2, 2, 3, 3, 10.0],
+                     [0.1, 1, 1.5, 2, 2, 3, 3, 11.0],
+                     [0.2, 1, 1.5, 2, 2, 3, 3, 12.0]]
+    r = rec.result(3, [7])
+    assert r["U1_applied"][:2].tolist() == [11.0, 12.0] and math.isnan(r["U1_applied"][2])
+    assert r.rmse() == {"x": 0.5, "y": 0.0, "z": 0.0}
+    one = Recorder(["U1_applied"], 1)
+    one.buf[0] = [0.0, 5.0]
+    assert math.isnan(one.result(1, [1])["U1_applied"][0])
 
 
 def test_compiled_slices_are_contiguous():
@@ -211,6 +246,51 @@ def test_wrong_number_of_outputs_is_named():
     r = run_diagram(d, 0.0, 0.1, 0.01)
     assert r.status == "partial" and "block 'ctl' returned 0 values for its 1 outputs" in r.error["message"]
     assert r.error["type"] == "DiagramError"
+
+
+class ChangesOutputs(Gain):
+    """Returns the declared number of values until ``t_bad``, then ``bad``."""
+
+    def __init__(self, t_bad, bad):
+        super().__init__(1.0)
+        self.t_bad = t_bad
+        self.bad = bad
+
+    def step(self, t, e):
+        return self.bad if t >= self.t_bad - 1e-12 else (e,)
+
+
+@pytest.mark.parametrize("bad, detail", [((1.0, 2.0), "too many values"), ((), "not enough"),
+                                         (1.0, "non-iterable")])
+@pytest.mark.parametrize("t_bad", [0.05, 0.25])  # in the first chunk of 1000 steps / a later one
+def test_block_changing_its_number_of_outputs_mid_run_is_named(bad, detail, t_bad):
+    """After the checked first step the loop does not count outputs; a wrong
+    count then fails the unpacking, which becomes a DiagramError naming the block."""
+    d = loop()
+    d.blocks["ctl"] = ChangesOutputs(t_bad, bad)
+    r = run_diagram(d, 0.0, 0.3, 0.001, chunk=100)
+    assert r.status == "partial" and r.error["type"] == "DiagramError", r.error
+    assert re.fullmatch(r"block 'ctl' changed its number of outputs during the run "
+                        rf"\(.*{detail}.*\)", r.error["message"]), r.error["message"]
+    assert r.error["time"] == pytest.approx(t_bad)
+    assert len(r.time) == round(t_bad / 0.001)  # rows up to the failing step kept
+    assert np.all(np.isfinite(r["u"]))
+
+
+def test_unpack_error_inside_a_block_is_not_blamed_on_the_diagram():
+    """A block's own unpacking error (innermost frame inside the block) keeps its type."""
+    class Buggy(Gain):
+        def step(self, t, e):
+            if t >= 0.05 - 1e-12:
+                a, b = (e,)  # the block's own bug
+            return (e,)
+
+    d = loop()
+    d.blocks["ctl"] = Buggy(1.0)
+    r = run_diagram(d, 0.0, 0.1, 0.001)
+    assert r.status == "partial" and r.error["type"] == "ValueError", r.error
+    assert "not enough values to unpack" in r.error["message"]
+    assert "changed its number of outputs" not in r.error["message"]
 
 
 def test_progress_is_reported_per_chunk():

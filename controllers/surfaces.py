@@ -1,6 +1,6 @@
-"""``quadcosim fuzzy-surfaces``: plot and tabulate the fuzzy gain surfaces.
+"""Data and figures of the fuzzy gain surfaces (the paper's Figs. 4-7).
 
-Writes into ``--out`` (default ``results/fuzzy-surfaces``):
+:func:`write_surfaces` writes into a folder:
 
 * ``membership_kp.png``, ``membership_kd.png``: the membership functions of the
   error, the error rate and the output (the paper's Figs. 4 and 6, which the
@@ -9,46 +9,37 @@ Writes into ``--out`` (default ``results/fuzzy-surfaces``):
 * ``surfaces.json``: for ``kp`` and ``kd``, the grids ``e`` and ``de`` and
   ``values[i][j]``, the exact evaluator's output at (``e[j]``, ``de[i]``).
 
-``--config FILE`` is a TOML file whose optional ``[fuzzy]`` table replaces
-the default rule bases (schema in docs/controllers.md). Every file is written
-under a temporary name and renamed, so a reader never sees half a file.
+Each file is written under a temporary name and renamed, with the ordinary
+permissions (the umask applies). The command ``quadcosim fuzzy-surfaces``
+(output folder, ``--force``, messages) is :mod:`cosim.fuzzy_surfaces`; this
+module does not import ``cosim``.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import sys
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .fuzzy import RuleBase, evaluate_exact, load_rule_bases
 
-DEFAULT_OUT = Path("results") / "fuzzy-surfaces"
 GRID = 41
 
 
-def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--config", type=Path, default=None,
-                        help="TOML file with an optional [fuzzy] table")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
-                        help=f"output folder (default {DEFAULT_OUT})")
-    parser.add_argument("--grid", type=int, default=GRID,
-                        help=f"points per input of surfaces.json (>= 41, default {GRID})")
-
-
 def _atomic_write(path: Path, write) -> None:
-    """Call ``write(tmp_path)`` then rename the temporary file onto ``path``."""
+    """Call ``write(tmp_path)`` then rename the temporary file onto ``path``.
+
+    The temporary file is created by ``write`` itself (not ``mkstemp``, whose
+    files are mode 0600), so the result has the ordinary permissions.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{path.suffix}")
     try:
-        write(Path(tmp))
+        write(tmp)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
@@ -135,18 +126,3 @@ def write_surfaces(out: Path, rule_bases: dict[str, RuleBase] | None = None,
     _atomic_write(path, lambda p: p.write_text(json.dumps(doc, indent=1) + "\n"))
     written["surfaces"] = path
     return written
-
-
-def main(args: argparse.Namespace) -> int:
-    try:
-        rbs = load_rule_bases(args.config) if args.config is not None else None
-        grid = getattr(args, "grid", GRID)
-        if isinstance(grid, bool) or not isinstance(grid, int) or grid < 41:
-            raise ValueError(f"--grid must be an integer >= 41, got {grid!r}")
-    except ValueError as exc:
-        print(f"quadcosim fuzzy-surfaces: {exc}", file=sys.stderr)
-        return 2
-    written = write_surfaces(args.out, rbs, grid)
-    for path in written.values():
-        print(path)
-    return 0

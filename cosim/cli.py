@@ -14,7 +14,7 @@ import sys
 
 COMMANDS = {
     "build-fmu": ("fmu.build", "compile the plant and zip Quadcopter.fmu"),
-    "fuzzy-surfaces": ("controllers.surfaces", "plot and tabulate the fuzzy gain surfaces"),
+    "fuzzy-surfaces": ("cosim.fuzzy_surfaces", "plot and tabulate the fuzzy gain surfaces"),
     "run": ("cosim.commands", "co-simulate one preset in one scenario"),
     "compare": ("cosim.compare", "reproduce the paper's comparison (the main job)"),
     "linearize": ("cosim.linearize", "linearisation and stability report"),

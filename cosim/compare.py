@@ -212,27 +212,33 @@ def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | N
     return summary
 
 
-def format_table(summary: dict) -> str:
-    """The RMSE table, ours next to the paper's, as plain text."""
-    lines = []
-    hdr = f"{'scenario':<10} {'preset':<15} {'x (m)':>8} {'y (m)':>8} {'z (m)':>8}   " \
-          f"{'paper x':>8} {'paper y':>8} {'paper z':>8}"
-    lines.append(hdr)
-    lines.append("-" * len(hdr))
+def _table_rows(summary: dict):
+    """The rows of the RMSE table, for both renderings: per scenario one row
+    per preset ``(scenario, preset, ours, paper or None, status)`` and, when
+    fuzzy and pd both ran, ``(scenario, None, improvement, paper's, None)``."""
     for s, runs in summary["results"].items():
         for p, entry in runs.items():
-            r = entry["rmse"]
-            paper = PAPER.get(s, {}).get(p)
-            ptxt = "".join(f" {paper[a]:8.4f}" for a in "xyz") if paper else ""
-            mark = "" if entry["status"] == "complete" else f"  ({entry['status']})"
-            lines.append(f"{s:<10} {p:<15} {r['x']:8.4f} {r['y']:8.4f} {r['z']:8.4f}  {ptxt}{mark}")
+            yield s, p, entry["rmse"], PAPER.get(s, {}).get(p), entry["status"]
         imp = summary["improvement_percent"].get(s)
         if imp:
-            pimp = summary["paper"]["improvement_percent"].get(s)
-            ptxt = "".join(f" {pimp[a]:7.1f}%" for a in "xyz") if pimp else ""
-            lines.append(f"{s:<10} {'improvement':<15} " + " ".join(f"{imp[a]:7.1f}%" for a in "xyz")
+            yield s, None, imp, summary["paper"]["improvement_percent"].get(s), None
+
+
+def format_table(summary: dict) -> str:
+    """The RMSE table, ours next to the paper's, as plain text."""
+    hdr = f"{'scenario':<10} {'preset':<15} {'x (m)':>8} {'y (m)':>8} {'z (m)':>8}   " \
+          f"{'paper x':>8} {'paper y':>8} {'paper z':>8}"
+    lines = [hdr, "-" * len(hdr)]
+    for s, p, ours, paper, status in _table_rows(summary):
+        if p is None:
+            ptxt = "".join(f" {paper[a]:7.1f}%" for a in "xyz") if paper else ""
+            lines.append(f"{s:<10} {'improvement':<15} " + " ".join(f"{ours[a]:7.1f}%" for a in "xyz")
                          + f"  {ptxt}")
-        lines.append("")
+            lines.append("")
+            continue
+        ptxt = "".join(f" {paper[a]:8.4f}" for a in "xyz") if paper else ""
+        mark = "" if status == "complete" else f"  ({status})"
+        lines.append(f"{s:<10} {p:<15} {ours['x']:8.4f} {ours['y']:8.4f} {ours['z']:8.4f}  {ptxt}{mark}")
     c = summary["claim"]
     lines.append(f"claim ({c['criterion']}): {claim_verdict(c)}")
     return "\n".join(lines)
@@ -241,19 +247,15 @@ def format_table(summary: dict) -> str:
 def _markdown_table(summary: dict) -> str:
     rows = ["| scenario | preset | x (m) | y (m) | z (m) | paper x | paper y | paper z |",
             "|---|---|---:|---:|---:|---:|---:|---:|"]
-    for s, runs in summary["results"].items():
-        for p, entry in runs.items():
-            r = entry["rmse"]
-            paper = PAPER.get(s, {}).get(p)
-            pt = " | ".join(f"{paper[a]:.4f}" for a in "xyz") if paper else " |  | "
-            st = "" if entry["status"] == "complete" else f" ({entry['status']})"
-            rows.append(f"| {s} | `{p}`{st} | {r['x']:.4f} | {r['y']:.4f} | {r['z']:.4f} | {pt} |")
-        imp = summary["improvement_percent"].get(s)
-        if imp:
-            pimp = summary["paper"]["improvement_percent"][s]
+    for s, p, ours, paper, status in _table_rows(summary):
+        if p is None:
+            pt = " | ".join(f"{paper[a]:.1f} %" for a in "xyz") if paper else " |  | "
             rows.append(f"| {s} | improvement fuzzy vs pd | "
-                        + " | ".join(f"{imp[a]:.1f} %" for a in "xyz") + " | "
-                        + " | ".join(f"{pimp[a]:.1f} %" for a in "xyz") + " |")
+                        + " | ".join(f"{ours[a]:.1f} %" for a in "xyz") + f" | {pt} |")
+            continue
+        pt = " | ".join(f"{paper[a]:.4f}" for a in "xyz") if paper else " |  | "
+        st = "" if status == "complete" else f" ({status})"
+        rows.append(f"| {s} | `{p}`{st} | {ours['x']:.4f} | {ours['y']:.4f} | {ours['z']:.4f} | {pt} |")
     return "\n".join(rows)
 
 

@@ -5,12 +5,17 @@ Each sub-command lives in the module that owns its work; that module provides
 and returns the exit status). This file only dispatches, importing a module
 when its command is used so that ``quadcosim build-fmu`` does not pay for
 matplotlib.
+
+``bench`` runs the benchmark suite, which lives with the benchmarks in the
+source checkout (``benchmarks/``, beside this package), not in the installed
+packages.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
 COMMANDS = {
     "build-fmu": ("fmu.build", "compile the plant and zip Quadcopter.fmu"),
@@ -18,7 +23,19 @@ COMMANDS = {
     "run": ("cosim.commands", "co-simulate one preset in one scenario"),
     "compare": ("cosim.compare", "reproduce the paper's comparison (the main job)"),
     "linearize": ("cosim.linearize", "linearisation and stability report"),
+    "bench": ("benchmarks.suite", "time the project against the peers (source checkout)"),
 }
+
+
+def _import(module_name: str):
+    if module_name.startswith("benchmarks."):
+        root = Path(__file__).resolve().parents[1]
+        if not (root / "benchmarks" / "suite.py").is_file():
+            raise SystemExit(f"quadcosim: the benchmark suite is part of the source checkout "
+                             f"(benchmarks/suite.py beside cosim/); it is not under {root}")
+        if str(root) not in sys.path:
+            sys.path.insert(0, str(root))
+    return importlib.import_module(module_name)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -33,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     known = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
     if known and known[0] in modules:
         module_name, sub_parser = modules[known[0]]
-        module = importlib.import_module(module_name)
+        module = _import(module_name)
         module.configure(sub_parser)
         sub_parser.set_defaults(_main=module.main)
     args = parser.parse_args(argv)

@@ -1,0 +1,113 @@
+"""Per-call cost of the fuzzy evaluators, on the same random inputs.
+
+* ``fast``: the project's :class:`controllers.fuzzy.FastEvaluator`, one system
+  (the 401 x 401 table with triangle interpolation);
+* ``scheduler``: one :class:`~controllers.fuzzy.FuzzyGainScheduler` step, Kp
+  and Kd from one lookup (what the co-simulation calls, twice a step);
+* ``exact``: :meth:`~controllers.fuzzy.RuleBase.evaluate`, one system (the
+  closed-form centroid);
+* ``numpy_mamdani``: the NumPy peer's textbook Mamdani inference on a
+  discretised output universe, one system (``benchmarks/peers``);
+* ``skfuzzy``: scikit-fuzzy's ``ControlSystemSimulation``, one system, built
+  with the same membership functions and rules (401-point input universes,
+  a 2001-point output universe, centroid).
+
+A whole 30 s run with scikit-fuzzy in the loop (four evaluations a step) is
+not run: it is extrapolated from the per-call figure (``skfuzzy_run_s``).
+"""
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import numpy as np
+
+from controllers.fuzzy import FastEvaluator, FuzzyGainScheduler, default_rule_bases
+
+#: evaluations a communication step: Kp and Kd for x and for y
+EVALUATIONS_PER_STEP = 4
+
+
+def per_call(fn, points, repeat: int = 3) -> float:
+    """Least over ``repeat`` passes of the mean seconds a call of ``fn(*p)``."""
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for p in points:
+            fn(*p)
+        best = min(best, (time.perf_counter() - t0) / len(points))
+    return best
+
+
+def skfuzzy_system(name: str = "kp"):
+    """``evaluate(e, de)`` for one rule base, built with scikit-fuzzy."""
+    import skfuzzy as fuzz
+    from skfuzzy import control as ctrl
+
+    rb = default_rule_bases()[name]
+    e = ctrl.Antecedent(np.linspace(*rb.error_range, 401), "e")
+    de = ctrl.Antecedent(np.linspace(*rb.error_rate_range, 401), "de")
+    out = ctrl.Consequent(np.linspace(*rb.output_range, 2001), name, defuzzify_method="centroid")
+    for var, mfs in ((e, rb.error_mfs), (de, rb.error_rate_mfs), (out, rb.output_mfs)):
+        for label, shape in mfs:
+            var[label] = fuzz.trimf(var.universe, list(shape))
+    e_labels = [lab for lab, _ in rb.error_mfs]
+    de_labels = [lab for lab, _ in rb.error_rate_mfs]
+    rules = [ctrl.Rule(de[de_labels[i]] & e[e_labels[j]], out[rb.rules[i][j]])
+             for i in range(len(de_labels)) for j in range(len(e_labels))]
+    sim = ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules), cache=False)
+
+    def evaluate(x, y):
+        sim.input["e"] = x
+        sim.input["de"] = y
+        sim.compute()
+        return sim.output[name]
+
+    return evaluate
+
+
+def measure(n_steps: int, points: int = 20_000, seed: int = 0) -> dict[str, float]:
+    """Per-call microseconds of each evaluator, and the extrapolated scikit-fuzzy run.
+
+    Parameters
+    ----------
+    n_steps : int
+        Steps of the benchmark's run, for ``skfuzzy_run_s``.
+    points : int
+        Random (e, de) inputs for the fast evaluators; the exact and NumPy
+        evaluators get ``points // 20``, scikit-fuzzy ``points // 400`` (at
+        least 20).
+
+    Returns
+    -------
+    dict
+        ``fast_us scheduler_us exact_us numpy_mamdani_us skfuzzy_us`` and
+        ``skfuzzy_run_s`` (s, = skfuzzy_us x 4 evaluations x n_steps),
+        ``skfuzzy_speedup`` (skfuzzy_us / fast_us).
+    """
+    from benchmarks.peers.equations import make_mamdani
+
+    rng = np.random.default_rng(seed)
+    rbs = default_rule_bases()
+    kp = rbs["kp"]
+    pts = list(zip(rng.uniform(*kp.error_range, points).tolist(),
+                   rng.uniform(*kp.error_rate_range, points).tolist()))
+    few = pts[: max(points // 20, 20)]
+    fast = FastEvaluator((kp,))
+    sched = FuzzyGainScheduler(rbs).step
+    mamdani = make_mamdani("kp")
+    out = {
+        "fast_us": per_call(fast, pts),
+        "scheduler_us": per_call(lambda e, de: sched(0.0, e, de, 0.0, 0.0), pts),
+        "exact_us": per_call(kp.evaluate, few),
+        "numpy_mamdani_us": per_call(mamdani, few),
+    }
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # scikit-fuzzy's deprecation warnings
+        sk = skfuzzy_system("kp")
+        out["skfuzzy_us"] = per_call(sk, pts[: max(points // 400, 20)], repeat=1)
+    out = {k: v * 1e6 for k, v in out.items()}
+    out["skfuzzy_run_s"] = out["skfuzzy_us"] * 1e-6 * EVALUATIONS_PER_STEP * n_steps
+    out["skfuzzy_speedup"] = out["skfuzzy_us"] / out["fast_us"]
+    return out

@@ -1,0 +1,52 @@
+"""Peak memory of one contender's run, measured in a fresh interpreter.
+
+    python -m benchmarks.memory CONTENDER STOP_TIME [STEP]
+
+prints one JSON line: ``baseline_rss_mb`` (the process's peak resident set
+after its imports and set-up, before the run), ``peak_rss_mb`` (after one
+whole run) and ``run_rss_mb`` (their difference), in MiB (2^20 bytes), from
+``getrusage``'s ``ru_maxrss``. A fresh process per contender keeps one
+contender's imports and caches out of another's figure.
+"""
+from __future__ import annotations
+
+import json
+import resource
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _peak_mb() -> float:
+    # ru_maxrss is in KiB on Linux
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def measure(contender: str, stop_time: float, step: float = 1e-3) -> dict[str, float]:
+    """Run ``contender`` once in a child interpreter and return its figures (MiB)."""
+    cmd = [sys.executable, "-m", "benchmarks.memory", contender, repr(stop_time), repr(step)]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"memory run of {contender} failed (exit {proc.returncode}): "
+                           f"{proc.stderr.strip()[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def main(argv: list[str]) -> int:
+    from benchmarks.suite import contender_module
+
+    name, stop_time = argv[0], float(argv[1])
+    step = float(argv[2]) if len(argv) > 2 else 1e-3
+    run = contender_module(name).prepare(stop_time, step)
+    baseline = _peak_mb()
+    run()
+    peak = _peak_mb()
+    print(json.dumps({"baseline_rss_mb": baseline, "peak_rss_mb": peak,
+                      "run_rss_mb": peak - baseline}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

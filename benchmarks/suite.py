@@ -1,0 +1,327 @@
+"""``quadcosim bench``: the project against the peers a user would pick instead.
+
+    quadcosim bench [--out FILE] [--force] [--repeat N] [--stop-time S] [--peers LIST]
+
+The work: the 30 s spiral, preset ``fuzzy``, ideal scenario, 1 ms steps
+(30 000 steps, four fuzzy evaluations a step). The contenders, each computing
+that closed loop: ``project`` (``benchmarks/project.py``: ``cosim.simulate``
+on the FMU), ``numpy_loop`` and ``python_control`` (``benchmarks/peers``).
+
+Procedure, in one process: every contender is set up (timed as ``setup_s``)
+and run once as a warm-up, whose positions give its RMSE; then ``N`` rounds,
+each running every contender once (the order rotated each round), so a
+peer's time and the project's time of the same round form a pair measured
+under the same machine load: ``ratios.<peer>`` is the median of the pairs'
+peer / project ratios. A peer whose RMSE (x, y, z) differs from the
+project's by more than 1e-3 m voids its comparison (``rmse_matches`` false,
+exit status 1). Then the project's time split, the fuzzy evaluators'
+per-call costs, and each contender's peak memory, measured in a fresh
+interpreter per contender.
+
+Writes the JSON report (structure in benchmarks/README.md) to FILE (default
+``results/bench-<timestamp>.json``, written to a temporary name and renamed;
+an existing file is refused unless ``--force``, which replaces only an
+earlier report of this command) and prints a table. Exit status: 0, 1 when
+a comparison is void, 2 for bad arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import importlib
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+COMMAND = "bench"
+SCHEMA = "quadcosim-bench/1"
+MODULES = {
+    "project": "benchmarks.project",
+    "numpy_loop": "benchmarks.peers.numpy_loop",
+    "python_control": "benchmarks.peers.python_control",
+}
+PEERS = ("numpy_loop", "python_control")
+STEP = 1e-3
+#: a peer's RMSE must be within this of the project's on each axis (m)
+RMSE_TOLERANCE = 1e-3
+#: (key, description, limit, sense); checked on the report, printed, never asserted
+TARGETS = (
+    ("project_wall", "project run <= 0.3 s", 0.3, "max"),
+    ("ratio_numpy_loop", "numpy_loop / project >= 4", 4.0, "min"),
+    ("ratio_python_control", "python_control / project >= 20", 20.0, "min"),
+    ("project_memory", "project peak memory <= 150 MB", 150.0, "max"),
+)
+
+
+def contender_module(name: str):
+    """The module of a contender (``project`` or a peer), imported on first use."""
+    return importlib.import_module(MODULES[name])
+
+
+def rmse(run: dict[str, np.ndarray]) -> dict[str, float]:
+    """Root mean square of ``ref - position`` over all rows, per axis (m)."""
+    return {a: float(math.sqrt(np.mean((run[f"{a}_ref"] - run[a]) ** 2))) for a in "xyz"}
+
+
+def _stats(walls: list[float], n_steps: int) -> dict[str, Any]:
+    med = statistics.median(walls)
+    return {"wall_s": med, "wall_s_min": min(walls), "wall_s_max": max(walls),
+            "wall_s_all": walls, "us_per_step": med / n_steps * 1e6}
+
+
+def _check_rmse(peer: dict[str, np.ndarray], project: dict[str, np.ndarray]) -> dict[str, Any]:
+    a, b = rmse(peer), rmse(project)
+    diff = {k: abs(a[k] - b[k]) for k in a}
+    same_rows = len(peer["time"]) == len(project["time"]) and np.allclose(
+        peer["time"], project["time"], rtol=0, atol=1e-9)
+    out: dict[str, Any] = {
+        "rmse": a, "rmse_diff": diff,
+        "rmse_matches": bool(same_rows and max(diff.values()) <= RMSE_TOLERANCE),
+    }
+    if same_rows:
+        out["max_position_diff_m"] = float(max(np.max(np.abs(peer[k] - project[k])) for k in "xyz"))
+    else:
+        out["problem"] = (f"{len(peer['time'])} rows at other times than the project's "
+                          f"{len(project['time'])}")
+    return out
+
+
+def _targets(report: dict[str, Any]) -> list[dict[str, Any]]:
+    values = {"project_wall": report["project"]["wall_s"],
+              "project_memory": report["project"].get("peak_rss_mb")}
+    for peer in report["peers"]:
+        values[f"ratio_{peer}"] = report["ratios"][peer]
+    out = []
+    for key, text, limit, sense in TARGETS:
+        v = values.get(key)
+        if v is None:
+            continue
+        met = v <= limit if sense == "max" else v >= limit
+        out.append({"target": key, "description": text, "value": v, "limit": limit,
+                    "met": bool(met)})
+    return out
+
+
+def _machine() -> dict[str, Any]:
+    from importlib.metadata import PackageNotFoundError, version
+    packages = {}
+    for p in ("numpy", "scipy", "control", "fmpy", "scikit-fuzzy"):
+        try:
+            packages[p] = version(p)
+        except PackageNotFoundError:
+            packages[p] = None
+    return {"python": platform.python_version(), "platform": platform.platform(),
+            "cpus": os.cpu_count(), "packages": packages}
+
+
+def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = PEERS,
+            progress=None) -> dict[str, Any]:
+    """Run the suite and return the report (the JSON structure of benchmarks/README.md).
+
+    Parameters
+    ----------
+    stop_time : float
+        Horizon of the work (s); 30 for the paper's run, less for a smoke test.
+    repeat : int
+        Timed rounds after the warm-up, >= 1.
+    peers : tuple of str
+        Peers to run, a subset of :data:`PEERS`.
+    progress : callable(str) or None
+        Receives one line per finished stage.
+    """
+    from benchmarks import fuzzy_costs, memory, project
+
+    say = progress or (lambda line: None)
+    names = ("project",) + tuple(peers)
+    n_steps = project.config(stop_time, STEP).n_steps
+    runs, setup, first = {}, {}, {}
+    for name in names:
+        t0 = time.perf_counter()
+        runs[name] = contender_module(name).prepare(stop_time, STEP)
+        setup[name] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        first[name] = runs[name]()
+        say(f"{name}: set up in {setup[name]:.2f} s, warm-up run {time.perf_counter() - t0:.3f} s")
+    walls: dict[str, list[float]] = {name: [] for name in names}
+    for k in range(repeat):
+        order = names[k % len(names):] + names[:k % len(names)]
+        for name in order:
+            t0 = time.perf_counter()
+            runs[name]()
+            walls[name].append(time.perf_counter() - t0)
+        say(f"round {k + 1}/{repeat}: " + ", ".join(f"{n} {walls[n][-1]:.3f} s" for n in names))
+
+    report: dict[str, Any] = {
+        "schema": SCHEMA,
+        "created": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "machine": _machine(),
+        "work": {"trajectory": "spiral", "preset": project.PRESET, "scenario": project.SCENARIO,
+                 "stop_time": stop_time, "step": STEP, "n_steps": n_steps,
+                 "fuzzy_evaluations_per_step": fuzzy_costs.EVALUATIONS_PER_STEP},
+        "repeat": repeat,
+        "rmse_tolerance_m": RMSE_TOLERANCE,
+    }
+    proj = {"description": project.DESCRIPTION, "setup_s": setup["project"],
+            **_stats(walls["project"], n_steps), "rmse": rmse(first["project"])}
+    report["project"] = proj
+    report["peers"] = {}
+    report["ratios"] = {}
+    report["ratios_all"] = {}
+    for name in peers:
+        entry = {"description": contender_module(name).DESCRIPTION, "setup_s": setup[name],
+                 **_stats(walls[name], n_steps), **_check_rmse(first[name], first["project"])}
+        report["peers"][name] = entry
+        pairs = [p / q for p, q in zip(walls[name], walls["project"])]
+        report["ratios_all"][name] = pairs
+        report["ratios"][name] = statistics.median(pairs)
+    proj["split"] = project.split(stop_time, proj["wall_s"], repeat, STEP)
+    say("project split measured")
+    report["fuzzy"] = fuzzy_costs.measure(n_steps)
+    say("fuzzy evaluators measured")
+    for name in names:
+        entry = proj if name == "project" else report["peers"][name]
+        entry.update(memory.measure(name, stop_time, STEP))
+        say(f"{name}: peak memory {entry['peak_rss_mb']:.1f} MiB")
+    report["targets"] = _targets(report)
+    report["complete"] = all(p["rmse_matches"] for p in report["peers"].values())
+    return report
+
+
+def _f(v: float, digits: int = 3) -> str:
+    return f"{v:.{digits}g}"
+
+
+def render(report: dict[str, Any]) -> str:
+    """The terminal table of a report."""
+    w = report["work"]
+    lines = [f"{w['stop_time']:g} s {w['trajectory']}, preset {w['preset']}, {w['scenario']}: "
+             f"{w['n_steps']} steps of {w['step'] * 1e3:g} ms; median [min, max] of "
+             f"{report['repeat']} runs after a warm-up",
+             "",
+             f"{'contender':<16}{'wall s':>28}{'us/step':>10}{'peak MiB':>10}"
+             f"{'RMSE x / y / z (m)':>30}{'RMSE check':>14}{'vs project':>12}"]
+    rows = [("project", report["project"])] + list(report["peers"].items())
+    for name, e in rows:
+        wall = f"{e['wall_s']:.3f} [{e['wall_s_min']:.3f}, {e['wall_s_max']:.3f}]"
+        r = e["rmse"]
+        err = " / ".join(f"{r[a]:.4f}" for a in "xyz")
+        if name == "project":
+            check, ratio = "reference", "1"
+        else:
+            worst = max(e["rmse_diff"].values())
+            check = f"ok {worst:.0e}" if e["rmse_matches"] else "VOID"
+            ratio = f"{report['ratios'][name]:.1f}x"
+        mem = f"{e['peak_rss_mb']:.0f}" if "peak_rss_mb" in e else "-"
+        lines.append(f"{name:<16}{wall:>28}{e['us_per_step']:>10.1f}{mem:>10}{err:>30}"
+                     f"{check:>14}{ratio:>12}")
+    s = report["project"]["split"]
+    wall = report["project"]["wall_s"]
+    parts = ", ".join(f"{label} {s[key]:.3f} s ({100 * s[key] / wall:.0f} %, "
+                      f"{s[key.replace('_s', '_us_per_step')]:.2f} us/step)"
+                      for label, key in (("FMU", "fmu_s"), ("controllers", "controllers_s"),
+                                         ("sources", "sources_s"), ("master", "master_s")))
+    lines += ["", f"project split: {parts}",
+              f"  master with stub blocks: {s['stub_master_s']:.3f} s"]
+    fz = report["fuzzy"]
+    lines += ["", "fuzzy evaluators, us per call of one system: "
+              f"fast {fz['fast_us']:.2f}, exact {_f(fz['exact_us'])}, NumPy Mamdani (peer) "
+              f"{_f(fz['numpy_mamdani_us'])}, scikit-fuzzy {_f(fz['skfuzzy_us'], 4)} "
+              f"({fz['skfuzzy_speedup']:.0f}x the fast one); scheduler step (Kp and Kd) "
+              f"{fz['scheduler_us']:.2f}",
+              f"  a whole run with scikit-fuzzy in the loop: about {fz['skfuzzy_run_s']:.0f} s "
+              f"in the fuzzy calls alone (extrapolated from the per-call figure, "
+              f"{w['fuzzy_evaluations_per_step']} x {w['n_steps']} calls; not run)"]
+    lines.append("")
+    for t in report["targets"]:
+        lines.append(f"target {t['description']}: {_f(t['value'], 4)} "
+                     f"{'met' if t['met'] else 'NOT met'}")
+    for name, e in report["peers"].items():
+        if not e["rmse_matches"]:
+            lines.append(f"{name}: the comparison is VOID: RMSE differs from the project's by "
+                         f"{max(e['rmse_diff'].values()):.3g} m (> {RMSE_TOLERANCE:g} m)"
+                         + (f"; {e['problem']}" if "problem" in e else ""))
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------ command line
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.description = __doc__.splitlines()[0]
+    parser.add_argument("--out", type=Path, default=None, metavar="FILE",
+                        help=f"JSON report (default: results/{COMMAND}-<timestamp>.json); an "
+                             "existing file is refused unless --force")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing report of this command")
+    parser.add_argument("--repeat", type=int, default=5, metavar="N",
+                        help="timed rounds after the warm-up (default 5)")
+    parser.add_argument("--stop-time", type=float, default=30.0, metavar="S",
+                        help="horizon of the work in s (default 30, the paper's run)")
+    parser.add_argument("--peers", default=",".join(PEERS), metavar="LIST",
+                        help=f"comma-separated peers to run (default {','.join(PEERS)})")
+
+
+def _default_out() -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    path, n = Path("results") / f"{COMMAND}-{stamp}.json", 1
+    while path.exists():
+        n += 1
+        path = path.with_name(f"{COMMAND}-{stamp}-{n}.json")
+    return path
+
+
+def _check_out(path: Path, force: bool) -> None:
+    if path.is_dir():
+        raise ValueError(f"--out {path} is a folder; give a file name")
+    if not path.exists():
+        return
+    if not force:
+        raise ValueError(f"--out {path} exists; use --force to replace it")
+    try:
+        schema = json.loads(path.read_text(encoding="utf-8")).get("schema")
+    except (OSError, ValueError, AttributeError):
+        schema = None
+    if schema != SCHEMA:
+        raise ValueError(f"--out {path} exists and is not a report of quadcosim bench "
+                         f"(no \"schema\": \"{SCHEMA}\"); refusing to replace it even with --force")
+
+
+def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
+    if args.repeat < 1:
+        raise ValueError(f"--repeat must be >= 1, got {args.repeat}")
+    if not (math.isfinite(args.stop_time) and args.stop_time >= STEP):
+        raise ValueError(f"--stop-time must be a finite number >= {STEP:g} s, got {args.stop_time}")
+    if abs(args.stop_time / STEP - round(args.stop_time / STEP)) > 1e-9 * args.stop_time / STEP:
+        raise ValueError(f"--stop-time must be a whole number of {STEP:g} s steps, "
+                         f"got {args.stop_time}")
+    peers = tuple(p.strip() for p in args.peers.split(",") if p.strip())
+    unknown = [p for p in peers if p not in PEERS]
+    if unknown or len(set(peers)) != len(peers):
+        raise ValueError(f"--peers must name distinct peers among {', '.join(PEERS)}, "
+                         f"got {args.peers!r}")
+    out = args.out if args.out is not None else _default_out()
+    _check_out(out, args.force)
+    return out, peers
+
+
+def main(args: argparse.Namespace) -> int:
+    from cosim.results import write_json
+    try:
+        out, peers = _parse(args)
+    except ValueError as exc:
+        print(f"quadcosim {COMMAND}: error: {exc}", file=sys.stderr)
+        return 2
+    report = measure(args.stop_time, args.repeat, peers,
+                     progress=lambda line: print(line, file=sys.stderr, flush=True))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json(out, report)
+    print(render(report))
+    print(f"\nreport: {out}")
+    return 0 if report["complete"] else 1

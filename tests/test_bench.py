@@ -1,0 +1,117 @@
+"""`quadcosim bench`: the suite on a tiny horizon (structure, RMSE checks), bad input.
+
+No timing is asserted: the figures are the benchmark's output, not a test.
+"""
+import json
+import statistics
+
+import numpy as np
+import pytest
+
+from benchmarks import suite
+from cosim import cli
+
+STOP = 0.2  # s: 200 steps
+REPEAT = 2
+
+
+@pytest.fixture(scope="module")
+def bench_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench") / "report.json"
+    status = cli.main(["bench", "--stop-time", str(STOP), "--repeat", str(REPEAT),
+                       "--out", str(out)])
+    return status, out
+
+
+def test_smoke_report_structure(bench_run):
+    status, out = bench_run
+    assert status == 0
+    report = json.loads(out.read_text())
+    assert report["schema"] == suite.SCHEMA
+    assert report["complete"] is True
+    n = report["work"]["n_steps"]
+    assert n == round(STOP / 1e-3)
+    p = report["project"]
+    for key in ("wall_s", "us_per_step", "peak_rss_mb", "setup_s"):
+        assert p[key] > 0
+    assert len(p["wall_s_all"]) == REPEAT
+    assert p["wall_s"] == pytest.approx(statistics.median(p["wall_s_all"]))
+    assert p["wall_s_min"] <= p["wall_s"] <= p["wall_s_max"]
+    assert p["us_per_step"] == pytest.approx(p["wall_s"] / n * 1e6)
+    assert p["baseline_rss_mb"] <= p["peak_rss_mb"]
+    split = p["split"]
+    for key in ("fmu_s", "controllers_s", "sources_s", "master_s"):
+        assert split[key] >= 0
+    assert split["fmu_s"] > 0 and split["controllers_s"] > 0
+    assert set(split["per_block_us"]) >= {"plant", "scheduler_x", "thrust_hsmc"}
+    for name in ("numpy_loop", "python_control"):
+        peer = report["peers"][name]
+        assert peer["wall_s"] > 0 and peer["peak_rss_mb"] > 0
+        assert len(peer["wall_s_all"]) == REPEAT
+        assert peer["rmse_matches"] is True
+        assert max(peer["rmse_diff"].values()) <= 1e-3
+        # the peers fly the same loop: positions agree closely, not only the RMSE
+        assert peer["max_position_diff_m"] < 1e-4
+        pairs = report["ratios_all"][name]
+        assert pairs == pytest.approx([a / b for a, b in zip(peer["wall_s_all"],
+                                                             p["wall_s_all"])])
+        assert report["ratios"][name] == pytest.approx(statistics.median(pairs))
+    fz = report["fuzzy"]
+    for key in ("fast_us", "exact_us", "skfuzzy_us", "scheduler_us", "numpy_mamdani_us"):
+        assert fz[key] > 0
+    assert fz["skfuzzy_run_s"] == pytest.approx(fz["skfuzzy_us"] * 1e-6 * 4 * n)
+    assert {t["target"] for t in report["targets"]} == {
+        "project_wall", "ratio_numpy_loop", "ratio_python_control", "project_memory"}
+
+
+def test_rmse_check_against_the_projects_own_run(bench_run):
+    """The project's RMSE in the report is the co-simulation's, over all rows."""
+    from cosim import default_config, simulate
+    report = json.loads(bench_run[1].read_text())
+    r = simulate(default_config().replace(simulation__stop_time=STOP), "fuzzy", "ideal")
+    assert report["project"]["rmse"] == pytest.approx(r.rmse(), rel=1e-12)
+
+
+def _run(t, shift=0.0):
+    x = np.sin(t)
+    return {"time": t, "x": x + shift, "y": np.cos(t), "z": t, "x_ref": x + 0.1,
+            "y_ref": np.cos(t), "z_ref": t}
+
+
+def test_a_peer_off_by_more_than_the_tolerance_is_void():
+    t = np.linspace(0, 1, 101)
+    ok = suite._check_rmse(_run(t, 1e-5), _run(t))
+    assert ok["rmse_matches"] and ok["max_position_diff_m"] == pytest.approx(1e-5)
+    bad = suite._check_rmse(_run(t, 0.01), _run(t))
+    assert not bad["rmse_matches"]
+    assert bad["rmse_diff"]["x"] == pytest.approx(0.01)
+    other_rows = suite._check_rmse(_run(t[:-1]), _run(t))
+    assert not other_rows["rmse_matches"] and "rows" in other_rows["problem"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--repeat", "0"], "--repeat must be >= 1, got 0"),
+    (["--stop-time", "-1"], "--stop-time must be a finite number"),
+    (["--stop-time", "nan"], "got nan"),
+    (["--stop-time", "0.0005"], "got 0.0005"),
+    (["--stop-time", "0.0015"], "whole number of 0.001 s steps, got 0.0015"),
+    (["--peers", "matlab"], "got 'matlab'"),
+    (["--peers", "numpy_loop,numpy_loop"], "distinct peers"),
+])
+def test_bad_arguments_exit_2_naming_the_value(args, message, tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert cli.main(["bench", "--out", str(out), *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_an_existing_file_is_kept(tmp_path, capsys):
+    out = tmp_path / "notes.json"
+    out.write_text('{"mine": 1}\n')
+    assert cli.main(["bench", "--out", str(out)]) == 2
+    assert "exists; use --force" in capsys.readouterr().err
+    assert cli.main(["bench", "--out", str(out), "--force"]) == 2
+    assert "not a report of quadcosim bench" in capsys.readouterr().err
+    assert out.read_text() == '{"mine": 1}\n'
+    assert cli.main(["bench", "--out", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err

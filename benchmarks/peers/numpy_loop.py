@@ -1,0 +1,70 @@
+"""Peer "numpy_loop": the closed loop as a researcher would write it in an afternoon.
+
+No FMI and no framework: one function with one for-loop over the steps; the plant
+state is a numpy array of 12 advanced by a NumPy RK4 with the FMU's substep
+(:func:`equations.plant_step`), and the controllers are the plain functions of
+:mod:`benchmarks.peers.equations`, called straight in the loop.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from . import equations as eq
+
+NAME = "numpy_loop"
+DESCRIPTION = "one Python for-loop: NumPy RK4 plant, controller equations called inline"
+COLUMNS = ("time", "x", "y", "z", "x_ref", "y_ref", "z_ref")
+
+
+def prepare(stop_time: float, step: float = 1e-3) -> Callable[[], dict[str, np.ndarray]]:
+    """Set up one closed-loop run of the ``fuzzy`` preset on the spiral, ideal scenario.
+
+    Parameters
+    ----------
+    stop_time : float
+        End of the run (s), finite and >= step.
+    step : float
+        Communication and controller step (s), finite and > 0.
+
+    Returns
+    -------
+    run : callable
+        ``run()`` performs the whole run from the initial state and returns
+        ``{"time", "x", "y", "z", "x_ref", "y_ref", "z_ref"}``: arrays of n + 1 rows,
+        row k the state (m) and the reference (m) at t_k = k step (s).
+    """
+    times = eq.time_grid(stop_time, step)
+    reference_rows = eq.spiral(times).T.tolist()
+    time_list = times.tolist()
+    svf = eq.svf_coefficients(eq.OMEGA_F, step)
+    gains = eq.fuzzy_gains()
+    n = len(times) - 1
+
+    def run() -> dict[str, np.ndarray]:
+        record = np.empty((n + 1, len(COLUMNS)))
+        state = eq.INITIAL_STATE.copy()
+        memory = eq.SVF_RESET
+        for k in range(n + 1):
+            (x_ref, y_ref, z_ref, vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref,
+             psi_ref, psi_ref_dot, psi_ref_ddot) = reference_rows[k]
+            x, y, z, phi, theta, psi, vx, vy, vz, phi_dot, theta_dot, psi_dot = state.tolist()
+            record[k] = time_list[k], x, y, z, x_ref, y_ref, z_ref
+            kp_x, kd_x = gains(x_ref - x, vx_ref - vx)
+            kp_y, kd_y = gains(y_ref - y, vy_ref - vy)
+            phi_ref, theta_ref = eq.reference_attitude(x_ref, y_ref, vx_ref, vy_ref, x, y, vx,
+                                                       vy, psi, kp_x, kd_x, kp_y, kd_y)
+            memory, (phi_ref_dot, phi_ref_ddot, theta_ref_dot, theta_ref_ddot) = \
+                eq.reference_derivatives(svf, memory, phi_ref, theta_ref)
+            U2, U3, U4 = eq.attitude_smc(phi, theta, psi, phi_dot, theta_dot, psi_dot,
+                                         phi_ref, phi_ref_dot, phi_ref_ddot,
+                                         theta_ref, theta_ref_dot, theta_ref_ddot,
+                                         psi_ref, psi_ref_dot, psi_ref_ddot)
+            U1 = eq.thrust_hsmc(x, y, z, vx, vy, vz, phi, theta, psi, x_ref, y_ref, z_ref,
+                                vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref)
+            if k < n:
+                state = eq.plant_step(state, eq.allocation(U1, U2, U3, U4), step)
+        return {name: record[:, i] for i, name in enumerate(COLUMNS)}
+
+    return run

@@ -86,7 +86,7 @@ def measure(n_steps: int, points: int = 20_000, seed: int = 0) -> dict[str, floa
         ``skfuzzy_run_s`` (s, = skfuzzy_us x 4 evaluations x n_steps),
         ``skfuzzy_speedup`` (skfuzzy_us / fast_us).
     """
-    from benchmarks.peers.equations import make_mamdani
+    from benchmarks.peers.equations import mamdani as peer_mamdani
 
     rng = np.random.default_rng(seed)
     rbs = default_rule_bases()
@@ -96,7 +96,7 @@ def measure(n_steps: int, points: int = 20_000, seed: int = 0) -> dict[str, floa
     few = pts[: max(points // 20, 20)]
     fast = FastEvaluator((kp,))
     sched = FuzzyGainScheduler(rbs).step
-    mamdani = make_mamdani("kp")
+    mamdani = peer_mamdani("kp")
     out = {
         "fast_us": per_call(fast, pts),
         "scheduler_us": per_call(lambda e, de: sched(0.0, e, de, 0.0, 0.0), pts),

@@ -4,9 +4,15 @@
 
 prints one JSON line: ``baseline_rss_mb`` (the process's peak resident set
 after its imports and set-up, before the run), ``peak_rss_mb`` (after one
-whole run) and ``run_rss_mb`` (their difference), in MiB (2^20 bytes), from
-``getrusage``'s ``ru_maxrss``. A fresh process per contender keeps one
-contender's imports and caches out of another's figure.
+whole run) and ``run_rss_mb`` (their difference), in MB (10^6 bytes). A fresh
+process per contender keeps one contender's imports and caches out of
+another's figure.
+
+The peak is the kernel's high-water mark of the process's own memory
+(``VmHWM`` in ``/proc/self/status``). ``getrusage``'s ``ru_maxrss`` is not
+used on Linux: a child started by ``subprocess`` (vfork, then exec) inherits
+the parent's peak in it, so every child would report the benchmark's own
+~220 MB.
 """
 from __future__ import annotations
 
@@ -20,8 +26,17 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _peak_mb() -> float:
-    # ru_maxrss is in KiB on Linux
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    """Peak resident set size of this process so far (MB)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024 / 1e6  # the kernel's kB are KiB
+    except OSError:
+        pass
+    # elsewhere: ru_maxrss, in bytes on macOS, KiB on the BSDs
+    scale = 1 if sys.platform == "darwin" else 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale / 1e6
 
 
 def measure(contender: str, stop_time: float, step: float = 1e-3) -> dict[str, float]:

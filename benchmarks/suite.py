@@ -189,7 +189,7 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
     for name in names:
         entry = proj if name == "project" else report["peers"][name]
         entry.update(memory.measure(name, stop_time, STEP))
-        say(f"{name}: peak memory {entry['peak_rss_mb']:.1f} MiB")
+        say(f"{name}: peak memory {entry['peak_rss_mb']:.1f} MB")
     report["targets"] = _targets(report)
     report["complete"] = all(p["rmse_matches"] for p in report["peers"].values())
     return report
@@ -206,7 +206,7 @@ def render(report: dict[str, Any]) -> str:
              f"{w['n_steps']} steps of {w['step'] * 1e3:g} ms; median [min, max] of "
              f"{report['repeat']} runs after a warm-up",
              "",
-             f"{'contender':<16}{'wall s':>28}{'us/step':>10}{'peak MiB':>10}"
+             f"{'contender':<16}{'wall s':>28}{'us/step':>10}{'peak MB':>10}"
              f"{'RMSE x / y / z (m)':>30}{'RMSE check':>14}{'vs project':>12}"]
     rows = [("project", report["project"])] + list(report["peers"].items())
     for name, e in rows:

@@ -84,7 +84,9 @@ def measure(n_steps: int, points: int = 20_000, seed: int = 0) -> dict[str, floa
     dict
         ``fast_us scheduler_us exact_us numpy_mamdani_us skfuzzy_us`` and
         ``skfuzzy_run_s`` (s, = skfuzzy_us x 4 evaluations x n_steps),
-        ``skfuzzy_speedup`` (skfuzzy_us / fast_us).
+        ``skfuzzy_speedup`` (skfuzzy_us / fast_us). Without scikit-fuzzy
+        (a test-only dependency) its three figures are None and
+        ``skfuzzy_missing`` says why.
     """
     from benchmarks.peers.equations import mamdani as peer_mamdani
 
@@ -105,9 +107,19 @@ def measure(n_steps: int, points: int = 20_000, seed: int = 0) -> dict[str, floa
     }
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # scikit-fuzzy's deprecation warnings
-        sk = skfuzzy_system("kp")
-        out["skfuzzy_us"] = per_call(sk, pts[: max(points // 400, 20)], repeat=1)
+        try:
+            sk = skfuzzy_system("kp")
+        except ImportError as exc:  # a test-only dependency: pip install -e .[test]
+            sk = None
+            missing = (f"scikit-fuzzy not measured ({exc}); install it with "
+                       "pip install -e '.[test]'")
+        else:
+            out["skfuzzy_us"] = per_call(sk, pts[: max(points // 400, 20)], repeat=1)
     out = {k: v * 1e6 for k, v in out.items()}
-    out["skfuzzy_run_s"] = out["skfuzzy_us"] * 1e-6 * EVALUATIONS_PER_STEP * n_steps
-    out["skfuzzy_speedup"] = out["skfuzzy_us"] / out["fast_us"]
+    if sk is None:
+        out.update(skfuzzy_us=None, skfuzzy_run_s=None, skfuzzy_speedup=None,
+                   skfuzzy_missing=missing)
+    else:
+        out["skfuzzy_run_s"] = out["skfuzzy_us"] * 1e-6 * EVALUATIONS_PER_STEP * n_steps
+        out["skfuzzy_speedup"] = out["skfuzzy_us"] / out["fast_us"]
     return out

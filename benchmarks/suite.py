@@ -233,12 +233,14 @@ def render(report: dict[str, Any]) -> str:
     fz = report["fuzzy"]
     lines += ["", "fuzzy evaluators, us per call of one system: "
               f"fast {fz['fast_us']:.2f}, exact {_f(fz['exact_us'])}, NumPy Mamdani (peer) "
-              f"{_f(fz['numpy_mamdani_us'])}, scikit-fuzzy {_f(fz['skfuzzy_us'], 4)} "
-              f"({fz['skfuzzy_speedup']:.0f}x the fast one); scheduler step (Kp and Kd) "
-              f"{fz['scheduler_us']:.2f}",
-              f"  a whole run with scikit-fuzzy in the loop: about {fz['skfuzzy_run_s']:.0f} s "
-              f"in the fuzzy calls alone (extrapolated from the per-call figure, "
-              f"{w['fuzzy_evaluations_per_step']} x {w['n_steps']} calls; not run)"]
+              f"{_f(fz['numpy_mamdani_us'])}; scheduler step (Kp and Kd) {fz['scheduler_us']:.2f}"]
+    if fz["skfuzzy_us"] is None:
+        lines.append(f"  {fz['skfuzzy_missing']}")
+    else:
+        lines += [f"  scikit-fuzzy {_f(fz['skfuzzy_us'], 4)} ({fz['skfuzzy_speedup']:.0f}x the "
+                  f"fast one); a whole run with it in the loop: about {fz['skfuzzy_run_s']:.0f} s "
+                  f"in the fuzzy calls alone (extrapolated from the per-call figure, "
+                  f"{w['fuzzy_evaluations_per_step']} x {w['n_steps']} calls; not run)"]
     lines.append("")
     for t in report["targets"]:
         lines.append(f"target {t['description']}: {_f(t['value'], 4)} "
@@ -254,7 +256,8 @@ def render(report: dict[str, Any]) -> str:
 # ------------------------------------------------------------------ command line
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.description = __doc__.splitlines()[0]
+    parser.description = ("Time the paper's 30 s run: the project against a plain NumPy "
+                          "loop and python-control, side by side (benchmarks/README.md).")
     parser.add_argument("--out", type=Path, default=None, metavar="FILE",
                         help=f"JSON report (default: results/{COMMAND}-<timestamp>.json); an "
                              "existing file is refused unless --force")
@@ -313,11 +316,18 @@ def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
 
 def main(args: argparse.Namespace) -> int:
     from cosim.results import write_json
+    from fmu import BuildError, build_fmu
     try:
         out, peers = _parse(args)
     except ValueError as exc:
         print(f"quadcosim {COMMAND}: error: {exc}", file=sys.stderr)
         return 2
+    try:
+        build_fmu()
+    except BuildError as exc:
+        print(f"quadcosim {COMMAND}: cannot build the FMU: {' '.join(str(exc).split())}",
+              file=sys.stderr)
+        return 1
     report = measure(args.stop_time, args.repeat, peers,
                      progress=lambda line: print(line, file=sys.stderr, flush=True))
     out.parent.mkdir(parents=True, exist_ok=True)

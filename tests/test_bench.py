@@ -115,3 +115,34 @@ def test_an_existing_file_is_kept(tmp_path, capsys):
     assert out.read_text() == '{"mine": 1}\n'
     assert cli.main(["bench", "--out", str(tmp_path)]) == 2
     assert "is a folder" in capsys.readouterr().err
+
+
+def test_without_scikit_fuzzy_its_figures_are_none(monkeypatch):
+    """scikit-fuzzy is a test-only dependency: the suite reports it missing, not a crash."""
+    import builtins
+
+    from benchmarks import fuzzy_costs
+    real_import = builtins.__import__
+
+    def no_skfuzzy(name, *args, **kwargs):
+        if name.split(".")[0] == "skfuzzy":
+            raise ImportError("No module named 'skfuzzy'")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_skfuzzy)
+    fz = fuzzy_costs.measure(n_steps=100, points=400)
+    assert fz["skfuzzy_us"] is None and fz["skfuzzy_run_s"] is None
+    assert "pip install" in fz["skfuzzy_missing"]
+    assert fz["fast_us"] > 0 and fz["exact_us"] > 0
+    report = {"work": {"stop_time": 0.1, "trajectory": "spiral", "preset": "fuzzy",
+                       "scenario": "ideal", "n_steps": 100, "step": 1e-3,
+                       "fuzzy_evaluations_per_step": 4},
+              "repeat": 1, "fuzzy": fz, "targets": [], "peers": {},
+              "project": {"wall_s": 0.1, "wall_s_min": 0.1, "wall_s_max": 0.1,
+                          "us_per_step": 1000.0, "rmse": {"x": 0.0, "y": 0.0, "z": 0.0},
+                          "split": {"fmu_s": 0.01, "controllers_s": 0.01, "sources_s": 0.01,
+                                    "master_s": 0.01, "fmu_us_per_step": 1.0,
+                                    "controllers_us_per_step": 1.0,
+                                    "sources_us_per_step": 1.0, "master_us_per_step": 1.0,
+                                    "stub_master_s": 0.01}}}
+    assert "scikit-fuzzy not measured" in suite.render(report)

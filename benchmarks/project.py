@@ -10,7 +10,9 @@ wrapped by a timer (the timer's own cost calibrated and subtracted) and once
 with every block replaced by a stub that returns constants. It reports the
 time inside the plant block (fmi2SetReal + fmi2DoStep + fmi2GetReal through
 ctypes), the controller blocks, the source blocks (trajectory, disturbance)
-and, by difference from a plain run, the master itself.
+and, by difference from a plain run, the master itself: its loop and
+recording, and the per-run set-up that ``simulate`` does (the diagram, the
+FMU's instantiation and initialisation, the result's arrays; about 4 ms).
 """
 from __future__ import annotations
 

@@ -227,7 +227,8 @@ def render(report: dict[str, Any]) -> str:
     parts = ", ".join(f"{label} {s[key]:.3f} s ({100 * s[key] / wall:.0f} %, "
                       f"{s[key.replace('_s', '_us_per_step')]:.2f} us/step)"
                       for label, key in (("FMU", "fmu_s"), ("controllers", "controllers_s"),
-                                         ("sources", "sources_s"), ("master", "master_s")))
+                                         ("sources", "sources_s"),
+                                         ("master and per-run set-up", "master_s")))
     lines += ["", f"project split: {parts}",
               f"  master with stub blocks: {s['stub_master_s']:.3f} s"]
     fz = report["fuzzy"]

@@ -52,6 +52,8 @@ PEERS = ("numpy_loop", "python_control")
 STEP = 1e-3
 #: a peer's RMSE must be within this of the project's on each axis (m)
 RMSE_TOLERANCE = 1e-3
+#: the horizon (s) the targets are set for: the paper's run
+TARGET_STOP_TIME = 30.0
 #: (key, description, limit, sense); checked on the report, printed, never asserted
 TARGETS = (
     ("project_wall", "project run <= 0.3 s", 0.3, "max"),
@@ -99,6 +101,7 @@ def _targets(report: dict[str, Any]) -> list[dict[str, Any]]:
               "project_memory": report["project"].get("peak_rss_mb")}
     for peer in report["peers"]:
         values[f"ratio_{peer}"] = report["ratios"][peer]
+    applies = report["work"]["stop_time"] == TARGET_STOP_TIME
     out = []
     for key, text, limit, sense in TARGETS:
         v = values.get(key)
@@ -106,7 +109,7 @@ def _targets(report: dict[str, Any]) -> list[dict[str, Any]]:
             continue
         met = v <= limit if sense == "max" else v >= limit
         out.append({"target": key, "description": text, "value": v, "limit": limit,
-                    "met": bool(met)})
+                    "met": bool(met), "applies": applies})
     return out
 
 
@@ -243,6 +246,9 @@ def render(report: dict[str, Any]) -> str:
                   f"in the fuzzy calls alone (extrapolated from the per-call figure, "
                   f"{w['fuzzy_evaluations_per_step']} x {w['n_steps']} calls; not run)"]
     lines.append("")
+    if report["targets"] and not report["targets"][0]["applies"]:
+        lines.append(f"(the targets are set for the {TARGET_STOP_TIME:g} s run; this run's "
+                     f"horizon is {w['stop_time']:g} s, so they are shown for information only)")
     for t in report["targets"]:
         lines.append(f"target {t['description']}: {_f(t['value'], 4)} "
                      f"{'met' if t['met'] else 'NOT met'}")

@@ -62,6 +62,10 @@ def test_smoke_report_structure(bench_run):
     assert fz["skfuzzy_run_s"] == pytest.approx(fz["skfuzzy_us"] * 1e-6 * 4 * n)
     assert {t["target"] for t in report["targets"]} == {
         "project_wall", "ratio_numpy_loop", "ratio_python_control", "project_memory"}
+    assert not any(t["applies"] for t in report["targets"])  # set for the 30 s run
+    ratio = next(t for t in report["targets"] if t["target"] == "ratio_numpy_loop")
+    assert ratio["value"] == report["ratios"]["numpy_loop"]
+    assert ratio["met"] == (ratio["value"] >= 4)
 
 
 def test_rmse_check_against_the_projects_own_run(bench_run):

@@ -46,9 +46,10 @@ SCHEMA = "quadcosim-bench/1"
 MODULES = {
     "project": "benchmarks.project",
     "numpy_loop": "benchmarks.peers.numpy_loop",
+    "numpy_loop_table": "benchmarks.peers.numpy_loop_table",
     "python_control": "benchmarks.peers.python_control",
 }
-PEERS = ("numpy_loop", "python_control")
+PEERS = ("numpy_loop", "numpy_loop_table", "python_control")
 STEP = 1e-3
 #: a peer's RMSE must be within this of the project's on each axis (m)
 RMSE_TOLERANCE = 1e-3

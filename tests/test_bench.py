@@ -44,7 +44,8 @@ def test_smoke_report_structure(bench_run):
         assert split[key] >= 0
     assert split["fmu_s"] > 0 and split["controllers_s"] > 0
     assert set(split["per_block_us"]) >= {"plant", "scheduler_x", "thrust_hsmc"}
-    for name in ("numpy_loop", "python_control"):
+    assert set(report["peers"]) == {"numpy_loop", "numpy_loop_table", "python_control"}
+    for name in report["peers"]:
         peer = report["peers"][name]
         assert peer["wall_s"] > 0 and peer["peak_rss_mb"] > 0
         assert len(peer["wall_s_all"]) == REPEAT
@@ -52,6 +53,8 @@ def test_smoke_report_structure(bench_run):
         assert max(peer["rmse_diff"].values()) <= 1e-3
         # the peers fly the same loop: positions agree closely, not only the RMSE
         assert peer["max_position_diff_m"] < 1e-4
+    # with the project's fuzzy table the NumPy loop is the project's arithmetic
+    assert report["peers"]["numpy_loop_table"]["max_position_diff_m"] < 1e-12
         pairs = report["ratios_all"][name]
         assert pairs == pytest.approx([a / b for a, b in zip(peer["wall_s_all"],
                                                              p["wall_s_all"])])

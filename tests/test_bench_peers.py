@@ -19,7 +19,7 @@ from scipy.integrate import solve_ivp
 
 import cosim
 from benchmarks.peers import equations as eq
-from benchmarks.peers import numpy_loop, python_control
+from benchmarks.peers import numpy_loop, numpy_loop_table, python_control
 from controllers.attitude_smc import AttitudeSMC
 from controllers.fuzzy import FastEvaluator, default_rule_bases
 from controllers.parameters import QuadcopterParameters
@@ -99,6 +99,13 @@ def test_with_the_projects_fuzzy_table_the_peer_matches_to_rounding(name, projec
         np.testing.assert_allclose(run[a], project[a][:n], rtol=0, atol=1e-12)
 
 
+def test_numpy_loop_table_is_the_projects_loop_to_rounding(project):
+    run = numpy_loop_table.prepare(HORIZON)()
+    np.testing.assert_array_equal(run["time"], project.time)
+    for a in "xyz":
+        np.testing.assert_allclose(run[a], project[a], rtol=0, atol=1e-12)
+
+
 def test_mamdani_agrees_with_the_exact_evaluator():
     """Grid with the membership corners and the range edges (and beyond), plus random
     points; measured max error 1.5e-6 (Kp), 1.2e-6 (Kd) = 3e-6 of the output range."""
@@ -164,9 +171,9 @@ def test_plant_step_matches_the_fmu():
         fmu.freeInstance()
 
 
-@pytest.mark.parametrize("name", PEERS)
+@pytest.mark.parametrize("name", [*PEERS, "numpy_loop_table"])
 def test_run_is_repeatable_and_prepare_validates(name):
-    peer = PEERS[name]
+    peer = {**PEERS, "numpy_loop_table": numpy_loop_table}[name]
     assert peer.NAME == name and peer.DESCRIPTION
     run = peer.prepare(0.02)
     first, second = run(), run()

@@ -6,6 +6,9 @@
   no code of ``controllers/``, ``cosim/`` or ``fmu/``, only their data.
 * :mod:`benchmarks.peers.numpy_loop`: one Python function with one for-loop over the
   steps, a NumPy RK4 plant and the equations called straight in the loop.
+* :mod:`benchmarks.peers.numpy_loop_table`: the NumPy loop with the project's fuzzy
+  lookup table in place of the Mamdani inference: a hybrid, not a peer a user would
+  write, that isolates the fuzzy evaluator's share of the loop's time.
 * :mod:`benchmarks.peers.python_control`: the plant and each controller as a
   discrete-time ``control.nlsys``, joined by ``control.interconnect`` and simulated by
   ``control.input_output_response``.

@@ -18,7 +18,9 @@ DESCRIPTION = "one Python for-loop: NumPy RK4 plant, controller equations called
 COLUMNS = ("time", "x", "y", "z", "x_ref", "y_ref", "z_ref")
 
 
-def prepare(stop_time: float, step: float = 1e-3) -> Callable[[], dict[str, np.ndarray]]:
+def prepare(stop_time: float, step: float = 1e-3,
+            gains: Callable[[float, float], list[float]] | None = None
+            ) -> Callable[[], dict[str, np.ndarray]]:
     """Set up one closed-loop run of the ``fuzzy`` preset on the spiral, ideal scenario.
 
     Parameters
@@ -27,6 +29,9 @@ def prepare(stop_time: float, step: float = 1e-3) -> Callable[[], dict[str, np.n
         End of the run (s), finite and >= step.
     step : float
         Communication and controller step (s), finite and > 0.
+    gains : callable(e, de) -> (Kp, Kd), optional
+        The fuzzy evaluator; default :func:`equations.fuzzy_gains` (the Mamdani
+        inference). :mod:`~benchmarks.peers.numpy_loop_table` passes the project's table.
 
     Returns
     -------
@@ -39,7 +44,7 @@ def prepare(stop_time: float, step: float = 1e-3) -> Callable[[], dict[str, np.n
     reference_rows = eq.spiral(times).T.tolist()
     time_list = times.tolist()
     svf = eq.svf_coefficients(eq.OMEGA_F, step)
-    gains = eq.fuzzy_gains()
+    gains = gains or eq.fuzzy_gains()
     n = len(times) - 1
 
     def run() -> dict[str, np.ndarray]:

@@ -53,12 +53,12 @@ def test_smoke_report_structure(bench_run):
         assert max(peer["rmse_diff"].values()) <= 1e-3
         # the peers fly the same loop: positions agree closely, not only the RMSE
         assert peer["max_position_diff_m"] < 1e-4
-    # with the project's fuzzy table the NumPy loop is the project's arithmetic
-    assert report["peers"]["numpy_loop_table"]["max_position_diff_m"] < 1e-12
         pairs = report["ratios_all"][name]
         assert pairs == pytest.approx([a / b for a, b in zip(peer["wall_s_all"],
                                                              p["wall_s_all"])])
         assert report["ratios"][name] == pytest.approx(statistics.median(pairs))
+    # with the project's fuzzy table the NumPy loop is the project's arithmetic
+    assert report["peers"]["numpy_loop_table"]["max_position_diff_m"] < 1e-12
     fz = report["fuzzy"]
     for key in ("fast_us", "exact_us", "skfuzzy_us", "scheduler_us", "numpy_mamdani_us"):
         assert fz[key] > 0

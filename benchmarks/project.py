@@ -48,10 +48,11 @@ def prepare(stop_time: float, step: float = 1e-3) -> Callable[[], dict[str, np.n
     ``stop_time`` and ``step`` (s) are validated by the configuration
     (``cosim.ConfigError`` names a bad value).
     """
+    from cosim.diagram import controller_blocks
     from fmu import build_fmu
     cfg = config(stop_time, step)
     fmu_path = build_fmu()
-    build_diagram(cfg, PRESET, SCENARIO, fmu_path=fmu_path).blocks["plant"].close()
+    controller_blocks(cfg, PRESET)  # builds the fuzzy lookup tables (cached in memory)
 
     def run() -> dict[str, np.ndarray]:
         r = simulate(cfg, PRESET, SCENARIO, fmu_path=fmu_path, raise_on_error=True)

@@ -279,15 +279,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help=f"comma-separated peers to run (default {','.join(PEERS)})")
 
 
-def _default_out() -> Path:
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    path, n = Path("results") / f"{COMMAND}-{stamp}.json", 1
-    while path.exists():
-        n += 1
-        path = path.with_name(f"{COMMAND}-{stamp}-{n}.json")
-    return path
-
-
 def _check_out(path: Path, force: bool) -> None:
     if path.is_dir():
         raise ValueError(f"--out {path} is a folder; give a file name")
@@ -305,6 +296,8 @@ def _check_out(path: Path, force: bool) -> None:
 
 
 def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
+    from cosim.results import default_out
+
     if args.repeat < 1:
         raise ValueError(f"--repeat must be >= 1, got {args.repeat}")
     if not (math.isfinite(args.stop_time) and args.stop_time >= STEP):
@@ -317,7 +310,7 @@ def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
     if unknown or len(set(peers)) != len(peers):
         raise ValueError(f"--peers must name distinct peers among {', '.join(PEERS)}, "
                          f"got {args.peers!r}")
-    out = args.out if args.out is not None else _default_out()
+    out = args.out if args.out is not None else default_out(COMMAND, ".json")
     _check_out(out, args.force)
     return out, peers
 

@@ -42,15 +42,16 @@ class OutputError(ValueError):
     """The output folder cannot be used (exists and is not empty, ...)."""
 
 
-def default_out(command: str) -> Path:
-    """``results/<command>-<YYYYmmdd-HHMMSS>``, with ``-2``, ``-3``, ... appended
-    when that folder already exists (the default never collides)."""
+def default_out(command: str, suffix: str = "") -> Path:
+    """``results/<command>-<YYYYmmdd-HHMMSS><suffix>``, with ``-2``, ``-3``, ...
+    before the suffix when that folder (or file, e.g. ``suffix=".json"``)
+    already exists (the default never collides)."""
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = Path("results") / f"{command}-{stamp}"
-    path, n = base, 1
-    while path.exists() or list(path.parent.glob(f"{path.name}.tmp-*")):
+    base = f"{command}-{stamp}"
+    path, n = Path("results") / f"{base}{suffix}", 1
+    while path.exists() or list(path.parent.glob(f"{path.name}.tmp*")):
         n += 1
-        path = base.with_name(f"{base.name}-{n}")
+        path = path.with_name(f"{base}-{n}{suffix}")
     return path
 
 

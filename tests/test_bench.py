@@ -153,3 +153,16 @@ def test_without_scikit_fuzzy_its_figures_are_none(monkeypatch):
                                     "sources_us_per_step": 1.0, "master_us_per_step": 1.0,
                                     "stub_master_s": 0.01}}}
     assert "scikit-fuzzy not measured" in suite.render(report)
+
+
+def test_default_report_name_is_fresh(tmp_path, monkeypatch):
+    from cosim.results import default_out
+    monkeypatch.chdir(tmp_path)
+    a = default_out("bench", ".json")
+    assert a.parent.name == "results" and a.name.startswith("bench-") and a.suffix == ".json"
+    a.parent.mkdir()
+    a.write_text("{}")
+    b = default_out("bench", ".json")
+    assert b != a and not b.exists() and b.suffix == ".json"
+    # within the same second the counter goes before the suffix
+    assert b.name in (a.name[:-len(".json")] + "-2.json",) or b.name[6:21] != a.name[6:21]

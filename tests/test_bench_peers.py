@@ -20,6 +20,7 @@ from scipy.integrate import solve_ivp
 import cosim
 from benchmarks.peers import equations as eq
 from benchmarks.peers import numpy_loop, numpy_loop_table, python_control
+from benchmarks.suite import rmse
 from controllers.attitude_smc import AttitudeSMC
 from controllers.fuzzy import FastEvaluator, default_rule_bases
 from controllers.parameters import QuadcopterParameters
@@ -43,10 +44,6 @@ def project():
 @pytest.fixture(scope="module")
 def peer_runs():
     return {name: peer.prepare(HORIZON)() for name, peer in PEERS.items()}
-
-
-def rmse(run: dict[str, np.ndarray]) -> dict[str, float]:
-    return {a: float(np.sqrt(np.mean((run[f"{a}_ref"] - run[a]) ** 2))) for a in "xyz"}
 
 
 def test_constants_are_the_projects_defaults():

@@ -37,6 +37,7 @@ COMMANDS = {
     "run": ("cosim.commands.run", "co-simulate one preset in one scenario"),
     "compare": ("cosim.commands.compare", "reproduce the paper's comparison (the main job)"),
     "linearize": ("cosim.commands.linearize", "linearisation and stability report"),
+    "ensemble": ("cosim.commands.ensemble", "many runs over sampled configurations, on Dask"),
     "bench": ("benchmarks.suite", "time the project against the peers (source checkout)"),
 }
 

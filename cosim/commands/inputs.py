@@ -34,7 +34,7 @@ from ..results import OutputDir, default_out, read_csv
 from . import interrupt
 
 __all__ = ["FMUBuildFailed", "input_file", "config", "fmu", "recorded_run", "bounded",
-           "requires", "creatable", "output_folder"]
+           "requires", "creatable", "output_folder", "inputs_outside"]
 
 
 class FMUBuildFailed(RuntimeError):
@@ -188,11 +188,18 @@ def output_folder(command: str, out: str | Path | None, force: bool,
                                            f"results/{command}-<timestamp> is always new)")
     od = OutputDir(out if out is not None else default_out(command), force=force)
     creatable("--out", od.path if out is None else out, od.path)
-    if force and od.path.is_dir():
-        for flag, path in dict(inputs).items():
-            if path is not None and _inside(path, od.path):
-                raise ConfigError("--out", str(od.path),
-                                  f"--force would replace this folder and delete {flag} {path} "
-                                  "inside it; move that file out first or choose another --out")
+    if force:
+        inputs_outside(od.path, inputs)
     interrupt.watch(od)
     return od
+
+
+def inputs_outside(folder: Path, inputs: Mapping[str, str | Path | None]) -> None:
+    """Refuse ``--force`` on a folder that holds one of the command's inputs."""
+    if not folder.is_dir():
+        return
+    for flag, path in dict(inputs).items():
+        if path is not None and _inside(path, folder):
+            raise ConfigError("--out", str(folder),
+                              f"--force would replace this folder and delete {flag} {path} "
+                              "inside it; move that file out first or choose another --out")

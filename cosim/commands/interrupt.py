@@ -79,6 +79,8 @@ def handled():
 
 
 def _where(out) -> str:
+    if hasattr(out, "interrupted_text"):  # a store that says it itself (an ensemble's)
+        return out.interrupted_text()
     if out.committed:
         return f"the output in {out.path} is complete"
     if out.left is not None:

@@ -1,0 +1,97 @@
+"""One task of an ensemble: a chunk of runs of one preset in one scenario.
+
+:func:`run_chunk` is what a Dask worker executes. It receives the FMU's
+bytes (no shared file system is assumed: the FMU is written once per
+worker process into a temporary folder, checked against its SHA-256), the
+base configuration and the chunk's sample points, and runs them with
+:func:`cosim.simulation.simulate_many` (the compiled engine, summary
+recording). It returns one row per run, never raises for a run: a run that
+fails or diverges is a row with its status.
+"""
+from __future__ import annotations
+
+import atexit
+import hashlib
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["run_chunk", "STATUSES", "row_of"]
+
+#: The statuses of a run in an ensemble's table.
+STATUSES = ("complete", "diverged", "failed")
+
+_FMUS: dict[str, Path] = {}  # digest -> the FMU written in this process
+_CONFIGS: dict[str, Any] = {}  # the base configurations checked in this process
+
+
+def _base_config(base: dict[str, Any], config_from_dict) -> Any:
+    """The checked Config of ``base``, once per process (the check builds every
+    preset's controller blocks)."""
+    key = repr(base)
+    if key not in _CONFIGS:
+        _CONFIGS.clear()
+        _CONFIGS[key] = config_from_dict(base)
+    return _CONFIGS[key]
+
+
+def _local_fmu(blob: bytes, digest: str) -> Path:
+    """The FMU ``blob`` as a file of this process (written once per digest)."""
+    path = _FMUS.get(digest)
+    if path is not None and path.is_file():
+        return path
+    got = hashlib.sha256(blob).hexdigest()
+    if got != digest:
+        raise ValueError(f"the FMU received has SHA-256 {got}, not {digest}: damaged on the way")
+    folder = Path(tempfile.mkdtemp(prefix="quadcosim-ensemble-fmu-"))
+    atexit.register(shutil.rmtree, folder, True)
+    path = folder / "Quadcopter.fmu"
+    path.write_bytes(blob)
+    _FMUS[digest] = path
+    return path
+
+
+def row_of(run: dict[str, Any], sample: int, preset: str, scenario: str,
+           values: dict[str, Any]) -> dict[str, Any]:
+    """A run of ``simulate_many`` as a row of the ensemble's table."""
+    row = {"sample": sample, "preset": preset, "scenario": scenario, **values}
+    row.update({k: v for k, v in run.items() if k != "run"})
+    if row["status"] not in STATUSES:  # "partial": the FMU or a block stopped the run
+        row["status"] = "failed"
+    return row
+
+
+def run_chunk(fmu_blob: bytes, fmu_digest: str, base: dict[str, Any], preset: str,
+              scenario: str, samples: list[tuple[int, dict[str, Any]]],
+              engine: str = "auto") -> list[dict[str, Any]]:
+    """Run the sample points ``samples`` (``(index, {key: value})``) of one
+    preset and scenario on the configuration ``base`` (its tables).
+
+    Returns one row per sample, in order (:func:`row_of`). The chunk runs in
+    one ``simulate_many`` call (the FMU loaded once); if that raises, each
+    run is retried alone so that only the runs that raise are ``failed``.
+    """
+    from ..config import config_from_dict
+    from ..simulation import simulate_many
+    fmu_path = _local_fmu(fmu_blob, fmu_digest)
+    cfg = _base_config(base, config_from_dict)
+    changes = [values for _, values in samples]
+
+    def alone(values: dict[str, Any]) -> dict[str, Any]:
+        t0 = time.perf_counter()
+        try:
+            return simulate_many(base=cfg, changes=[values], preset=preset, scenario=scenario,
+                                 fmu_path=fmu_path, engine=engine, record="summary")[0]
+        except Exception as exc:  # noqa: BLE001 - the row says what it was
+            return {"status": "failed", "message": f"{type(exc).__name__}: {exc}",
+                    "wall_s": time.perf_counter() - t0}
+
+    try:
+        runs = simulate_many(base=cfg, changes=changes, preset=preset, scenario=scenario,
+                             fmu_path=fmu_path, engine=engine, record="summary")
+    except Exception:  # noqa: BLE001 - a run raised: run them one by one
+        runs = [alone(values) for values in changes]
+    return [row_of(run, index, preset, scenario, values)
+            for (index, values), run in zip(samples, runs)]

@@ -1,0 +1,310 @@
+"""Running an ensemble on Dask: :func:`run_ensemble`.
+
+    from cosim.ensemble import load_spec, run_ensemble
+    result = run_ensemble(load_spec("configs/ensemble_seeds.toml"), out="results/seeds")
+    result.table            # pyarrow Table, one row per (sample, preset, scenario)
+    result.statistics       # cosim.ensemble.statistics.ensemble_statistics
+
+The runs are cut into chunks (``[ensemble] chunk_size`` runs of one preset
+and scenario); each chunk is one Dask task, :func:`cosim.ensemble.chunk.run_chunk`,
+which runs them with the compiled engine and summary recording. Without a
+``client``: a ``LocalCluster`` of ``workers`` processes (default one per
+core), or the cluster whose scheduler is at ``scheduler``
+(``tcp://host:8786``): the same code. The FMU travels to the workers as a
+task's data (no shared file system); a worker that dies mid-chunk has its
+chunk run again elsewhere, and a chunk's rows are kept once, when its result
+reaches this process. With ``out``, each finished chunk is written at once
+(:mod:`cosim.ensemble.store`), and ``resume=True`` continues an interrupted
+ensemble there.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+from ..config import ConfigError
+from ..results import versions, write_json
+from .chunk import run_chunk
+from .spec import EnsembleSpec, key_type, load_spec, spec_from_dict
+from .store import Store, chunk_plan, table_of
+
+__all__ = ["run_ensemble", "EnsembleResult", "dask_client", "columns_of"]
+
+#: Seconds to wait for a first worker at a ``scheduler`` address.
+WORKER_TIMEOUT = float(os.environ.get("QUADCOSIM_WORKER_TIMEOUT", "60"))
+
+
+@dataclass
+class EnsembleResult:
+    """What :func:`run_ensemble` returns."""
+
+    spec: EnsembleSpec
+    table: Any  # pyarrow.Table
+    statistics: dict[str, Any]
+    summary: dict[str, Any]
+    path: Path | None = None
+
+    def columns(self) -> dict[str, Any]:
+        """The table as ``{column: numpy array}``."""
+        return columns_of(self.table)
+
+
+def columns_of(table) -> dict[str, Any]:
+    """A pyarrow Table as ``{column: numpy array}`` (strings as object arrays)."""
+    return {name: table[name].to_numpy(zero_copy_only=False) for name in table.column_names}
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """A Dask client: of the cluster at ``scheduler``, or of a new
+    ``LocalCluster`` with ``workers`` single-threaded worker processes
+    (default: one per core), closed at the end."""
+    from distributed import Client, LocalCluster
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=WORKER_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError("--scheduler", scheduler, f"cannot reach the Dask scheduler: "
+                                                        f"{exc}") from None
+        try:
+            try:
+                client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+            except TimeoutError:
+                raise ConfigError("--scheduler", scheduler,
+                                  f"no worker joined the scheduler within {WORKER_TIMEOUT:g} s "
+                                  "(start some with: dask worker ADDRESS)") from None
+            yield client
+        finally:
+            client.close()
+        return
+    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                           processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+    try:
+        with Client(cluster) as client:
+            yield client
+    finally:
+        cluster.close()
+
+
+def _fmu_data(blob: bytes) -> bytes:
+    """The FMU's bytes as a task's result: every chunk depends on it, and the
+    scheduler can compute it again if the worker holding it dies."""
+    return blob
+
+
+def _varied_types(spec: EnsembleSpec) -> dict[str, str]:
+    return {k: key_type(k) for k in spec.varied}
+
+
+def _state(spec: EnsembleSpec, digest: str, plan: list, force: bool) -> dict[str, Any]:
+    return {"fingerprint": spec.fingerprint(), "fmu_sha256": digest, "spec": spec.describe(),
+            "spec_data": spec._data, "chunks": len(plan), "runs": spec.n_runs, "force": force,
+            "versions": versions()}
+
+
+def _open_store(spec: EnsembleSpec | None, out: str | Path, force: bool, resume: bool,
+                fmu_path: str | Path | None) -> tuple[Store, EnsembleSpec, Path]:
+    """The store, the spec (a resumed one from its state) and the FMU to run."""
+    store = Store(out, force=force, resume=resume)
+    if not resume:
+        return store, spec, Path(fmu_path) if fmu_path is not None else None
+    state = store.state()
+    stored = spec_from_dict(state["spec_data"], state["spec"].get("source"))
+    if stored.fingerprint() != state["fingerprint"]:
+        raise ConfigError("--resume", str(store.path),
+                          "this installation draws other sample points from the stored spec "
+                          "(another SciPy or quadcosim version?): start a new ensemble")
+    if spec is not None and spec.fingerprint() != state["fingerprint"]:
+        raise ConfigError("--resume", str(store.path),
+                          f"the ensemble there was started from another spec or configuration "
+                          f"({state['spec'].get('source')}); resume it without --config, or "
+                          "start a new one")
+    fmu = store.fmu
+    if fmu_path is not None and _digest(Path(fmu_path)) != state["fmu_sha256"]:
+        raise ConfigError("--fmu", str(fmu_path), f"is not the FMU the ensemble started with "
+                                                  f"(SHA-256 {state['fmu_sha256'][:12]}..., kept "
+                                                  f"in {fmu}); resume without --fmu")
+    if (not store.committed and not (force or state["force"]) and store.path.exists()
+            and any(store.path.iterdir())):
+        raise ConfigError("--resume", str(store.path), "that folder exists and is not empty: "
+                                                       "pass --force to replace it at the end")
+    store.force = force or state["force"]
+    return store, stored, fmu
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = None, *,
+                 out: str | Path | Store | None = None, force: bool = False, resume: bool = False,
+                 scheduler: str | None = None, workers: int | None = None,
+                 fmu_path: str | Path | None = None, engine: str = "auto",
+                 figures: bool = True,
+                 progress: Callable[[int, int, float], None] | None = None,
+                 on_start: Callable[[Store], None] | None = None) -> EnsembleResult:
+    """Run every sample point of ``spec`` with every preset in every scenario.
+
+    Parameters
+    ----------
+    spec : an :class:`EnsembleSpec`, a spec file, a dict of tables, or None
+        with ``resume=True`` (the spec stored in ``out``)
+    client : a ``distributed.Client`` to run on (then ``scheduler`` and
+        ``workers`` are not used)
+    out : the output folder (:mod:`cosim.ensemble.store`), or its opened
+        ``Store``; None keeps the results in memory only (no resume)
+    force : replace an existing quadcosim output at ``out`` when complete
+    resume : continue the unfinished ensemble at ``out``; the chunks already
+        written are not run again
+    scheduler : a Dask scheduler address, e.g. ``tcp://host:8786``
+    workers : worker processes of the local cluster (default: one per core)
+    fmu_path : the plant FMU (default: ``fmu.build_fmu()``; a resumed
+        ensemble runs the copy in its folder)
+    engine : as in :func:`cosim.simulate`
+    figures : write the figures (with ``out``)
+    progress : callback ``(runs done, runs, seconds)`` after each chunk
+    on_start : callback with the store once its folder exists
+
+    Returns
+    -------
+    EnsembleResult
+        ``table`` (one row per run, in the plan's order; see
+        ``docs/ensembles.md``), ``statistics``, ``summary`` (as in
+        ``summary.json``) and ``path`` (the output folder, or None).
+    """
+    t_start = time.perf_counter()
+    if isinstance(spec, (str, Path)):
+        spec = load_spec(spec, key="spec")
+    elif isinstance(spec, dict):
+        spec = spec_from_dict(spec)
+    if spec is None and not resume:
+        raise ValueError("give a spec, or resume=True with out")
+    store = None
+    if isinstance(out, Store):  # opened and checked by the caller (the command)
+        store = out
+    elif out is not None:
+        store, spec, fmu_path = _open_store(spec, out, force, resume, fmu_path)
+    elif resume:
+        raise ValueError("resume=True needs out (the folder of the ensemble)")
+    if fmu_path is None:
+        from fmu import build_fmu
+        fmu_path = build_fmu()
+    fmu_path = Path(fmu_path)
+    plan = chunk_plan(spec.runs, spec.presets, spec.scenarios, spec.chunk_size)
+    types = _varied_types(spec)
+    if store is not None and store.committed:  # resumed a complete one: read it
+        return _finished(spec, store, plan, types, t_start, figures, write=False)
+    blob = fmu_path.read_bytes()
+    digest = hashlib.sha256(blob).hexdigest()
+    done: set[int] = set()
+    chunks: dict[int, Any] = {}
+    if store is not None:
+        if resume:
+            done = store.done(plan)
+        else:
+            store.start(_state(spec, digest, plan, force), fmu_path)
+        store.left = store.work
+        if on_start is not None:
+            on_start(store)
+    sizes = [b - a for _, _, a, b in plan]
+    total = sum(sizes)
+    runs_done = sum(sizes[i] for i in done)
+    if progress is not None:
+        progress(runs_done, total, time.perf_counter() - t_start)
+    todo = [i for i in range(len(plan)) if i not in done]
+    if todo:
+        context = contextlib.nullcontext(client) if client is not None else \
+            dask_client(scheduler, workers)
+        with context as c:
+            from distributed import as_completed
+            tag = spec.fingerprint()[:12]
+            fmu_data = c.submit(_fmu_data, blob, key=f"quadcosim-fmu-{digest[:16]}", pure=False)
+            base = spec.base.data
+            futures = {}
+            for i in todo:
+                scenario, preset, a, b = plan[i]
+                samples = [(k, spec.samples[k]) for k in range(a, b)]
+                f = c.submit(run_chunk, fmu_data, digest, base, preset, scenario, samples,
+                             engine, key=f"quadcosim-{tag}-chunk-{i:05d}", pure=False)
+                futures[f] = i
+            try:
+                for f in as_completed(list(futures)):
+                    i = futures[f]
+                    rows = _rows(f, plan[i], spec)
+                    table = table_of(rows, types)
+                    if store is not None:
+                        store.write_chunk(i, table)
+                    else:
+                        chunks[i] = table
+                    runs_done += sizes[i]
+                    if progress is not None:
+                        progress(runs_done, total, time.perf_counter() - t_start)
+                    f.release()
+            finally:
+                c.cancel(list(futures))
+                fmu_data.release()
+    if store is None:
+        import pyarrow as pa
+        table = pa.concat_tables([chunks[i] for i in range(len(plan))])
+        return _result(spec, table, None, t_start, None, figures=False)
+    return _finished(spec, store, plan, types, t_start, figures, write=True)
+
+
+def _rows(future, task: tuple[str, str, int, int], spec: EnsembleSpec) -> list[dict[str, Any]]:
+    """The rows of a finished chunk; a chunk whose task raised (not a run: the
+    task itself, e.g. a worker that died three times running it) is a row
+    ``failed`` per run, with the error."""
+    try:
+        return future.result()
+    except Exception as exc:  # noqa: BLE001 - recorded in every row of the chunk
+        scenario, preset, a, b = task
+        return [{"sample": k, "preset": preset, "scenario": scenario, **spec.samples[k],
+                 "status": "failed", "message": f"the chunk's task failed: "
+                                                f"{type(exc).__name__}: {exc}"}
+                for k in range(a, b)]
+
+
+def _finished(spec, store: Store, plan, types, t_start: float, figures: bool, write: bool):
+    import pyarrow.parquet as pq
+    if write:
+        table = store.read_chunks(len(plan))
+        tmp = store.work / "runs.parquet.tmp"
+        pq.write_table(table, tmp)
+        os.replace(tmp, store.work / "runs.parquet")
+        result = _result(spec, table, store.work, t_start, store, figures)
+        store.commit()
+        result.path = store.path
+        return result
+    table = pq.read_table(store.path / "runs.parquet")
+    import json
+    summary = json.loads((store.path / "summary.json").read_text(encoding="utf-8"))
+    return EnsembleResult(spec, table, summary["statistics"], summary, store.path)
+
+
+def _result(spec, table, folder: Path | None, t_start: float, store, figures: bool):
+    from .statistics import ensemble_statistics
+    cols = columns_of(table)
+    stats = ensemble_statistics(cols, spec.varied, sampling=spec.sampling)
+    summary: dict[str, Any] = {
+        "status": "complete", "spec": spec.describe(), "statistics": stats,
+        "runs_file": "runs.parquet", "wall_s": time.perf_counter() - t_start,
+        "versions": versions()}
+    if folder is not None:
+        state = store.state()
+        summary["fmu_sha256"] = state["fmu_sha256"]
+        summary["fingerprint"] = state["fingerprint"]
+        if figures:
+            from .report import ensemble_figures
+            summary["figures"] = ensemble_figures(cols, spec.varied, folder, stats)
+        else:
+            summary["figures"] = {}
+        from .report import write_report
+        write_json(folder / "summary.json", summary)
+        write_report(folder / "report.md", summary)
+    return EnsembleResult(spec, table, stats, summary, None)

@@ -1,6 +1,6 @@
 """``quadcosim compare``: the paper's experiment, the main job.
 
-    quadcosim compare [--config FILE] [--out DIR] [--force] [--jobs N]
+    quadcosim compare [--config FILE] [--out DIR] [--force] [--jobs N] [--seeds N]
 
 Builds the FMU if needed, runs every preset of ``[compare] presets``
 (default: ``fuzzy``, ``pd``, the ablations ``pd_error_rate``,
@@ -12,8 +12,10 @@ spiral), prints the RMSE per axis next to the paper's Tables 4 and 5 (the
 paper's claim is checked on the paper's scenarios), and, for the robustness
 table, runs every preset in the scenarios of ``[compare] robustness``
 (default ``payload``, ``mismatch``) and prints their altitude-error figures;
-writes ``summary.json``, one CSV per run, the figures and ``report.md`` into
-the output folder.
+then runs the ensemble of ``--seeds`` disturbance seeds (default 200:
+:mod:`cosim.commands.seeds`, the claim's share of seeds with confidence
+intervals); writes ``summary.json``, one CSV per run, the figures and
+``report.md`` into the output folder.
 """
 from __future__ import annotations
 
@@ -46,6 +48,9 @@ PAPER = {
 CLAIM_XY = 40.0
 CLAIM_Z = 10.0
 
+#: Disturbance seeds of compare's robustness ensemble (``--seeds``).
+DEFAULT_SEEDS = 200
+
 #: What the scenarios beyond the paper's add (``[scenarios]``).
 SCENARIO_DESCRIPTIONS = {
     "wind": "the paper's plant with drag, in a mean wind plus Dryden turbulence",
@@ -71,6 +76,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="runs in parallel (default: the number of CPUs, at most 4)")
     parser.add_argument("--no-linearize", action="store_true",
                         help="skip the linearisation report (quadcosim linearize) in linearization/")
+    parser.add_argument("--seeds", type=int, default=DEFAULT_SEEDS, metavar="N",
+                        help=f"the claim over N disturbance seeds, an ensemble in seeds/ "
+                             f"(default {DEFAULT_SEEDS}; 0 leaves it out)")
 
 
 def _one(cfg: Config, preset: str, scenario: str, fmu_path: str, csv_dir: str | None,
@@ -418,6 +426,9 @@ def write_report(path: Path, summary: dict) -> None:
                   "end of the window). `fuzzy_adaptive` and `pd_adaptive` are not from the paper.",
                   ""]
         lines += _robustness_markdown(rob)
+    if summary.get("seeds"):
+        from .seeds import seeds_markdown
+        lines += seeds_markdown(summary["seeds"])
     lines += _beyond_the_paper(summary)
     lines += [
         "",
@@ -543,12 +554,15 @@ def _option_scenarios(cfg: Config) -> list[str]:
 
 #: Most worker processes (each holds an interpreter, the fuzzy tables and an FMU).
 MAX_JOBS = 64
+#: Most disturbance seeds of the robustness ensemble.
+MAX_SEEDS = 100_000
 
 
 def main(args: argparse.Namespace) -> int:
     cfg = inputs.config(args.config)
     if args.jobs is not None:
         inputs.bounded("--jobs", args.jobs, 1, MAX_JOBS, "one process each, about 100 MB")
+    inputs.bounded("--seeds", args.seeds, 0, MAX_SEEDS)
     out = inputs.output_folder("compare", args.out, args.force,
                                {"--config": args.config, "--fmu": args.fmu})
     fmu_path = inputs.fmu(args.fmu, cfg, scenarios=tuple(all_scenarios(cfg)))
@@ -578,6 +592,12 @@ def main(args: argparse.Namespace) -> int:
         if robust_runs:
             summary["robustness"] = robustness_summary(cfg, robust_runs, files)
             summary["status"] = overall_status(results)
+        if args.seeds:
+            from .seeds import FOLDER, seed_ensemble
+            interrupt.stage(f"running the ensemble of {args.seeds} disturbance seeds")
+            summary["seeds"] = seed_ensemble(cfg, args.seeds, fmu_path, out.tmp / FOLDER,
+                                             workers=args.jobs or min(4, os.cpu_count() or 1),
+                                             engine=args.engine, figures=not args.no_plots)
         if not args.no_linearize:
             interrupt.stage("writing the linearisation report")
             from ..analysis.report import linearization_report
@@ -593,6 +613,9 @@ def main(args: argparse.Namespace) -> int:
     print(format_table(summary))
     if "robustness" in summary:
         print("\n" + format_robustness(summary["robustness"]))
+    if "seeds" in summary:
+        from .seeds import format_seeds
+        print("\n" + format_seeds(summary["seeds"]))
     print(f"\n{sum(len(r) for r in results.values())} runs in {wall:.1f} s; results in {out.path}")
     bad = [(s, p, r) for s, runs in results.items() for p, r in runs.items() if not r.complete]
     for s, p, r in bad:

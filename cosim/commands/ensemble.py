@@ -124,8 +124,8 @@ def main(args: argparse.Namespace) -> int:
                           engine=args.engine, figures=not args.no_plots, progress=progress)
     from ..ensemble.statistics import format_statistics
     print(format_statistics(result.statistics))
-    counts = result.statistics["overall"]["status"]
-    bad = {k: v for k, v in counts.items() if k != "complete" and v}
+    overall = result.statistics["overall"]
+    bad = {k: overall[k] for k in ("diverged", "failed") if overall[k]}
     print(f"\n{result.table.num_rows} runs in {time.perf_counter() - t0:.1f} s"
           + (" (" + ", ".join(f"{v} {k}" for k, v in bad.items()) + ")" if bad else "")
           + f"; results in {result.path}")

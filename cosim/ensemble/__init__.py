@@ -1,0 +1,1 @@
+"""Ensembles of runs on Dask: spec, runner, store, statistics and report."""

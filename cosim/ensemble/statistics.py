@@ -16,7 +16,8 @@ and strings; NaN where a figure is undefined):
 
 ``settings``
     ``baseline``, ``sampling``, ``confidence``, ``n_resamples``,
-    ``bootstrap_method``, ``seed``, ``claim_xy_pct``, ``claim_z_pct``,
+    ``bootstrap_method`` (up to ``bca_max_values`` values; percentile
+    above), ``seed``, ``claim_xy_pct``, ``claim_z_pct``,
     ``varied`` (the keys).
 ``overall``
     ``runs``, ``samples``, ``complete``, ``diverged``, ``failed``,
@@ -57,8 +58,8 @@ import numpy as np
 from scipy import stats as _st
 
 __all__ = ["METRICS", "PAIRED_METRICS", "MAIN_METRICS", "STATUSES", "CLAIM_XY", "CLAIM_Z",
-           "N_RESAMPLES", "BOOTSTRAP_METHOD", "unit_problem", "ensemble_statistics",
-           "format_statistics", "wilson_interval", "claim_holds"]
+           "N_RESAMPLES", "BOOTSTRAP_METHOD", "BCA_MAX_VALUES", "unit_problem", "ensemble_statistics",
+           "format_statistics", "wilson_interval", "claim_holds", "restore_nan"]
 
 METRICS = ("rmse_x", "rmse_y", "rmse_z", "max_err_x", "max_err_y", "max_err_z",
            "rms_U1", "rms_U2", "rms_U3", "rms_U4",
@@ -74,10 +75,13 @@ SAMPLINGS = ("random", "lhs", "sobol", "grid")
 CLAIM_XY = 40.0  # %: the paper's claim: x and y RMSE at least 40 % lower than pd's
 CLAIM_Z = 10.0   # %: and z RMSE not more than 10 % worse
 #: bootstrap resamples of a mean's CI: with BCa, 1000 complete runs take
-#: about 25 ms per metric; the CI's ends move by well under 1 % of its width
-#: from one resampling to another
+#: about 25 ms per metric
 N_RESAMPLES = 2000
+#: the bootstrap's method up to :data:`BCA_MAX_VALUES` values, percentile
+#: above: BCa's jackknife costs n^2 (0.2 s a metric at 5000 values) and its
+#: corrections of the percentile interval shrink like 1 / sqrt(n)
 BOOTSTRAP_METHOD = "BCa"
+BCA_MAX_VALUES = 2000
 
 _BASE = ("sample", "preset", "scenario", "status", "wall_s")
 
@@ -143,15 +147,23 @@ def _ordered(values: np.ndarray) -> list[str]:
 def _mean_ci(x: np.ndarray, confidence: float, n_resamples: int, seed: int) -> tuple[float, float]:
     """Bootstrap CI of the mean of ``x`` (NaN under 2 values; the value itself
     when they are all equal). A fresh generator from ``seed`` per call: the
-    result does not depend on which other groups the table has."""
+    result does not depend on which other groups the table has. Where BCa
+    cannot be computed (values equal but for rounding: its acceleration is
+    0 / 0), the percentile interval."""
     if x.size < 2:
         return math.nan, math.nan
     if np.all(x == x[0]):
         return float(x[0]), float(x[0])
-    res = _st.bootstrap((x,), np.mean, n_resamples=n_resamples, confidence_level=confidence,
-                        method=BOOTSTRAP_METHOD, vectorized=True,
-                        random_state=np.random.default_rng(seed))
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+    method = BOOTSTRAP_METHOD if x.size <= BCA_MAX_VALUES else "percentile"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # and scipy's DegenerateDataWarning
+        for m in (method, "percentile"):
+            ci = _st.bootstrap((x,), np.mean, n_resamples=n_resamples,
+                               confidence_level=confidence, method=m, vectorized=True,
+                               random_state=np.random.default_rng(seed)).confidence_interval
+            if math.isfinite(ci.low) and math.isfinite(ci.high):
+                break
+    return float(ci.low), float(ci.high)
 
 
 def _describe(x: np.ndarray, confidence: float, n_resamples: int, seed: int) -> dict[str, Any]:
@@ -200,14 +212,16 @@ def claim_holds(base_complete: bool, preset_complete: bool,
     (NaN: a metric not measured, or the baseline's RMSE 0) does not hold.
     The preset's run not complete: not held. The baseline's run not
     complete but the preset's is: held (the preset tracked where the
-    baseline did not).
+    baseline did not). The thresholds are met to within 1e-9 percentage
+    points (the rounding of the ratio: 0.6 of pd's RMSE is 40 % better).
     """
     if not preset_complete:
         return False
     if not base_complete:
         return True
-    return bool(improvement["rmse_x"] >= CLAIM_XY and improvement["rmse_y"] >= CLAIM_XY
-                and improvement["rmse_z"] >= -CLAIM_Z)
+    tol = 1e-9
+    return bool(improvement["rmse_x"] >= CLAIM_XY - tol and improvement["rmse_y"] >= CLAIM_XY - tol
+                and improvement["rmse_z"] >= -CLAIM_Z - tol)
 
 
 def _wilcoxon_p(d: np.ndarray) -> float:
@@ -338,8 +352,8 @@ def ensemble_statistics(table: Mapping[str, Any], varied: Iterable[str], *,
     out: dict[str, Any] = {
         "settings": {"baseline": baseline, "sampling": sampling, "confidence": confidence,
                      "n_resamples": n_resamples, "bootstrap_method": BOOTSTRAP_METHOD,
-                     "seed": seed, "claim_xy_pct": CLAIM_XY, "claim_z_pct": CLAIM_Z,
-                     "varied": varied},
+                     "bca_max_values": BCA_MAX_VALUES, "seed": seed, "claim_xy_pct": CLAIM_XY,
+                     "claim_z_pct": CLAIM_Z, "varied": varied},
         "overall": {"runs": int(status.size), "samples": len(set(cols["sample"].tolist())),
                     **{s: int(np.sum(status == s)) for s in STATUSES},
                     "wall_s_total": float(np.sum(wall)), "wall_s_mean": float(np.mean(wall)),
@@ -364,6 +378,16 @@ def ensemble_statistics(table: Mapping[str, Any], varied: Iterable[str], *,
 
 # ------------------------------------------------------------- the terminal
 
+def restore_nan(obj: Any) -> Any:
+    """The statistics as :func:`ensemble_statistics` returned them from their
+    JSON form, where ``cosim.results.write_json`` writes a NaN as null."""
+    if isinstance(obj, dict):
+        return {k: restore_nan(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [restore_nan(v) for v in obj]
+    return math.nan if obj is None else obj
+
+
 def _num(v: float, digits: int = 4) -> str:
     return "n/a" if not math.isfinite(v) else f"{v:.{digits}g}"
 
@@ -385,6 +409,7 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
     mean [CI] of :data:`MAIN_METRICS`; then each preset's paired improvement
     over the baseline (%) [CI] and the share of samples where the paper's
     claim holds [CI]."""
+    stats = restore_nan(stats)
     s = stats["settings"]
     o = stats["overall"]
     conf = f"{100 * s['confidence']:g} %"

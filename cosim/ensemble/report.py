@@ -28,7 +28,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..results import save_figure
-from .statistics import MAIN_METRICS, ensemble_statistics, restore_nan
+from .statistics import MAIN_METRICS, _num, _pct, ensemble_statistics, restore_nan
 
 __all__ = ["FIGURE_KINDS", "ensemble_figures", "write_report", "render_report"]
 
@@ -122,9 +122,8 @@ def _vs_keys(cols, varied: list[str], sc: str, presets: list[str], colors,
             if j == 0:
                 ax.set_ylabel(m)
             ax.grid(True, alpha=0.3)
-    handles, names = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="upper right", fontsize="small", markerscale=2)
-    fig.suptitle(f"{sc}: metrics against the varied keys (x on the top edge: not complete)")
+    axes[0, 0].legend(fontsize="small", markerscale=2)
+    fig.suptitle(f"{sc}: metrics against the varied keys\n(x on the top edge: a run not complete)")
     return _save(fig, out_dir, f"vs_keys_{_slug(sc)}")
 
 
@@ -204,20 +203,8 @@ def ensemble_figures(table: Mapping[str, Any], varied, out_dir: str | Path,
 
 # ---------------------------------------------------------------- report.md
 
-def _num(v: Any, digits: int = 4) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "n/a"
-    if isinstance(v, float):
-        return f"{v:.{digits}g}"
-    return str(v)
-
-
-def _pct(v: Any) -> str:
-    return "n/a" if v is None or not math.isfinite(v) else f"{v:+.1f}"
-
-
-def _p(v: Any) -> str:
-    return "n/a" if v is None or not math.isfinite(v) else f"{v:.2g}"
+def _p(v: float) -> str:
+    return _num(v, 2)
 
 
 def _md_table(header: list[str], rows: list[list[str]]) -> list[str]:
@@ -231,8 +218,7 @@ def _distribution(d: Any) -> str:
     return ", ".join(f"{k} = {v}" for k, v in d.items())
 
 
-def _spec_section(summary: Mapping[str, Any]) -> list[str]:
-    spec = summary.get("spec", {})
+def _spec_section(spec: Mapping[str, Any]) -> list[str]:
     lines = ["## Spec", ""]
     for key in ("runs", "sampling", "seed", "presets", "scenarios"):
         if key in spec:
@@ -329,18 +315,22 @@ def render_report(summary: Mapping[str, Any]) -> str:
     stats = restore_nan(summary["statistics"])
     o = stats["overall"]
     lines = ["# Ensemble report", ""]
-    head = [f"- status: {summary.get('status', 'n/a')}",
-            f"- runs: {o['runs']} ({o['complete']} complete, {o['diverged']} diverged, "
+    head = [f"- status: {summary['status']}"] if summary.get("status") else []
+    head += [f"- runs: {o['runs']} ({o['complete']} complete, {o['diverged']} diverged, "
             f"{o['failed']} failed) over {o['samples']} samples",
-            f"- wall time: {_num(summary.get('wall_s'))} s; the runs' own: "
-            f"{_num(o['wall_s_total'])} s in all, {_num(o['wall_s_mean'])} s per run"]
+            f"- the runs' wall time: {_num(o['wall_s_total'])} s in all, "
+            f"{_num(o['wall_s_mean'])} s per run"]
+    if summary.get("wall_s") is not None:
+        head.append(f"- the ensemble's wall time: {_num(summary['wall_s'])} s")
     if summary.get("runs_file"):
         head.append(f"- one row per run: [`{summary['runs_file']}`]({summary['runs_file']})")
     s = stats["settings"]
     head.append(f"- confidence intervals: bootstrap ({s['bootstrap_method']}, "
                 f"{s['n_resamples']} resamples, seed {s['seed']}) of the mean, "
                 f"{100 * s['confidence']:g} %")
-    lines += [*head, "", *_spec_section(summary)]
+    lines += [*head, ""]
+    if summary.get("spec"):
+        lines += _spec_section(summary["spec"])
     figures = dict(summary.get("figures", {}))
     for sc in stats["groups"]:
         lines += [f"## Scenario {sc}", ""]

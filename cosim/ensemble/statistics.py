@@ -389,6 +389,7 @@ def restore_nan(obj: Any) -> Any:
 
 
 def _num(v: float, digits: int = 4) -> str:
+    """``v`` to ``digits`` significant digits; n/a for NaN (shared with the report)."""
     return "n/a" if not math.isfinite(v) else f"{v:.{digits}g}"
 
 

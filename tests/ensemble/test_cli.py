@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -137,19 +138,30 @@ def test_a_worker_killed_mid_chunk_has_its_chunk_run_again_every_run_once(
         with Client(address) as watcher:
             watcher.wait_for_workers(2, timeout=120)
             killed = []
+            stop = threading.Event()
 
-            def kill_a_busy_worker(done, total, elapsed):
-                if done < 1 or killed:
-                    return
-                busy = [w for w, keys in watcher.processing().items()
-                        if any("chunk" in str(k) for k in keys)]
-                if busy:
-                    pid = watcher.run(os.getpid, workers=busy[:1])[busy[0]]
-                    os.kill(pid, signal.SIGKILL)
-                    killed.append(pid)
+            def kill_a_worker_mid_chunk():
+                """Kill -9 the first worker seen running the same chunk 0.3 s apart."""
+                while not stop.is_set() and not killed:
+                    before = watcher.processing()
+                    time.sleep(0.3)
+                    after = watcher.processing()
+                    for w, keys in after.items():
+                        same = [k for k in keys if "chunk" in str(k) and k in before.get(w, ())]
+                        if same:
+                            pid = watcher.run(os.getpid, workers=[w])[w]
+                            os.kill(pid, signal.SIGKILL)
+                            killed.append((pid, same))
+                            return
 
-            result = run_ensemble(load_spec(slow_spec), scheduler=address, fmu_path=fmu_path,
-                                  progress=kill_a_busy_worker)
+            killer = threading.Thread(target=kill_a_worker_mid_chunk)
+            killer.start()
+            try:
+                result = run_ensemble(load_spec(slow_spec), scheduler=address,
+                                      fmu_path=fmu_path)
+            finally:
+                stop.set()
+                killer.join()
         assert killed, "no worker was busy with a chunk"
         t = columns_of(result.table)
         assert sorted(t["sample"].tolist()) == list(range(8))

@@ -414,7 +414,7 @@ def test_simulate_with_an_unusable_fmu_raises_its_reason(fmus):
 
 def test_compare_without_pd_says_undetermined_and_why(world, capsys):
     cfg = world.file("c.toml", SHORT + "[compare]\npresets = ['fuzzy', 'fixed_mid']\n")
-    assert cli.main(["compare", "--config", cfg, "--out", "o", "--no-plots",
+    assert cli.main(["compare", "--config", cfg, "--out", "o", "--no-plots", "--seeds", "0",
                      "--no-linearize"]) == 0
     last = capsys.readouterr().out.strip().splitlines()
     verdict = next(line for line in last if line.startswith("claim ("))

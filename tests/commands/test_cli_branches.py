@@ -40,7 +40,7 @@ def test_compare_reports_a_diverged_run_and_exits_1(tmp_path, capsys, fmu_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[simulation]\nstop_time = 5.0\n[disturbance]\namplitude = [1.5, 0.02, 0.02, 0.0005]\n'
                    '[compare]\npresets = ["pd"]\nscenarios = ["disturbed"]\n')
-    status = cli.main(["compare", "--config", str(cfg), "--out", str(tmp_path / "out"),
+    status = cli.main(["compare", "--config", str(cfg), "--out", str(tmp_path / "out"), "--seeds", "0",
                        "--fmu", str(fmu_path), "--no-plots", "--no-linearize"])
     assert status == 1
     err = capsys.readouterr().err

@@ -14,7 +14,8 @@ def compare_short(tmp, scenarios: list[str]):
     cfg.write_text("[simulation]\nstop_time = 1.0\n[compare]\n"
                    f"presets = ['fuzzy', 'pd', 'fixed_mid']\nscenarios = {scenarios!r}\n")
     out = tmp / "out"
-    status = cli.main(["compare", "--config", str(cfg), "--out", str(out), "--jobs", "2"])
+    status = cli.main(["compare", "--config", str(cfg), "--out", str(out), "--jobs", "2",
+                       "--seeds", "4"])
     return status, out
 
 
@@ -198,3 +199,34 @@ def test_format_table_prints_paper_side_by_side(compared):
     assert f"ideal      fixed_mid       {fm['x']:8.4f} {fm['y']:8.4f} {fm['z']:8.4f}  " in lines
     assert lines[-1] == ("claim (x and y RMSE lowered by >= 40 % vs pd; z RMSE not worse by "
                          f"more than 10 %): {'HOLDS' if s['claim']['holds'] else 'DOES NOT HOLD'}")
+
+
+def test_the_seeds_section_pairs_each_seed_and_its_seed_0_is_the_main_run(compared, capsys):
+    import numpy as np
+    import pyarrow.parquet as pq
+    _, out = compared
+    s = json.loads((out / "summary.json").read_text())
+    seeds = s["seeds"]
+    assert seeds["seeds"] == 4 and seeds["scenario"] == "disturbed" and seeds["folder"] == "seeds"
+    t = pq.read_table(out / "seeds" / "runs.parquet").to_pydict()
+    rows = {(p, k): i for i, (p, k) in enumerate(zip(t["preset"], t["sample"]))}
+    assert len(rows) == 12 and set(t["status"]) == {"complete"}
+    for p in ("fuzzy", "pd", "fixed_mid"):  # seed 0 is the main table's disturbed run
+        for a in "xyz":
+            main = s["results"]["disturbed"][p]["rmse"][a]
+            assert t[f"rmse_{a}"][rows[(p, 0)]] == pytest.approx(main, rel=1e-12)
+    for p in ("fuzzy", "fixed_mid"):  # the paired improvement and the claim, by hand
+        base = np.array([t["rmse_x"][rows[("pd", k)]] for k in range(4)])
+        mine = np.array([t["rmse_x"][rows[(p, k)]] for k in range(4)])
+        e = seeds["presets"][p]
+        assert e["improvement_pct"]["x"]["mean"] == pytest.approx(
+            np.mean(100 * (base - mine) / base), rel=1e-12)
+        held = 0
+        for k in range(4):
+            imp = {a: 100 * (t[f"rmse_{a}"][rows[("pd", k)]] - t[f"rmse_{a}"][rows[(p, k)]])
+                   / t[f"rmse_{a}"][rows[("pd", k)]] for a in "xyz"}
+            held += imp["x"] >= 40 and imp["y"] >= 40 and imp["z"] >= -10
+        assert e["claim_held"] == held and e["claim_samples"] == 4
+    text = (out / "report.md").read_text()
+    assert "## Robustness: 4 disturbance seeds" in text and "(seeds/report.md)" in text
+    assert (out / "seeds" / "report.md").is_file() and (out / "seeds" / "summary.json").is_file()

@@ -27,7 +27,7 @@ def compared(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("rob")
     (tmp / "c.toml").write_text(CONFIG)
     out = tmp / "out"
-    status = cli.main(["compare", "--config", str(tmp / "c.toml"), "--out", str(out),
+    status = cli.main(["compare", "--config", str(tmp / "c.toml"), "--out", str(out), "--seeds", "0",
                        "--jobs", "2", "--no-linearize"])
     return status, out
 
@@ -90,7 +90,7 @@ def test_the_table_is_printed_and_in_the_report(compared, tmp_path, capsys):
     (tmp_path / "c.toml").write_text(CONFIG.replace('scenarios = ["ideal"]',
                                                     'scenarios = ["ideal"]\nrobustness = []'))
     capsys.readouterr()
-    assert cli.main(["compare", "--config", str(tmp_path / "c.toml"), "--out",
+    assert cli.main(["compare", "--config", str(tmp_path / "c.toml"), "--seeds", "0", "--out",
                      str(tmp_path / "o"), "--no-linearize", "--no-plots", "--jobs", "1"]) == 0
     printed = capsys.readouterr().out
     assert "robustness" not in printed and "2 runs in" in printed

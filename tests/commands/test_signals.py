@@ -110,7 +110,7 @@ def _compare(tmp_path, sig, *, group: bool, force: bool):
     out = tmp_path / "out"
     # the absolute --config marks the command line of the parent and its workers
     argv = ["compare", "--config", str(tmp_path / "slow.toml"), "--out", "out", "--jobs", "2",
-            "--no-plots", "--no-linearize"] + (["--force"] if force else [])
+            "--no-plots", "--no-linearize", "--seeds", "0"] + (["--force"] if force else [])
     proc = _start(argv, tmp_path)
     tmp = out.with_name(f"out.tmp-{proc.pid}")
     _wait_for(lambda: tmp.is_dir() and any(p.suffix == ".csv" for p in tmp.iterdir()), proc)

@@ -45,8 +45,11 @@ Blocks
 """
 from __future__ import annotations
 
+import contextlib
 import functools
+import hashlib
 import math
+import os
 import tomllib
 import warnings
 from array import array
@@ -424,6 +427,52 @@ def load_rule_bases(source=None) -> dict[str, RuleBase]:
 
 # ---------------------------------------------------------------------- fast evaluator
 _TABLE_CACHE: dict = {}
+#: A folder where the tables are kept between processes (:func:`keep_tables_in`), or None.
+_TABLE_FOLDER: list = []
+
+
+def keep_tables_in(folder) -> None:
+    """Keep every table built from now on in ``folder`` (a file per rule base and
+    grid, named by the SHA-256 of both), and read it from there in later
+    processes: a process that only runs (an ensemble's worker) then skips the
+    1.5 s build. ``None``: memory only (the default)."""
+    _TABLE_FOLDER[:] = [] if folder is None else [Path(folder)]
+
+
+def _table_file(key):
+    digest = hashlib.sha256(repr(key).encode()).hexdigest()[:32]
+    return _TABLE_FOLDER[0] / f"fuzzy-table-{digest}.npz"
+
+
+def _stored_table(key):
+    """The table of ``key`` from the folder, or None (none kept, or unreadable)."""
+    if not _TABLE_FOLDER:
+        return None
+    try:
+        with np.load(_table_file(key)) as f:
+            values, flags, err = f["values"], f["anti"], float(f["centre_error"])
+    except (OSError, KeyError, ValueError):
+        return None
+    if values.shape != (key[1] * key[2],) or flags.shape != values.shape:
+        return None
+    return array("d", values.tolist()), bytes(flags.tolist()), err
+
+
+def _store_table(key, tab) -> None:
+    if not _TABLE_FOLDER:
+        return
+    path = _table_file(key)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(tmp, "wb") as fh:
+            np.savez(fh, values=np.frombuffer(tab[0], dtype=float),
+                     anti=np.frombuffer(tab[1], dtype=np.uint8).astype(bool),
+                     centre_error=tab[2])
+        os.replace(tmp, path)
+    except OSError:  # a folder that cannot be made or written: memory only
+        with contextlib.suppress(OSError):
+            tmp.unlink()
 
 #: Default table size (points per input) of the fast evaluator. With 4 k + 1
 #: points the grid contains the corners of the default (evenly spaced)
@@ -488,6 +537,8 @@ class FastEvaluator:
         key = (rb, self.n_e, self.n_de)
         tab = _TABLE_CACHE.get(key)
         if tab is None:
+            tab = _stored_table(key)
+        if tab is None:
             ne, nd = self.n_e, self.n_de
             eg = np.linspace(self.e_lo, self.e_hi, ne)
             dg = np.linspace(self.d_lo, self.d_hi, nd)
@@ -506,10 +557,12 @@ class FastEvaluator:
             # contiguous storage (array of doubles, bytes of flags): random access is
             # about twice as fast as a list of Python floats (cache misses)
             tab = (array("d", V.ravel().tolist()), bytes(flags.ravel().tolist()), centre_error)
+            _store_table(key, tab)
+        if key not in _TABLE_CACHE:
             _TABLE_CACHE[key] = tab
-            if centre_error > 1e-3:
+            if tab[2] > 1e-3:
                 warnings.warn(f"fast fuzzy table of {rb.name} ({self.n_e} x {self.n_de}) is off "
-                              f"by {centre_error:.2g} of the output range at a cell centre; "
+                              f"by {tab[2]:.2g} of the output range at a cell centre; "
                               f"use a finer grid", RuntimeWarning, stacklevel=3)
         return tab[:2], tab[2]
 

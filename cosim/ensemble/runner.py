@@ -50,10 +50,6 @@ class EnsembleResult:
     summary: dict[str, Any]
     path: Path | None = None
 
-    def columns(self) -> dict[str, Any]:
-        """The table as ``{column: numpy array}``."""
-        return columns_of(self.table)
-
 
 def columns_of(table) -> dict[str, Any]:
     """A pyarrow Table as ``{column: numpy array}`` (strings as object arrays)."""
@@ -147,8 +143,7 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
                  scheduler: str | None = None, workers: int | None = None,
                  fmu_path: str | Path | None = None, engine: str = "auto",
                  figures: bool = True,
-                 progress: Callable[[int, int, float], None] | None = None,
-                 on_start: Callable[[Store], None] | None = None) -> EnsembleResult:
+                 progress: Callable[[int, int, float], None] | None = None) -> EnsembleResult:
     """Run every sample point of ``spec`` with every preset in every scenario.
 
     Parameters
@@ -169,7 +164,6 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
     engine : as in :func:`cosim.simulate`
     figures : write the figures (with ``out``)
     progress : callback ``(runs done, runs, seconds)`` after each chunk
-    on_start : callback with the store once its folder exists
 
     Returns
     -------
@@ -210,8 +204,6 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
         else:
             store.start(_state(spec, digest, plan, force), fmu_path)
         store.left = store.work
-        if on_start is not None:
-            on_start(store)
     sizes = [b - a for _, _, a, b in plan]
     total = sum(sizes)
     runs_done = sum(sizes[i] for i in done)

@@ -84,7 +84,7 @@ def test_the_store_holds_the_chunks_the_table_the_fmu_and_the_spec(client, fmu_p
                                                                   reference):
     seen = []
     r = run_ensemble(spec_from_dict(SPEC), client, out=tmp_path / "e", fmu_path=fmu_path,
-                     figures=False, progress=lambda d, n, t: seen.append((d, n)))
+                     progress=lambda d, n, t: seen.append((d, n)))
     assert r.path == tmp_path / "e" and not (tmp_path / f"e{PARTIAL}").exists()
     assert seen[0] == (0, 12) and seen[-1] == (12, 12) and len(seen) == 7
     assert len(list((r.path / "runs").glob("chunk-*.parquet"))) == 6
@@ -94,7 +94,8 @@ def test_the_store_holds_the_chunks_the_table_the_fmu_and_the_spec(client, fmu_p
     assert (r.path / "Quadcopter.fmu").read_bytes() == fmu_path.read_bytes()
     summary = json.loads((r.path / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["runs_file"] == "runs.parquet"
-    assert (r.path / "report.md").is_file()
+    assert (r.path / "report.md").is_file() and summary["figures"]
+    assert all((r.path / name).is_file() for name in summary["figures"].values())
     assert not list(r.path.rglob("*.tmp"))
     # resuming a complete ensemble reads it: nothing runs
     again = run_ensemble(None, None, out=r.path, resume=True)
@@ -216,3 +217,87 @@ def test_bad_calls_are_refused():
         run_ensemble(None)
     with pytest.raises(ValueError, match="resume=True needs out"):
         run_ensemble(spec_from_dict(SPEC), resume=True)
+
+
+def test_a_spec_file_or_dict_runs_and_the_fmu_is_built_when_none_is_given(client, tmp_path,
+                                                                          reference):
+    small = {**SPEC, "ensemble": {**SPEC["ensemble"], "runs": 2}}
+    from_dict = run_ensemble(small, client)
+    f = tmp_path / "s.toml"
+    f.write_text('[ensemble]\nruns = 2\npresets = ["fuzzy", "pd"]\nchunk_size = 2\nseed = 4\n'
+                 '[ensemble.vary]\n"simulation.seed" = "per_run"\n'
+                 '"plant.m" = {uniform = [1.4, 1.6]}\n[simulation]\nstop_time = 2.0\n')
+    same_table(run_ensemble(f, client).table, from_dict.table)
+    # the first two sample points of the reference: the same draws, the same runs
+    ref = reference.table.filter(pc_less(reference.table["sample"], 2))
+    same_table(from_dict.table, ref)
+
+
+def pc_less(column, value):
+    import pyarrow.compute as pc
+    return pc.less(column, value)
+
+
+def test_resume_checks_the_stored_state_and_the_folder_it_will_replace(client, fmu_path,
+                                                                     tmp_path, reference):
+    out = tmp_path / "e"
+    with pytest.raises(KeyboardInterrupt):
+        run_ensemble(spec_from_dict(SPEC), client, out=out, fmu_path=fmu_path, figures=False,
+                     progress=lambda d, n, t: (_ for _ in ()).throw(KeyboardInterrupt()))
+    work = tmp_path / f"e{PARTIAL}"
+    state = json.loads((work / "ensemble.json").read_text())
+    # another SciPy could draw other points from the same spec: refused, not mixed
+    (work / "ensemble.json").write_text(json.dumps({**state, "fingerprint": "0" * 64}))
+    with pytest.raises(ConfigError, match="draws other sample points"):
+        run_ensemble(None, client, out=out, resume=True)
+    (work / "ensemble.json").write_text(json.dumps(state))
+    # the final folder appeared meanwhile: not replaced without --force
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    with pytest.raises(ConfigError, match="pass --force"):
+        run_ensemble(None, client, out=out, resume=True)
+    # a damaged chunk file is run again
+    (work / "runs").mkdir(exist_ok=True)
+    (work / "runs" / "chunk-00000.parquet").write_bytes(b"PAR1 damaged")
+    r = run_ensemble(None, client, out=out, resume=True, force=True, figures=False)
+    same_table(r.table, reference.table)
+    assert not list(tmp_path.glob("e.old-*"))
+
+
+def test_force_replaces_an_old_output_only_at_the_end_and_fills_an_empty_folder(
+        client, fmu_path, tmp_path, reference):
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "summary.json").write_text("{}")
+    (old / "report.md").write_text("the old one")
+    r = run_ensemble(spec_from_dict(SPEC), client, out=old, force=True, fmu_path=fmu_path,
+                     figures=False)
+    assert not (old / "report.md").read_text() == "the old one"
+    same_table(pq.read_table(old / "runs.parquet"), reference.table)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = run_ensemble(spec_from_dict(SPEC), client, out=empty, fmu_path=fmu_path, figures=False)
+    assert r.path == empty and (empty / "runs.parquet").is_file()
+
+
+def test_the_store_names_its_state_for_an_interruption(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    s = Store(".")
+    assert s.path == tmp_path and s.work == tmp_path.with_name(tmp_path.name + PARTIAL)
+    assert s.interrupted_text() == "nothing was written"
+    s.left = s.work
+    assert "continue with quadcosim ensemble --resume" in s.interrupted_text()
+    s.committed = True
+    assert s.interrupted_text() == f"the output in {tmp_path} is complete"
+
+
+def test_the_rows_of_a_partial_run_say_failed_and_the_package_exports_the_api():
+    from cosim.ensemble.chunk import row_of
+    row = row_of({"run": 0, "status": "partial", "message": "FMU error"}, 3, "pd", "ideal",
+                 {"plant.m": 1.5})
+    assert row == {"sample": 3, "preset": "pd", "scenario": "ideal", "plant.m": 1.5,
+                   "status": "failed", "message": "FMU error"}
+    import cosim.ensemble as ensemble
+    assert ensemble.run_ensemble is run_ensemble and ensemble.spec_from_dict is spec_from_dict
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        ensemble.nothing

@@ -175,6 +175,16 @@ def test_a_drawn_sample_the_configuration_refuses_is_named_before_any_run():
         spec({"plant.m": {"normal": [0.2, 0.5]}}, runs=200)
 
 
+def test_integer_levels_on_a_grid_and_a_key_that_is_not_a_string():
+    s = spec({"simulation.controller_period": {"integers": [1, 3]},
+              "plant.m": {"uniform": [1.4, 1.6], "levels": 2}}, sampling="grid", runs=None)
+    assert sorted({p["simulation.controller_period"] for p in s.samples}) == [1, 2, 3]
+    assert s.runs == 6
+    assert s.describe()["vary"]["plant.m"] == {"uniform": [1.4, 1.6], "levels": 2}
+    with pytest.raises(ConfigError, match="a key must be a string"):
+        spec({3: {"uniform": [1, 2]}})
+
+
 def test_the_tables_themselves_are_checked():
     with pytest.raises(ConfigError, match="needs an \\[ensemble\\] table"):
         spec_from_dict({"simulation": {}})

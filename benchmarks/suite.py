@@ -1,7 +1,7 @@
 """``quadcosim bench``: the project against the peers a user would pick instead.
 
     quadcosim bench [--out FILE] [--force] [--repeat N] [--stop-time S] [--peers LIST]
-                    [--engine auto|python|compiled]
+                    [--engine auto|python|compiled] [--ensemble-runs N]
 
 The work: the 30 s spiral, preset ``fuzzy``, ideal scenario, 1 ms steps
 (30 000 steps, four fuzzy evaluations a step). The contenders, each computing
@@ -22,7 +22,9 @@ more than 1e-3 m voids its comparison (``rmse_matches`` false, exit status 1).
 Then the project's time split, ``simulate_many`` of 100 summary runs, the
 fuzzy evaluators' per-call costs, and each contender's peak memory, measured
 in a fresh interpreter per contender (and for the compiled engine's summary
-runs of 30 s and 300 s).
+runs of 30 s and 300 s), and the ensembles' figures (``benchmarks/ensemble.py``:
+``--ensemble-runs`` runs end to end, the scaling from 1 to 2 workers, the
+workers' memory).
 
 Writes the JSON report (structure in benchmarks/README.md) to FILE (default
 ``results/bench-<timestamp>.json``, written to a temporary name and renamed;
@@ -71,7 +73,15 @@ TARGETS = (
     ("compiled_speedup", "project / compiled >= 8", 8.0, "min"),
     ("many_vs_c_loop", "simulate_many per run-step / c_loop per step <= 2", 2.0, "max"),
     ("summary_memory_growth", "summary run peak memory, 300 s minus 30 s <= 5 MB", 5.0, "max"),
+    ("ensemble_wall", "1000 ensemble runs end to end on 2 workers, warm cache <= 20 s", 20.0,
+     "max"),
+    ("ensemble_efficiency", "ensemble parallel efficiency, 2 workers against 1 >= 0.8", 0.8,
+     "min"),
+    ("ensemble_worker_memory", "ensemble worker peak memory <= 300 MB", 300.0, "max"),
 )
+#: the ensembles' figures: runs of ``quadcosim ensemble`` (``--ensemble-runs``)
+ENSEMBLE_RUNS = 1000
+MAX_ENSEMBLE_RUNS = 100_000
 #: simulate_many's work in the report: summary runs of the disturbed scenario
 MANY_RUNS = 100
 #: the longer horizon of the summary-run memory figure (s)
@@ -126,6 +136,12 @@ def _targets(report: dict[str, Any]) -> list[dict[str, Any]]:
         mem = comp.get("summary_memory")
         if mem:
             values["summary_memory_growth"] = mem["long"]["peak_rss_mb"] - mem["short"]["peak_rss_mb"]
+    ens = report.get("ensemble")
+    if ens and ens["runs"] == ENSEMBLE_RUNS:
+        values["ensemble_wall"] = ens["end_to_end"]["warm"]["wall_s"]
+        values["ensemble_efficiency"] = ens["scaling"]["efficiency"]
+        values["ensemble_worker_memory"] = max(ens["scaling"][w]["worker_peak_mb"]
+                                               for w in ("1", "2"))
     applies = report["work"]["stop_time"] == TARGET_STOP_TIME
     out = []
     for key, text, limit, sense in TARGETS:
@@ -151,7 +167,8 @@ def _machine() -> dict[str, Any]:
 
 
 def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = PEERS,
-            progress=None, engine: str = "auto", many_runs: int = MANY_RUNS) -> dict[str, Any]:
+            progress=None, engine: str = "auto", many_runs: int = MANY_RUNS,
+            ensemble_runs: int = ENSEMBLE_RUNS) -> dict[str, Any]:
     """Run the suite and return the report (the JSON structure of benchmarks/README.md).
 
     Parameters
@@ -169,6 +186,8 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
         ``"compiled"`` (``compiled``) or ``"auto"`` (both).
     many_runs : int
         Summary runs of the ``simulate_many`` figure (compiled engine).
+    ensemble_runs : int
+        Runs of the ensembles' figures (``benchmarks/ensemble.py``); 0: none.
     """
     from benchmarks import compiled, fuzzy_costs, memory, project
 
@@ -247,6 +266,11 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
                      **memory.measure("compiled", max(LONG_STOP_TIME, 10 * stop_time), STEP,
                                       "summary")}}
         say("summary-run memory measured")
+    if ensemble_runs:
+        from benchmarks import ensemble
+        report["ensemble"] = ensemble.measure(ensemble_runs, stop_time)
+        say(f"ensemble: {ensemble_runs} runs end to end in "
+            f"{report['ensemble']['end_to_end']['warm']['wall_s']:.1f} s")
     report["targets"] = _targets(report)
     checked = list(report["peers"].values()) + [report[n] for n in mine if n != reference]
     report["complete"] = all(p["rmse_matches"] for p in checked)
@@ -304,7 +328,24 @@ def render(report: dict[str, Any]) -> str:
             lines.append("summary-run peak memory: "
                          + ", ".join(f"{v['stop_time']:g} s {v['peak_rss_mb']:.1f} MB "
                                      f"(run {v['run_rss_mb']:.1f} MB)" for v in sm.values()))
-    return "\n".join(lines + _tail_lines(report, w))
+    return "\n".join(lines + _ensemble_lines(report) + _tail_lines(report, w))
+
+
+def _ensemble_lines(report: dict[str, Any]) -> list[str]:
+    e = report.get("ensemble")
+    if not e:
+        return []
+    ends = e["end_to_end"]
+    sc = e["scaling"]
+    lines = ["", f"quadcosim ensemble, {e['runs']} runs ({e['preset']}, {e['scenario']}, "
+             f"{e['stop_time']:g} s) end to end on 2 workers, cluster start included: "
+             + ", ".join(f"{k} cache {v['wall_s']:.1f} s ({v['runs_per_s']:.0f} runs/s)"
+                         for k, v in ends.items())]
+    lines.append(f"  the runs alone: 1 worker {sc['1']['runs_per_s']:.1f} runs/s, 2 workers "
+                 f"{sc['2']['runs_per_s']:.1f} runs/s: parallel efficiency "
+                 f"{sc['efficiency']:.2f}; worker peak memory "
+                 f"{max(sc[w]['worker_peak_mb'] for w in ('1', '2')):.0f} MB")
+    return lines
 
 
 def _split_lines(report: dict[str, Any]) -> list[str]:
@@ -365,6 +406,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help=f"comma-separated peers to run (default {','.join(PEERS)})")
     parser.add_argument("--engine", choices=tuple(ENGINES), default="auto",
                         help="the project's engines to time: python, compiled, or auto (both)")
+    parser.add_argument("--ensemble-runs", type=int, default=ENSEMBLE_RUNS, metavar="N",
+                        help=f"runs of the ensembles' figures (default {ENSEMBLE_RUNS}; 0: none)")
 
 
 def _check_out(path: Path, force: bool) -> None:
@@ -402,6 +445,9 @@ def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
     if abs(args.stop_time / STEP - round(args.stop_time / STEP)) > 1e-9 * args.stop_time / STEP:
         raise ValueError(f"--stop-time must be a whole number of {STEP:g} s steps, "
                          f"got {args.stop_time}")
+    if not 0 <= args.ensemble_runs <= MAX_ENSEMBLE_RUNS:
+        raise ValueError(f"--ensemble-runs must be within 0 .. {MAX_ENSEMBLE_RUNS}, "
+                         f"got {args.ensemble_runs}")
     peers = tuple(p.strip() for p in args.peers.split(",") if p.strip())
     unknown = [p for p in peers if p not in PEERS]
     if unknown:
@@ -438,7 +484,7 @@ def main(args: argparse.Namespace) -> int:
     interrupt.stage("measuring (the report is written at the end)")
     report = measure(args.stop_time, args.repeat, peers,
                      progress=lambda line: print(line, file=sys.stderr, flush=True),
-                     engine=args.engine)
+                     engine=args.engine, ensemble_runs=args.ensemble_runs)
     print(render(report))
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

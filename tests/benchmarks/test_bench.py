@@ -19,7 +19,7 @@ REPEAT = 2
 def bench_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench") / "report.json"
     status = cli.main(["bench", "--stop-time", str(STOP), "--repeat", str(REPEAT),
-                       "--out", str(out)])
+                       "--out", str(out), "--ensemble-runs", "0"])
     return status, out
 
 
@@ -122,6 +122,7 @@ def test_a_peer_off_by_more_than_the_tolerance_is_void():
     (["--stop-time", "0.0015"], "whole number of 0.001 s steps, got 0.0015"),
     (["--peers", "matlab"], "got 'matlab'"),
     (["--peers", "numpy_loop,numpy_loop"], "listed twice"),
+    (["--ensemble-runs", "-1"], "--ensemble-runs must be within 0 .. 100000, got -1"),
 ])
 def test_bad_arguments_exit_2_naming_the_value(args, message, tmp_path, capsys):
     out = tmp_path / "r.json"
@@ -189,7 +190,7 @@ def test_default_report_name_is_fresh(tmp_path, monkeypatch):
 def test_engine_compiled_times_only_the_compiled_engine(tmp_path):
     out = tmp_path / "r.json"
     assert cli.main(["bench", "--stop-time", "0.1", "--repeat", "1", "--peers", "c_loop",
-                     "--engine", "compiled", "--out", str(out)]) == 0
+                     "--engine", "compiled", "--out", str(out), "--ensemble-runs", "0"]) == 0
     report = json.loads(out.read_text())
     assert report["engine"] == "compiled" and "project" not in report
     assert "rmse_diff" not in report["compiled"]  # the reference of the RMSE checks
@@ -197,3 +198,20 @@ def test_engine_compiled_times_only_the_compiled_engine(tmp_path):
     assert set(report["ratios_compiled"]) == {"c_loop"} and "ratios" not in report
     assert {t["target"] for t in report["targets"]} == {
         "compiled_vs_c_loop", "many_vs_c_loop", "summary_memory_growth"}
+
+
+def test_the_ensembles_figures_on_a_small_ensemble():
+    """benchmarks/ensemble.py on 4 runs of 0.1 s: the structure and the counts
+    (the figures themselves are the benchmark's output, not asserted)."""
+    from benchmarks import ensemble
+    e2e = ensemble.end_to_end(4, 0.1, cold=False, fill=False)
+    assert e2e["warm"]["complete"] == 4 and e2e["warm"]["wall_s"] > 0
+    sc = ensemble.scaling(4, 0.1)
+    for w in ("1", "2"):
+        assert sc[w]["complete"] == 4 and sc[w]["worker_peak_mb"] > 50
+        assert sc[w]["runs_per_s"] == pytest.approx(4 / sc[w]["wall_s"])
+    assert sc["efficiency"] == pytest.approx(sc["2"]["runs_per_s"] / (2 * sc["1"]["runs_per_s"]))
+    report = {"ensemble": {"runs": 4, "stop_time": 0.1, "preset": "fuzzy",
+                           "scenario": "disturbed", "end_to_end": e2e, "scaling": sc}}
+    lines = "\n".join(suite._ensemble_lines(report))
+    assert "4 runs (fuzzy, disturbed, 0.1 s)" in lines and "parallel efficiency" in lines

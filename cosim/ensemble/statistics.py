@@ -117,11 +117,15 @@ def _columns(table: Mapping[str, Any], varied: list[str]) -> dict[str, np.ndarra
                              f"column 'sample' {n}")
     if n == 0:
         raise ValueError("the ensemble table has no rows")
-    for name in ("sample", "wall_s", *METRICS):
+    if cols["sample"].dtype.kind not in "iu":
+        raise ValueError(f"column 'sample' of the ensemble table is not of integers "
+                         f"(dtype {cols['sample'].dtype})")
+    for name in ("wall_s", *METRICS):
         if cols[name].dtype.kind not in "iufb":
             raise ValueError(f"column {name!r} of the ensemble table is not numeric "
                              f"(dtype {cols[name].dtype})")
-        cols[name] = cols[name].astype(np.int64 if name == "sample" else np.float64)
+        cols[name] = cols[name].astype(np.float64)
+    cols["sample"] = cols["sample"].astype(np.int64)
     for name in ("preset", "scenario", "status"):
         cols[name] = cols[name].astype(str).astype(object)
     bad = sorted(set(cols["status"]) - set(STATUSES))
@@ -409,7 +413,8 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
     per scenario, each preset's runs, divergence and failure rates and the
     mean [CI] of :data:`MAIN_METRICS`; then each preset's paired improvement
     over the baseline (%) [CI] and the share of samples where the paper's
-    claim holds [CI]."""
+    claim holds [CI]; with Sobol indices, S1 / ST of each key on the main
+    metrics."""
     stats = restore_nan(stats)
     s = stats["settings"]
     o = stats["overall"]
@@ -444,4 +449,12 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
             lines += ["", f"improvement over {s['baseline']} (%, paired by sample) and the claim "
                       f"(x, y >= {CLAIM_XY:g} %, z >= -{CLAIM_Z:g} %)"]
             lines += _table(["preset", "rmse_x", "rmse_y", "rmse_z", "claim held"], rows)
+        sobol = stats.get("sobol", {}).get(sc, {})
+        if sobol and s["varied"]:
+            rows = [[f"{p} {m}", *(f"{_num(ind[k]['S1'], 2)} / {_num(ind[k]['ST'], 2)}"
+                                   for k in s["varied"])]
+                    for p, by_metric in sobol.items() for m, ind in by_metric.items()
+                    if m in MAIN_METRICS]
+            lines += ["", "Sobol indices S1 / ST"]
+            lines += _table(["preset metric", *s["varied"]], rows)
     return "\n".join(lines)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -259,6 +260,11 @@ def test_sobol_indices_of_the_ishigami_function():
     # the same indices run to run (SALib's bootstrap seeded, seed 0 included)
     again = ensemble_statistics(table, varied, sampling="sobol")["sobol"]["disturbed"]["pd"]
     assert again["rmse_x"] == ind["rmse_x"]
+    text = format_statistics(s)
+    i = ind["rmse_x"]
+    assert re.search(rf"pd rmse_x +{i['plant.m']['S1']:.2g} / {i['plant.m']['ST']:.2g} +"
+                     rf"{i['plant.Ix']['S1']:.2g} / {i['plant.Ix']['ST']:.2g}", text)
+    assert "pd chattering_U1" in text and "pd rms_U1" not in text
 
 
 def test_a_sobol_study_with_an_incomplete_run_gives_nan_and_says_why():
@@ -301,6 +307,7 @@ def _good():
     (lambda t: t["status"].__setitem__(2, "crashed"), "unknown status 'crashed'"),
     (lambda t: t.update(rmse_y=np.array(["a"] * 6)), "column 'rmse_y' .* not numeric"),
     (lambda t: t["sample"].__setitem__(1, 0), "more than one row of sample 0, preset 'pd'"),
+    (lambda t: t.update(sample=t["sample"] + 0.5), "column 'sample' .* not of integers"),
 ])
 def test_bad_tables_are_refused_naming_the_column_or_value(change, match):
     table = _good()

@@ -219,16 +219,15 @@ def _distribution(d: Any) -> str:
 
 
 def _spec_section(spec: Mapping[str, Any]) -> list[str]:
+    """Every entry of the spec; its ``vary`` as a table of key and distribution."""
     lines = ["## Spec", ""]
-    for key in ("runs", "sampling", "seed", "presets", "scenarios"):
-        if key in spec:
-            v = spec[key]
+    for key, v in spec.items():
+        if key != "vary":
             lines.append(f"- {key}: {', '.join(map(str, v)) if isinstance(v, list) else v}")
     lines.append("")
-    vary = spec.get("vary", {})
-    if vary:
+    if spec.get("vary"):
         lines += _md_table(["key", "distribution"],
-                           [[f"`{k}`", _distribution(d)] for k, d in vary.items()])
+                           [[f"`{k}`", _distribution(d)] for k, d in spec["vary"].items()])
     return lines
 
 

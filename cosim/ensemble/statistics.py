@@ -91,7 +91,7 @@ def unit_problem(varied: Iterable[str]) -> dict[str, Any]:
     dimension per varied key in order (the sampler maps each column through
     the key's inverse CDF; the analysis uses the same problem)."""
     names = list(varied)
-    return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names)}
+    return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0] for _ in names]}
 
 
 # ---------------------------------------------------------------- the input

@@ -28,7 +28,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..results import save_figure
-from .statistics import MAIN_METRICS, _num, _pct, ensemble_statistics, restore_nan
+from .statistics import MAIN_METRICS, _num, _pct, check_table, ensemble_statistics, restore_nan
 
 __all__ = ["FIGURE_KINDS", "ensemble_figures", "write_report", "render_report"]
 
@@ -159,7 +159,8 @@ def ensemble_figures(table: Mapping[str, Any], varied, out_dir: str | Path,
     Parameters
     ----------
     table : mapping of column name to 1-D array
-        The ensemble's table (:mod:`cosim.ensemble.statistics`).
+        The ensemble's table (:mod:`cosim.ensemble.statistics`; checked by
+        :func:`~cosim.ensemble.statistics.check_table`).
     varied : iterable of str
         The varied keys, in the spec's order.
     out_dir : path
@@ -180,10 +181,7 @@ def ensemble_figures(table: Mapping[str, Any], varied, out_dir: str | Path,
     if stats is None:
         stats = ensemble_statistics(table, varied)
     out_dir = Path(out_dir)
-    cols = {k: np.asarray(table[k]) for k in ("scenario", "preset", "status", *MAIN_METRICS,
-                                              *varied)}
-    for k in ("scenario", "preset", "status"):
-        cols[k] = cols[k].astype(str)
+    cols = check_table(table, varied)
     cols["_done"] = cols["status"] == "complete"
     presets = stats["overall"]["presets"]
     colors = _colors(presets)

@@ -59,7 +59,7 @@ from scipy import stats as _st
 
 __all__ = ["METRICS", "PAIRED_METRICS", "MAIN_METRICS", "STATUSES", "CLAIM_XY", "CLAIM_Z",
            "N_RESAMPLES", "BOOTSTRAP_METHOD", "BCA_MAX_VALUES", "unit_problem", "ensemble_statistics",
-           "format_statistics", "wilson_interval", "claim_holds", "restore_nan"]
+           "format_statistics", "check_table", "wilson_interval", "claim_holds", "restore_nan"]
 
 METRICS = ("rmse_x", "rmse_y", "rmse_z", "max_err_x", "max_err_y", "max_err_z",
            "rms_U1", "rms_U2", "rms_U3", "rms_U4",
@@ -96,14 +96,18 @@ def unit_problem(varied: Iterable[str]) -> dict[str, Any]:
 
 # ---------------------------------------------------------------- the input
 
-def _columns(table: Mapping[str, Any], varied: list[str]) -> dict[str, np.ndarray]:
-    """The columns used, as arrays, checked: present, 1-D, one length, known
-    statuses, numeric metrics, one row per (sample, preset, scenario)."""
+def check_table(table: Mapping[str, Any], varied: Iterable[str]) -> dict[str, np.ndarray]:
+    """The columns the statistics use, as arrays, checked: present, 1-D, one
+    length, at least one row, integer samples, numeric metrics and
+    ``wall_s``, known statuses, one row per (sample, preset, scenario).
+    ``preset``, ``scenario`` and ``status`` become object arrays of str, the
+    metrics and ``wall_s`` float64. A ``ValueError`` names the offending
+    column or value."""
     if not isinstance(table, Mapping):
         raise ValueError(f"the ensemble table must map column names to arrays, "
                          f"not {type(table).__name__}")
     cols: dict[str, np.ndarray] = {}
-    for name in (*_BASE, *METRICS, *varied):
+    for name in (*_BASE, *METRICS, *map(str, varied)):
         if name not in table:
             raise ValueError(f"the ensemble table has no column {name!r}")
         col = np.asarray(table[name])
@@ -349,7 +353,7 @@ def ensemble_statistics(table: Mapping[str, Any], varied: Iterable[str], *,
         raise ValueError(f"confidence {confidence!r} is not in (0, 1)")
     if int(n_resamples) != n_resamples or n_resamples < 100:
         raise ValueError(f"n_resamples {n_resamples!r} is not an integer >= 100")
-    cols = _columns(table, varied)
+    cols = check_table(table, varied)
     scenarios, presets = _ordered(cols["scenario"]), _ordered(cols["preset"])
     n_resamples = int(n_resamples)
     status, wall = cols["status"], cols["wall_s"]

@@ -178,10 +178,10 @@ def ensemble_figures(table: Mapping[str, Any], varied, out_dir: str | Path,
     matplotlib.use("Agg")
 
     varied = [str(k) for k in varied]
+    cols = check_table(table, varied)
     if stats is None:
         stats = ensemble_statistics(table, varied)
     out_dir = Path(out_dir)
-    cols = check_table(table, varied)
     cols["_done"] = cols["status"] == "complete"
     presets = stats["overall"]["presets"]
     colors = _colors(presets)
@@ -322,9 +322,9 @@ def render_report(summary: Mapping[str, Any]) -> str:
     if summary.get("runs_file"):
         head.append(f"- one row per run: [`{summary['runs_file']}`]({summary['runs_file']})")
     s = stats["settings"]
-    head.append(f"- confidence intervals: bootstrap ({s['bootstrap_method']}, "
-                f"{s['n_resamples']} resamples, seed {s['seed']}) of the mean, "
-                f"{100 * s['confidence']:g} %")
+    head.append(f"- confidence intervals: {100 * s['confidence']:g} %, bootstrap of the mean "
+                f"({s['bootstrap_method']} up to {s['bca_max_values']} values, percentile "
+                f"above; {s['n_resamples']} resamples, seed {s['seed']})")
     lines += [*head, ""]
     if summary.get("spec"):
         lines += _spec_section(summary["spec"])

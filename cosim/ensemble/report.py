@@ -28,7 +28,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..results import save_figure
-from .statistics import MAIN_METRICS, _num, _pct, ensemble_statistics, restore_nan
+from .statistics import MAIN_METRICS, _num, _pct, check_table, ensemble_statistics, restore_nan
 
 __all__ = ["FIGURE_KINDS", "ensemble_figures", "write_report", "render_report"]
 
@@ -159,7 +159,8 @@ def ensemble_figures(table: Mapping[str, Any], varied, out_dir: str | Path,
     Parameters
     ----------
     table : mapping of column name to 1-D array
-        The ensemble's table (:mod:`cosim.ensemble.statistics`).
+        The ensemble's table (:mod:`cosim.ensemble.statistics`; checked by
+        :func:`~cosim.ensemble.statistics.check_table`).
     varied : iterable of str
         The varied keys, in the spec's order.
     out_dir : path
@@ -177,13 +178,10 @@ def ensemble_figures(table: Mapping[str, Any], varied, out_dir: str | Path,
     matplotlib.use("Agg")
 
     varied = [str(k) for k in varied]
+    cols = check_table(table, varied)
     if stats is None:
         stats = ensemble_statistics(table, varied)
     out_dir = Path(out_dir)
-    cols = {k: np.asarray(table[k]) for k in ("scenario", "preset", "status", *MAIN_METRICS,
-                                              *varied)}
-    for k in ("scenario", "preset", "status"):
-        cols[k] = cols[k].astype(str)
     cols["_done"] = cols["status"] == "complete"
     presets = stats["overall"]["presets"]
     colors = _colors(presets)
@@ -219,16 +217,15 @@ def _distribution(d: Any) -> str:
 
 
 def _spec_section(spec: Mapping[str, Any]) -> list[str]:
+    """Every entry of the spec; its ``vary`` as a table of key and distribution."""
     lines = ["## Spec", ""]
-    for key in ("runs", "sampling", "seed", "presets", "scenarios"):
-        if key in spec:
-            v = spec[key]
+    for key, v in spec.items():
+        if key != "vary":
             lines.append(f"- {key}: {', '.join(map(str, v)) if isinstance(v, list) else v}")
     lines.append("")
-    vary = spec.get("vary", {})
-    if vary:
+    if spec.get("vary"):
         lines += _md_table(["key", "distribution"],
-                           [[f"`{k}`", _distribution(d)] for k, d in vary.items()])
+                           [[f"`{k}`", _distribution(d)] for k, d in spec["vary"].items()])
     return lines
 
 
@@ -325,9 +322,9 @@ def render_report(summary: Mapping[str, Any]) -> str:
     if summary.get("runs_file"):
         head.append(f"- one row per run: [`{summary['runs_file']}`]({summary['runs_file']})")
     s = stats["settings"]
-    head.append(f"- confidence intervals: bootstrap ({s['bootstrap_method']}, "
-                f"{s['n_resamples']} resamples, seed {s['seed']}) of the mean, "
-                f"{100 * s['confidence']:g} %")
+    head.append(f"- confidence intervals: {100 * s['confidence']:g} %, bootstrap of the mean "
+                f"({s['bootstrap_method']} up to {s['bca_max_values']} values, percentile "
+                f"above; {s['n_resamples']} resamples, seed {s['seed']})")
     lines += [*head, ""]
     if summary.get("spec"):
         lines += _spec_section(summary["spec"])

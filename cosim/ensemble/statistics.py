@@ -59,7 +59,7 @@ from scipy import stats as _st
 
 __all__ = ["METRICS", "PAIRED_METRICS", "MAIN_METRICS", "STATUSES", "CLAIM_XY", "CLAIM_Z",
            "N_RESAMPLES", "BOOTSTRAP_METHOD", "BCA_MAX_VALUES", "unit_problem", "ensemble_statistics",
-           "format_statistics", "wilson_interval", "claim_holds", "restore_nan"]
+           "format_statistics", "check_table", "wilson_interval", "claim_holds", "restore_nan"]
 
 METRICS = ("rmse_x", "rmse_y", "rmse_z", "max_err_x", "max_err_y", "max_err_z",
            "rms_U1", "rms_U2", "rms_U3", "rms_U4",
@@ -91,19 +91,23 @@ def unit_problem(varied: Iterable[str]) -> dict[str, Any]:
     dimension per varied key in order (the sampler maps each column through
     the key's inverse CDF; the analysis uses the same problem)."""
     names = list(varied)
-    return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0]] * len(names)}
+    return {"num_vars": len(names), "names": names, "bounds": [[0.0, 1.0] for _ in names]}
 
 
 # ---------------------------------------------------------------- the input
 
-def _columns(table: Mapping[str, Any], varied: list[str]) -> dict[str, np.ndarray]:
-    """The columns used, as arrays, checked: present, 1-D, one length, known
-    statuses, numeric metrics, one row per (sample, preset, scenario)."""
+def check_table(table: Mapping[str, Any], varied: Iterable[str]) -> dict[str, np.ndarray]:
+    """The columns the statistics use, as arrays, checked: present, 1-D, one
+    length, at least one row, integer samples, numeric metrics and
+    ``wall_s``, known statuses, one row per (sample, preset, scenario).
+    ``preset``, ``scenario`` and ``status`` become object arrays of str, the
+    metrics and ``wall_s`` float64. A ``ValueError`` names the offending
+    column or value."""
     if not isinstance(table, Mapping):
         raise ValueError(f"the ensemble table must map column names to arrays, "
                          f"not {type(table).__name__}")
     cols: dict[str, np.ndarray] = {}
-    for name in (*_BASE, *METRICS, *varied):
+    for name in (*_BASE, *METRICS, *map(str, varied)):
         if name not in table:
             raise ValueError(f"the ensemble table has no column {name!r}")
         col = np.asarray(table[name])
@@ -117,11 +121,15 @@ def _columns(table: Mapping[str, Any], varied: list[str]) -> dict[str, np.ndarra
                              f"column 'sample' {n}")
     if n == 0:
         raise ValueError("the ensemble table has no rows")
-    for name in ("sample", "wall_s", *METRICS):
+    if cols["sample"].dtype.kind not in "iu":
+        raise ValueError(f"column 'sample' of the ensemble table is not of integers "
+                         f"(dtype {cols['sample'].dtype})")
+    for name in ("wall_s", *METRICS):
         if cols[name].dtype.kind not in "iufb":
             raise ValueError(f"column {name!r} of the ensemble table is not numeric "
                              f"(dtype {cols[name].dtype})")
-        cols[name] = cols[name].astype(np.int64 if name == "sample" else np.float64)
+        cols[name] = cols[name].astype(np.float64)
+    cols["sample"] = cols["sample"].astype(np.int64)
     for name in ("preset", "scenario", "status"):
         cols[name] = cols[name].astype(str).astype(object)
     bad = sorted(set(cols["status"]) - set(STATUSES))
@@ -345,7 +353,7 @@ def ensemble_statistics(table: Mapping[str, Any], varied: Iterable[str], *,
         raise ValueError(f"confidence {confidence!r} is not in (0, 1)")
     if int(n_resamples) != n_resamples or n_resamples < 100:
         raise ValueError(f"n_resamples {n_resamples!r} is not an integer >= 100")
-    cols = _columns(table, varied)
+    cols = check_table(table, varied)
     scenarios, presets = _ordered(cols["scenario"]), _ordered(cols["preset"])
     n_resamples = int(n_resamples)
     status, wall = cols["status"], cols["wall_s"]
@@ -409,7 +417,8 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
     per scenario, each preset's runs, divergence and failure rates and the
     mean [CI] of :data:`MAIN_METRICS`; then each preset's paired improvement
     over the baseline (%) [CI] and the share of samples where the paper's
-    claim holds [CI]."""
+    claim holds [CI]; with Sobol indices, S1 / ST of each key on the main
+    metrics."""
     stats = restore_nan(stats)
     s = stats["settings"]
     o = stats["overall"]
@@ -444,4 +453,12 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
             lines += ["", f"improvement over {s['baseline']} (%, paired by sample) and the claim "
                       f"(x, y >= {CLAIM_XY:g} %, z >= -{CLAIM_Z:g} %)"]
             lines += _table(["preset", "rmse_x", "rmse_y", "rmse_z", "claim held"], rows)
+        sobol = stats.get("sobol", {}).get(sc, {})
+        if sobol and s["varied"]:
+            rows = [[f"{p} {m}", *(f"{_num(ind[k]['S1'], 2)} / {_num(ind[k]['ST'], 2)}"
+                                   for k in s["varied"])]
+                    for p, by_metric in sobol.items() for m, ind in by_metric.items()
+                    if m in MAIN_METRICS]
+            lines += ["", "Sobol indices S1 / ST"]
+            lines += _table(["preset metric", *s["varied"]], rows)
     return "\n".join(lines)

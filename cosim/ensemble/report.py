@@ -131,6 +131,8 @@ def _sobol_bars(sobol: Mapping[str, Any], varied: list[str], sc: str, out_dir: P
     import matplotlib.pyplot as plt
 
     presets = list(sobol)
+    # the indices' keys: the drawn ones (a per_run seed is not a dimension)
+    varied = [k for k in varied if k in sobol[presets[0]][MAIN_METRICS[0]]]
     fig, axes = plt.subplots(len(presets), len(MAIN_METRICS), squeeze=False,
                              figsize=(3.2 * len(MAIN_METRICS), 2.6 * len(presets) + 0.6))
     at = np.arange(len(varied))

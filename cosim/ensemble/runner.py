@@ -282,7 +282,9 @@ def _finished(spec, store: Store, plan, types, t_start: float, figures: bool, wr
 def _result(spec, table, folder: Path | None, t_start: float, store, figures: bool):
     from .statistics import ensemble_statistics
     cols = columns_of(table)
-    stats = ensemble_statistics(cols, spec.varied, sampling=spec.sampling)
+    # a Sobol study's dimensions are the drawn keys (per_run is not one)
+    stats = ensemble_statistics(cols, spec.drawn if spec.sampling == "sobol" else spec.varied,
+                                sampling=spec.sampling)
     summary: dict[str, Any] = {
         "status": "complete", "spec": spec.describe(), "statistics": stats,
         "runs_file": "runs.parquet", "wall_s": time.perf_counter() - t_start,

@@ -301,3 +301,15 @@ def test_the_rows_of_a_partial_run_say_failed_and_the_package_exports_the_api():
     assert ensemble.run_ensemble is run_ensemble and ensemble.spec_from_dict is spec_from_dict
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         ensemble.nothing
+
+
+def test_a_sobol_ensemble_gives_the_indices_of_its_drawn_keys(client, fmu_path, tmp_path):
+    spec = spec_from_dict({"ensemble": {"runs": 6, "sampling": "sobol", "presets": ["fuzzy"],
+                                        "chunk_size": 3,
+                                        "vary": {"simulation.seed": "per_run",
+                                                 "plant.m": {"uniform": [1.4, 1.6]}}},
+                           "simulation": {"stop_time": 1.0}})
+    r = run_ensemble(spec, client, out=tmp_path / "s", fmu_path=fmu_path)
+    sobol = r.statistics["sobol"]["disturbed"]["fuzzy"]["rmse_z"]
+    assert set(sobol) == {"plant.m"} and set(sobol["plant.m"]) >= {"S1", "ST"}
+    assert "sobol" in " ".join(r.summary["figures"])

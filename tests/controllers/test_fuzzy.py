@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from controllers import fuzzy
-from controllers.fuzzy import (FAST_GRID, TABLE_KD, TABLE_KP, FastEvaluator, FixedGains,
+from controllers.fuzzy import (FAST_GRID, keep_tables_in, TABLE_KD, TABLE_KP, FastEvaluator, FixedGains,
                                FuzzyGainScheduler, RuleBase, default_rule_bases,
                                evaluate_exact, load_rule_bases)
 
@@ -388,3 +388,54 @@ def test_scheduler_parameters_are_read_only(name):
     with pytest.raises(AttributeError, match=f"FuzzyGainScheduler.{name} is read-only"):
         setattr(s, name, None)
     assert s.dt == 0.001 and set(s.rule_bases) == {"kp", "kd"}
+
+
+# ------------------------------------------------ the tables kept in a folder
+# read back bit for bit, never built again; a damaged or unwritable folder falls back
+
+@pytest.fixture
+def table_folder(tmp_path, monkeypatch):
+    monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
+    keep_tables_in(tmp_path)
+    yield tmp_path
+    keep_tables_in(None)
+
+
+def build_tables():
+    rbs = fuzzy.default_rule_bases()
+    return FastEvaluator([rbs["kp"], rbs["kd"]], n_e=9, n_de=9)
+
+
+def test_a_kept_table_is_read_back_bit_for_bit_without_building(table_folder, monkeypatch):
+    first = build_tables()
+    assert len(list(table_folder.glob("fuzzy-table-*.npz"))) == 2
+    monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
+    monkeypatch.setattr(fuzzy, "evaluate_exact", lambda *a: pytest.fail("built again"))
+    again = build_tables()
+    assert [t[0].tobytes() for t in again.tables] == [t[0].tobytes() for t in first.tables]
+    assert [t[1] for t in again.tables] == [t[1] for t in first.tables]
+    assert again.centre_error == first.centre_error
+    assert again(0.3, -0.2) == first(0.3, -0.2)
+
+
+def test_a_damaged_or_foreign_file_is_built_again(table_folder, monkeypatch):
+    first = build_tables()
+    files = sorted(table_folder.glob("*.npz"))
+    files[0].write_bytes(b"not a table")
+    with open(files[1], "wb") as fh:  # a table of another size
+        np.savez(fh, values=np.zeros(4), anti=np.zeros(4, bool), centre_error=0.0)
+    monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
+    again = build_tables()
+    assert [t[0].tobytes() for t in again.tables] == [t[0].tobytes() for t in first.tables]
+
+
+def test_a_folder_that_cannot_be_made_keeps_the_tables_in_memory(tmp_path, monkeypatch):
+    monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
+    (tmp_path / "file").write_text("x")
+    keep_tables_in(tmp_path / "file" / "sub")
+    try:
+        t = build_tables()
+        assert t(0.0, 0.0) == build_tables()(0.0, 0.0)
+        assert not list(tmp_path.glob("file/**/*.npz"))
+    finally:
+        keep_tables_in(None)

@@ -414,8 +414,8 @@ def test_simulate_with_an_unusable_fmu_raises_its_reason(fmus):
 
 def test_compare_without_pd_says_undetermined_and_why(world, capsys):
     cfg = world.file("c.toml", SHORT + "[compare]\npresets = ['fuzzy', 'fixed_mid']\n")
-    assert cli.main(["compare", "--config", cfg, "--out", "o", "--no-plots", "--seeds", "0",
-                     "--no-linearize"]) == 0
+    assert cli.main(["compare", "--config", cfg, "--out", "o", "--no-plots", "--seeds", "2",
+                     "--jobs", "1", "--no-linearize"]) == 0
     last = capsys.readouterr().out.strip().splitlines()
     verdict = next(line for line in last if line.startswith("claim ("))
     assert verdict.endswith("UNDETERMINED (the presets do not include pd: the claim compares "
@@ -423,6 +423,9 @@ def test_compare_without_pd_says_undetermined_and_why(world, capsys):
     import json
     claim = json.loads((world.root / "o" / "summary.json").read_text())["claim"]
     assert claim["holds"] is None and "do not include pd" in claim["reason"]
+    # the seeds' ensemble runs pd anyway: its claim is against pd
+    seeds = json.loads((world.root / "o" / "summary.json").read_text())["seeds"]
+    assert set(seeds["presets"]) == {"fuzzy", "fixed_mid"}
 
 
 def test_claim_without_fuzzy_or_pd_is_undetermined():

@@ -130,6 +130,12 @@ def test_a_worker_killed_mid_chunk_has_its_chunk_run_again_every_run_once(
     try:
         _wait_for(sched_file.is_file)
         address = json.loads(sched_file.read_text())["address"]
+        # a scheduler without workers: refused after the wait, naming it
+        from cosim.config import ConfigError
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(runner_module, "WORKER_TIMEOUT", 0.5)
+            with pytest.raises(ConfigError, match="no worker joined the scheduler within 0.5 s"):
+                run_ensemble(load_spec(slow_spec), scheduler=address, fmu_path=fmu_path)
         for _ in range(2):
             procs.append(subprocess.Popen(
                 _dask("worker", address, "--nthreads", "1", "--nworkers", "1",
@@ -220,3 +226,34 @@ def test_force_refuses_to_replace_the_folder_of_its_own_spec(slow_spec, tmp_path
     assert cli.main(["ensemble", "--config", str(spec), "--out", str(out), "--force"]) == 2
     assert "--force would replace this folder and delete --config" in capsys.readouterr().err
     assert spec.is_file()
+
+
+def test_a_short_ensemble_from_the_command_line_with_runs_and_progress(tmp_path, capsys,
+                                                                       fmu_path):
+    spec = tmp_path / "s.toml"
+    spec.write_text('[ensemble]\nruns = 50\n[ensemble.vary]\n"simulation.seed" = "per_run"\n'
+                    "[simulation]\nstop_time = 0.5\n")
+    out = tmp_path / "e"  # --force on a folder that does not exist yet: nothing to replace
+    assert cli.main(["ensemble", "--config", str(spec), "--runs", "3", "--out", str(out),
+                     "--force", "--workers", "1", "--fmu", str(fmu_path), "--no-plots"]) == 0
+    printed = capsys.readouterr().out
+    assert "6 runs in" in printed and f"results in {out}" in printed
+    t = pq.read_table(out / "runs.parquet").to_pydict()
+    assert sorted(set(t["sample"])) == [0, 1, 2] and set(t["preset"]) == {"fuzzy", "pd"}
+    # resuming the complete ensemble reads it, runs nothing
+    assert cli.main(["ensemble", "--resume", str(out)]) == 0
+    assert "6 runs in" in capsys.readouterr().out
+
+
+def test_the_progress_line_says_runs_rate_and_time_left():
+    import io
+    from cosim.commands.ensemble import tty_progress
+    stream = io.StringIO()
+    show = tty_progress(stream)
+    show(0, 10, 0.5)
+    show(4, 10, 2.5)
+    show(10, 10, 5.5)
+    text = stream.getvalue()
+    assert "\rensemble: 0/10 runs, 0.0 runs/s, starting" in text
+    assert "\rensemble: 4/10 runs, 2.0 runs/s, 3 s left" in text
+    assert text.endswith("\rensemble: 10/10 runs, 2.0 runs/s, 0 s left   \n")

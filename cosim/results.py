@@ -44,7 +44,8 @@ import numpy as np
 from .recorder import SimulationResult, unit_of
 
 __all__ = ["OutputError", "OutputDir", "write_csv", "write_json", "read_csv", "default_out",
-           "OUTPUT_MARKERS", "looks_like_output", "save_figure", "critical", "INCOMPLETE_MARKER"]
+           "OUTPUT_MARKERS", "looks_like_output", "save_figure", "critical", "INCOMPLETE_MARKER",
+           "swap_in"]
 
 
 class OutputError(ValueError):
@@ -152,7 +153,6 @@ class OutputDir:
     def _commit(self) -> Path:
         if self.committed:
             return self.path
-        old = None
         if self.path.is_dir() and not any(self.path.iterdir()):
             # an existing empty folder (``--out .``: maybe a shell's current
             # folder) is kept and filled, not replaced
@@ -161,12 +161,7 @@ class OutputDir:
             self.tmp.rmdir()
             self.committed = True
             return self.path
-        if self.path.exists():
-            old = self.path.with_name(f"{self.path.name}.old-{os.getpid()}")
-            os.replace(self.path, old)
-        os.replace(self.tmp, self.path)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
+        swap_in(self.tmp, self.path)
         self.committed = True
         return self.path
 
@@ -205,6 +200,19 @@ class OutputDir:
             "note": "every file listed is complete; the others were never written"})
         self.left = self.tmp
         return self.tmp
+
+
+def swap_in(new: Path, path: Path) -> None:
+    """Rename the folder ``new`` to ``path``; an existing ``path`` is renamed
+    aside first and removed after, so that ``path`` is at no moment half one
+    and half the other (call it inside :func:`critical`)."""
+    old = None
+    if path.exists():
+        old = path.with_name(f"{path.name}.old-{os.getpid()}")
+        os.replace(path, old)
+    os.replace(new, path)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def _atomic_write_text(path: Path, text: str) -> None:

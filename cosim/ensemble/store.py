@@ -173,18 +173,15 @@ class Store:
 
     def commit(self) -> Path:
         """``DIR.partial`` becomes ``DIR`` (an old ``DIR`` removed after)."""
-        from ..results import critical
+        from ..results import critical, swap_in
         with critical():
-            old = None
-            if self.path.exists():
-                if self.path.is_dir() and not any(self.path.iterdir()):
-                    self.path.rmdir()
-                else:
-                    old = self.path.with_name(f"{self.path.name}.old-{os.getpid()}")
-                    os.replace(self.path, old)
-            os.replace(self.work, self.path)
-            if old is not None:
-                shutil.rmtree(old, ignore_errors=True)
+            if self.path.is_dir() and not any(self.path.iterdir()):
+                # an existing empty folder (``--out .``: maybe a shell's) is kept and filled
+                for entry in self.work.iterdir():
+                    os.replace(entry, self.path / entry.name)
+                self.work.rmdir()
+            else:
+                swap_in(self.work, self.path)
             self.committed = True
             self.left = None
         return self.path

@@ -616,7 +616,11 @@ def main(args: argparse.Namespace) -> int:
     if "seeds" in summary:
         from .seeds import format_seeds
         print("\n" + format_seeds(summary["seeds"]))
-    print(f"\n{sum(len(r) for r in results.values())} runs in {wall:.1f} s; results in {out.path}")
+    seeds = summary.get("seeds")
+    ensemble = (f", the {seeds['seeds']} seeds' ensemble in {seeds['wall_s']:.1f} s"
+                if seeds else "")
+    print(f"\n{sum(len(r) for r in results.values())} runs in {wall:.1f} s{ensemble}; "
+          f"{time.perf_counter() - t0:.1f} s in all; results in {out.path}")
     bad = [(s, p, r) for s, runs in results.items() for p, r in runs.items() if not r.complete]
     for s, p, r in bad:
         report_partial("compare", f"{p}/{s}", r)

@@ -207,7 +207,10 @@ def wilson_interval(held: int, n: int, confidence: float = 0.95) -> tuple[float,
     p = held / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # at 0 or n the interval ends at 0 or 1 exactly (rounding leaves 1e-17)
+    lo = 0.0 if held == 0 else max(0.0, centre - half)
+    hi = 1.0 if held == n else min(1.0, centre + half)
+    return lo, hi
 
 
 def claim_holds(base_complete: bool, preset_complete: bool,

@@ -214,8 +214,8 @@ def test_the_wilson_interval_solves_its_defining_equation(k, n, conf):
     for p in (lo, hi):
         assert (k / n - p) ** 2 == pytest.approx(z * z * p * (1 - p) / n, abs=1e-12)
     assert lo <= k / n <= hi
-    assert wilson_interval(0, 10)[0] == pytest.approx(0.0, abs=1e-15)
-    assert wilson_interval(10, 10)[1] == pytest.approx(1.0, abs=1e-15)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(0, 300)[0] == 0.0
+    assert wilson_interval(10, 10)[1] == 1.0 and wilson_interval(300, 300)[1] == 1.0
 
 
 def test_the_wilson_interval_of_no_sample_is_undefined():

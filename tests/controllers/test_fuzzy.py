@@ -393,6 +393,10 @@ def test_scheduler_parameters_are_read_only(name):
 # ------------------------------------------------ the tables kept in a folder
 # read back bit for bit, never built again; a damaged or unwritable folder falls back
 
+# the 9 x 9 tables are coarse on purpose (fast): their build warns so
+pytestmark_tables = pytest.mark.filterwarnings("ignore:fast fuzzy table")
+
+
 @pytest.fixture
 def table_folder(tmp_path, monkeypatch):
     monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
@@ -406,6 +410,7 @@ def build_tables():
     return FastEvaluator([rbs["kp"], rbs["kd"]], n_e=9, n_de=9)
 
 
+@pytestmark_tables
 def test_a_kept_table_is_read_back_bit_for_bit_without_building(table_folder, monkeypatch):
     first = build_tables()
     assert len(list(table_folder.glob("fuzzy-table-*.npz"))) == 2
@@ -418,6 +423,7 @@ def test_a_kept_table_is_read_back_bit_for_bit_without_building(table_folder, mo
     assert again(0.3, -0.2) == first(0.3, -0.2)
 
 
+@pytestmark_tables
 def test_a_damaged_or_foreign_file_is_built_again(table_folder, monkeypatch):
     first = build_tables()
     files = sorted(table_folder.glob("*.npz"))
@@ -429,6 +435,7 @@ def test_a_damaged_or_foreign_file_is_built_again(table_folder, monkeypatch):
     assert [t[0].tobytes() for t in again.tables] == [t[0].tobytes() for t in first.tables]
 
 
+@pytestmark_tables
 def test_a_folder_that_cannot_be_made_keeps_the_tables_in_memory(tmp_path, monkeypatch):
     monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
     (tmp_path / "file").write_text("x")

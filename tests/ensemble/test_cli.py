@@ -69,7 +69,8 @@ def same_as(table, reference):
 def _start(argv, cwd: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     return subprocess.Popen([sys.executable, "-m", "cosim.commands.cli", *argv], cwd=cwd,
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
 
 
 def _wait_for(condition, proc=None, timeout: float = 120.0) -> None:
@@ -88,7 +89,10 @@ def test_an_interrupted_ensemble_keeps_its_chunks_and_resumes_to_the_same_table(
     runs = tmp_path / "e.partial" / "runs"
     _wait_for(lambda: runs.is_dir() and any(runs.glob("*.parquet")), proc)
     children = psutil.Process(proc.pid).children(recursive=True)
-    proc.send_signal(sig)
+    if sig == signal.SIGINT:  # as a terminal's Ctrl-C: to the command and its workers
+        os.killpg(proc.pid, sig)
+    else:  # as `kill PID`: to the command only, which ends its workers
+        proc.send_signal(sig)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + sig, err
     lines = err.strip().splitlines()

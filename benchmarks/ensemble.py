@@ -9,7 +9,7 @@ loops and the fuzzy tables) as it is, ``cold`` with an empty one.
 :func:`scaling` runs the same ensemble on a local cluster of 1 and of 2
 worker processes whose workers have already run a chunk (so that only the
 runs are timed): runs per second, the parallel efficiency (the 2-worker rate
-over twice the 1-worker rate), and each worker's peak memory afterwards.
+over twice the 1-worker rate), and each worker's peak memory afterwards (``benchmarks.memory``'s ``VmHWM``).
 """
 from __future__ import annotations
 
@@ -69,20 +69,13 @@ def end_to_end(runs: int = 1000, stop_time: float = 30.0, workers: int = 2,
     return out
 
 
-def _peak_mb() -> float:
-    """This process's peak resident memory (``VmHWM``), MB."""
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmHWM:"):
-            return int(line.split()[1]) * 1024 / 1e6
-    return float("nan")  # pragma: no cover - not Linux
-
-
 def scaling(runs: int = 1000, stop_time: float = 30.0) -> dict[str, Any]:
     """The ensemble's runs on 1 and 2 warmed-up workers (the module docstring)."""
     import logging
 
     from distributed import Client, LocalCluster
 
+    from benchmarks.memory import _peak_mb
     from cosim.ensemble.runner import run_ensemble
     from cosim.ensemble.spec import spec_from_dict
     from fmu import build_fmu

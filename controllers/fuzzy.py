@@ -428,7 +428,7 @@ def load_rule_bases(source=None) -> dict[str, RuleBase]:
 # ---------------------------------------------------------------------- fast evaluator
 _TABLE_CACHE: dict = {}
 #: A folder where the tables are kept between processes (:func:`keep_tables_in`), or None.
-_TABLE_FOLDER: list = []
+_TABLE_FOLDER: Path | None = None
 
 
 def keep_tables_in(folder) -> None:
@@ -436,17 +436,18 @@ def keep_tables_in(folder) -> None:
     grid, named by the SHA-256 of both), and read it from there in later
     processes: a process that only runs (an ensemble's worker) then skips the
     1.5 s build. ``None``: memory only (the default)."""
-    _TABLE_FOLDER[:] = [] if folder is None else [Path(folder)]
+    global _TABLE_FOLDER
+    _TABLE_FOLDER = None if folder is None else Path(folder)
 
 
 def _table_file(key):
     digest = hashlib.sha256(repr(key).encode()).hexdigest()[:32]
-    return _TABLE_FOLDER[0] / f"fuzzy-table-{digest}.npz"
+    return _TABLE_FOLDER / f"fuzzy-table-{digest}.npz"
 
 
 def _stored_table(key):
     """The table of ``key`` from the folder, or None (none kept, or unreadable)."""
-    if not _TABLE_FOLDER:
+    if _TABLE_FOLDER is None:
         return None
     try:
         with np.load(_table_file(key)) as f:
@@ -459,7 +460,7 @@ def _stored_table(key):
 
 
 def _store_table(key, tab) -> None:
-    if not _TABLE_FOLDER:
+    if _TABLE_FOLDER is None:
         return
     path = _table_file(key)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")

@@ -843,6 +843,11 @@ class Config:
         _deep_update(data, override)
         return _config(data, self.source, controllers_checked=_controller_inputs(self.data))
 
+    def with_values(self, values: dict[str, Any]) -> "Config":
+        """:meth:`replace` with dotted keys, as an ensemble spec names them:
+        ``cfg.with_values({"plant.m": 1.6, "simulation.seed": 3})``."""
+        return self.replace(**{k.replace(".", "__"): v for k, v in values.items()})
+
 
 def _deep_update(base: dict, upd: dict) -> None:
     for k, v in upd.items():

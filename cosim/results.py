@@ -45,7 +45,7 @@ from .recorder import SimulationResult, unit_of
 
 __all__ = ["OutputError", "OutputDir", "write_csv", "write_json", "read_csv", "default_out",
            "OUTPUT_MARKERS", "looks_like_output", "save_figure", "critical", "INCOMPLETE_MARKER",
-           "swap_in"]
+           "swap_in", "check_replaceable"]
 
 
 class OutputError(ValueError):
@@ -122,19 +122,7 @@ class OutputDir:
             raise OutputError(f"output folder {path} is a file system root; choose another --out")
         self.path = path
         self.force = force
-        if self.path.exists():
-            if not self.path.is_dir():
-                raise OutputError(f"output path {self.path} exists and is not a folder")
-            if any(self.path.iterdir()):
-                if not force:
-                    raise OutputError(
-                        f"output folder {self.path} already exists and is not empty; "
-                        "choose another --out or pass --force to replace it")
-                if not looks_like_output(self.path):
-                    raise OutputError(
-                        f"output folder {self.path} is not empty and is not a quadcosim output "
-                        f"(no {', '.join(OUTPUT_MARKERS)} at its top); --force replaces only "
-                        "quadcosim outputs: choose another --out")
+        check_replaceable(path, force)
         self.tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
         self.committed = False
         #: after :meth:`abandon`: the marked temporary folder, or None (nothing kept)
@@ -152,14 +140,6 @@ class OutputDir:
 
     def _commit(self) -> Path:
         if self.committed:
-            return self.path
-        if self.path.is_dir() and not any(self.path.iterdir()):
-            # an existing empty folder (``--out .``: maybe a shell's current
-            # folder) is kept and filled, not replaced
-            for entry in self.tmp.iterdir():
-                os.replace(entry, self.path / entry.name)
-            self.tmp.rmdir()
-            self.committed = True
             return self.path
         swap_in(self.tmp, self.path)
         self.committed = True
@@ -202,10 +182,34 @@ class OutputDir:
         return self.tmp
 
 
+def check_replaceable(path: Path, force: bool) -> None:
+    """Refuse an output folder ``path`` that :func:`swap_in` must not replace:
+    a file, a non-empty folder without ``force``, or with it one that is not
+    a quadcosim output."""
+    if not path.exists():
+        return
+    if not path.is_dir():
+        raise OutputError(f"output path {path} exists and is not a folder")
+    if any(path.iterdir()):
+        if not force:
+            raise OutputError(f"output folder {path} already exists and is not empty; "
+                              "choose another --out or pass --force to replace it")
+        if not looks_like_output(path):
+            raise OutputError(f"output folder {path} is not empty and is not a quadcosim "
+                              f"output (no {', '.join(OUTPUT_MARKERS)} at its top); --force "
+                              "replaces only quadcosim outputs: choose another --out")
+
+
 def swap_in(new: Path, path: Path) -> None:
     """Rename the folder ``new`` to ``path``; an existing ``path`` is renamed
     aside first and removed after, so that ``path`` is at no moment half one
-    and half the other (call it inside :func:`critical`)."""
+    and half the other (call it inside :func:`critical`). An existing empty
+    ``path`` (``--out .``: maybe a shell's current folder) is kept and filled."""
+    if path.is_dir() and not any(path.iterdir()):
+        for entry in new.iterdir():
+            os.replace(entry, path / entry.name)
+        new.rmdir()
+        return
     old = None
     if path.exists():
         old = path.with_name(f"{path.name}.old-{os.getpid()}")

@@ -171,12 +171,6 @@ def simulate(config: Config | str | Path | Mapping[str, Any] | None = None, pres
     return result
 
 
-def _changed(base: Config, changes: Mapping[str, Any]) -> Config:
-    """``base`` with ``{"plant.m": 1.6, "simulation.seed": 3}`` applied (dotted
-    or ``__`` keys), validated."""
-    return base.replace(**{k.replace(".", "__"): v for k, v in changes.items()})
-
-
 def summary_row(result: SimulationResult) -> dict[str, Any]:
     """One run as a flat row: status, message, wall time and the figures of
     :mod:`cosim.metrics` (``rmse_x``, ``max_err_x``, ``rms_U1``,
@@ -231,7 +225,7 @@ def simulate_many(configs: Iterable[Config | str | Path | Mapping[str, Any]] | N
         cfgs = [as_config(c) for c in configs]
     else:
         b = as_config(base)
-        cfgs = [_changed(b, c) for c in changes]
+        cfgs = [b.with_values(c) for c in changes]
     check_preset(preset)
     check_scenario(scenario)
     _check_recording(record, 1)

@@ -31,6 +31,9 @@ from typing import Any
 from . import inputs, interrupt
 from .common import add_common_arguments, report_partial
 from ..config import SCENARIO_PARTS, Config
+# the claim checked: fuzzy lowers x and y RMSE by at least 40 % against pd and
+# the z RMSE is not worse by more than 10 % (the ensembles' statistics check it too)
+from ..ensemble.statistics import CLAIM_XY, CLAIM_Z
 from ..results import csv_name, run_summary, versions, write_csv, write_json
 
 __all__ = ["configure", "main", "PAPER", "run_comparison", "comparison_summary", "format_table",
@@ -43,10 +46,6 @@ PAPER = {
     "disturbed": {"pd": {"x": 0.6722, "y": 0.8239, "z": 0.0460},
                   "fuzzy": {"x": 0.3557, "y": 0.3656, "z": 0.0410}},
 }
-# The claim checked: fuzzy lowers x and y RMSE by at least 40 % against pd
-# and the z RMSE is not worse by more than 10 %.
-CLAIM_XY = 40.0
-CLAIM_Z = 10.0
 
 #: Disturbance seeds of compare's robustness ensemble (``--seeds``).
 DEFAULT_SEEDS = 200

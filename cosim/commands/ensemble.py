@@ -92,13 +92,12 @@ def _check_arguments(args: argparse.Namespace) -> None:
     elif args.config is None:
         raise ConfigError("--config", None, "an ensemble needs its spec: --config SPEC "
                                             "(or --resume DIR)")
-    if args.force and args.out is None and args.resume is None:
-        raise ConfigError("--force", True, "has no effect without --out (the default "
-                                           "results/ensemble-<timestamp> is always new)")
+    if args.resume is None:  # the default results/ensemble-<timestamp> is always new
+        inputs.requires("--force", args.force, "--out", args.out)
 
 
 def main(args: argparse.Namespace) -> int:
-    from ..ensemble.runner import _open_store, run_ensemble
+    from ..ensemble.runner import open_store, run_ensemble
     from ..ensemble.spec import load_spec
     _check_arguments(args)
     spec = None
@@ -112,7 +111,7 @@ def main(args: argparse.Namespace) -> int:
         inputs.creatable("--out", args.out or out, out)
         if args.force:
             inputs.inputs_outside(out, {"--config": args.config, "--fmu": args.fmu})
-    store, spec, fmu_path = _open_store(spec, out, args.force, resume, args.fmu)
+    store, spec, fmu_path = open_store(spec, out, args.force, resume, args.fmu)
     if not store.committed:
         fmu_path = inputs.fmu(fmu_path, spec.base, scenarios=tuple(spec.scenarios))
     interrupt.watch(store)

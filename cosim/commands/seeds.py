@@ -7,8 +7,8 @@ the disturbance's phases and noise are drawn) as an ensemble
 (:mod:`cosim.ensemble`), and gives per preset the paired improvement over
 ``pd`` with its bootstrap confidence interval, the Wilcoxon signed-rank
 p-value, and the share of seeds in which the paper's claim holds, with its
-Wilson interval. Its outputs go to ``seeds/`` in compare's folder (the
-ensemble's ``runs.parquet``, ``report.md``, ``summary.json``, figures).
+Wilson interval. Its folder is ``seeds/`` in compare's, as ``quadcosim ensemble`` writes
+one (``runs.parquet``, ``report.md``, ``summary.json``, the figures).
 """
 from __future__ import annotations
 
@@ -30,7 +30,8 @@ AXES = ("rmse_x", "rmse_y", "rmse_z")
 def seed_ensemble(cfg: Config, seeds: int, fmu_path: str | Path, out_dir: Path,
                   workers: int | None = None, engine: str = "auto",
                   figures: bool = True) -> dict[str, Any]:
-    """Run the seeds' ensemble and write it into ``out_dir`` (made here).
+    """Run the seeds' ensemble into ``out_dir`` (an ensemble's folder,
+    :mod:`cosim.ensemble.store`).
 
     Returns compare's ``summary["seeds"]``: ``seeds``, ``scenario``,
     ``folder``, ``baseline``, and per preset ``presets[name]``:
@@ -38,11 +39,8 @@ def seed_ensemble(cfg: Config, seeds: int, fmu_path: str | Path, out_dir: Path,
     ``wilcoxon_p``}, ``claim_share``, ``claim_ci``, ``claim_held``,
     ``claim_samples``, ``divergence_rate``.
     """
-    from ..ensemble.report import ensemble_figures, write_report
-    from ..ensemble.runner import columns_of, run_ensemble
+    from ..ensemble.runner import run_ensemble
     from ..ensemble.spec import spec_from_dict
-    from ..results import write_json
-    import pyarrow.parquet as pq
     presets = list(cfg["compare"]["presets"])
     if "pd" not in presets:
         presets.append("pd")
@@ -50,18 +48,12 @@ def seed_ensemble(cfg: Config, seeds: int, fmu_path: str | Path, out_dir: Path,
     data["ensemble"] = {"runs": seeds, "presets": presets, "scenarios": [SCENARIO],
                         "chunk_size": max(1, min(25, math.ceil(seeds / 4))),
                         "vary": {"simulation.seed": "per_run"}}
-    spec = spec_from_dict(data, cfg.source)
-    result = run_ensemble(spec, workers=workers, fmu_path=fmu_path, engine=engine)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    pq.write_table(result.table, out_dir / "runs.parquet")
-    summary = dict(result.summary)
-    summary["figures"] = (ensemble_figures(columns_of(result.table), spec.varied, out_dir,
-                                           result.statistics) if figures else {})
-    write_json(out_dir / "summary.json", summary)
-    write_report(out_dir / "report.md", summary)
+    result = run_ensemble(spec_from_dict(data, cfg.source), out=out_dir, workers=workers,
+                          fmu_path=fmu_path, engine=engine, figures=figures)
     stats = result.statistics
     section: dict[str, Any] = {"seeds": seeds, "scenario": SCENARIO, "folder": out_dir.name,
-                               "baseline": "pd", "wall_s": summary["wall_s"], "presets": {}}
+                               "baseline": "pd", "wall_s": result.summary["wall_s"],
+                               "presets": {}}
     groups = stats["groups"][SCENARIO]
     for p, q in stats["paired"].get(SCENARIO, {}).items():
         section["presets"][p] = {
@@ -74,11 +66,8 @@ def seed_ensemble(cfg: Config, seeds: int, fmu_path: str | Path, out_dir: Path,
     return section
 
 
-def _pct(v: float) -> str:
-    return "n/a" if v is None or not math.isfinite(v) else f"{v:+.1f}"
-
-
 def _rows(section: dict[str, Any]) -> list[list[str]]:
+    from ..ensemble.statistics import _pct
     rows = []
     for p, e in section["presets"].items():
         cells = [p]
@@ -99,13 +88,10 @@ HEADER = ["preset", "x vs pd % [95 % CI]", "y vs pd % [95 % CI]", "claim holds [
 
 def format_seeds(section: dict[str, Any]) -> str:
     """The seeds' table for the terminal."""
-    rows = _rows(section)
-    widths = [max(len(r[i]) for r in [HEADER, *rows]) for i in range(len(HEADER))]
-    line = lambda r: "  ".join(c.ljust(w) if i == 0 else c.rjust(w)  # noqa: E731
-                               for i, (c, w) in enumerate(zip(r, widths)))
+    from ..ensemble.statistics import text_table
     return "\n".join([f"Over {section['seeds']} disturbance seeds ({section['scenario']}, paired "
-                      "by seed; positive: lower RMSE than pd):", line(HEADER),
-                      "  ".join("-" * w for w in widths), *map(line, rows)])
+                      "by seed; positive: lower RMSE than pd):",
+                      *text_table(HEADER, _rows(section))])
 
 
 def seeds_markdown(section: dict[str, Any]) -> list[str]:
@@ -116,7 +102,6 @@ def seeds_markdown(section: dict[str, Any]) -> list[str]:
              "seed by seed: the mean improvement of the RMSE with its bootstrap 95 % CI, and the "
              "seeds in which the paper's claim (x and y >= 40 % lower, z not > 10 % higher) "
              f"holds, with its Wilson 95 % interval. Details: [{section['folder']}/report.md]"
-             f"({section['folder']}/report.md).", "",
-             "| " + " | ".join(HEADER) + " |", "|" + "---|" * len(HEADER)]
-    lines += ["| " + " | ".join(r) + " |" for r in _rows(section)]
-    return lines
+             f"({section['folder']}/report.md).", ""]
+    from ..ensemble.report import markdown_table
+    return lines + markdown_table(HEADER, _rows(section))

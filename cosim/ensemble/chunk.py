@@ -18,10 +18,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_chunk", "STATUSES", "row_of"]
+from .statistics import STATUSES
 
-#: The statuses of a run in an ensemble's table.
-STATUSES = ("complete", "diverged", "failed")
+__all__ = ["run_chunk", "row_of"]
 
 _FMUS: dict[str, Path] = {}  # digest -> the FMU written in this process
 _CONFIGS: dict[str, Any] = {}  # the base configurations checked in this process

@@ -207,7 +207,8 @@ def _p(v: float) -> str:
     return _num(v, 2)
 
 
-def _md_table(header: list[str], rows: list[list[str]]) -> list[str]:
+def markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    """A Markdown table and the blank line after it."""
     return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
             *("| " + " | ".join(r) + " |" for r in rows), ""]
 
@@ -226,7 +227,7 @@ def _spec_section(spec: Mapping[str, Any]) -> list[str]:
             lines.append(f"- {key}: {', '.join(map(str, v)) if isinstance(v, list) else v}")
     lines.append("")
     if spec.get("vary"):
-        lines += _md_table(["key", "distribution"],
+        lines += markdown_table(["key", "distribution"],
                            [[f"`{k}`", _distribution(d)] for k, d in spec["vary"].items()])
     return lines
 
@@ -235,7 +236,7 @@ def _groups_section(stats, sc: str) -> list[str]:
     conf = f"{100 * stats['settings']['confidence']:g} %"
     groups = stats["groups"][sc]
     lines = ["### Runs and rates", ""]
-    lines += _md_table(
+    lines += markdown_table(
         ["preset", "runs", "complete", "diverged", "failed", "divergence rate", "failure rate"],
         [[p, str(g["runs"]), str(g["complete"]), str(g["diverged"]), str(g["failed"]),
           f"{100 * g['divergence_rate']:.1f} %", f"{100 * g['failure_rate']:.1f} %"]
@@ -249,7 +250,7 @@ def _groups_section(stats, sc: str) -> list[str]:
             cells.append(f"{_num(f['mean'])} [{_num(f['ci_low'])}, {_num(f['ci_high'])}], "
                          f"{_num(f['median'])}, {_num(f['p5'])}–{_num(f['p95'])} (n = {f['n']})")
         rows.append(cells)
-    lines += _md_table(["preset", *MAIN_METRICS], rows)
+    lines += markdown_table(["preset", *MAIN_METRICS], rows)
     return lines
 
 
@@ -270,13 +271,13 @@ def _paired_section(stats, sc: str) -> list[str]:
         rows.append([p] + [f"{_pct(q[m]['improvement_pct'])} [{_pct(q[m]['ci_low'])}, "
                            f"{_pct(q[m]['ci_high'])}], {_pct(q[m]['median_pct'])}, "
                            f"p = {_p(q[m]['wilcoxon_p'])}, {q[m]['pairs']}" for m in metrics])
-    lines += _md_table(["preset", *metrics], rows)
+    lines += markdown_table(["preset", *metrics], rows)
     lines += [f"### The paper's claim against {s['baseline']}", "",
               f"x and y RMSE at least {s['claim_xy_pct']:g} % lower and z RMSE at most "
               f"{s['claim_z_pct']:g} % higher than {s['baseline']}'s, per sample. A sample where "
               f"the preset did not complete does not hold; one where only {s['baseline']} did "
               f"not complete holds. Interval: Wilson score, {conf}.", ""]
-    lines += _md_table(
+    lines += markdown_table(
         ["preset", "held", "samples", "share", f"{conf} interval"],
         [[p, str(q["claim_held"]), str(q["claim_samples"]), f"{_num(100 * q['claim_share'], 3)} %",
           f"[{_num(100 * q['claim_ci'][0], 3)} %, {_num(100 * q['claim_ci'][1], 3)} %]"]
@@ -302,7 +303,7 @@ def _sobol_section(stats, sc: str) -> list[str]:
                                for i in by_key.values()])
         lines += [f"#### {p}", ""]
         if rows:
-            lines += _md_table(["metric", *(f"`{k}`" for k in keys)], rows)
+            lines += markdown_table(["metric", *(f"`{k}`" for k in keys)], rows)
         if notes:
             lines += [*notes, ""]
     return lines

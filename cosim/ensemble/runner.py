@@ -36,7 +36,7 @@ from .chunk import run_chunk
 from .spec import EnsembleSpec, key_type, load_spec, spec_from_dict
 from .store import Store, chunk_plan, table_of
 
-__all__ = ["run_ensemble", "EnsembleResult", "dask_client", "columns_of"]
+__all__ = ["run_ensemble", "EnsembleResult", "dask_client", "columns_of", "open_store"]
 
 #: Seconds to wait for a first worker at a ``scheduler`` address.
 WORKER_TIMEOUT = float(os.environ.get("QUADCOSIM_WORKER_TIMEOUT", "60"))
@@ -106,17 +106,13 @@ def _fmu_data(blob: bytes) -> bytes:
     return blob
 
 
-def _varied_types(spec: EnsembleSpec) -> dict[str, str]:
-    return {k: key_type(k) for k in spec.varied}
-
-
 def _state(spec: EnsembleSpec, digest: str, plan: list, force: bool) -> dict[str, Any]:
     return {"fingerprint": spec.fingerprint(), "fmu_sha256": digest, "spec": spec.describe(),
-            "spec_data": spec._data, "chunks": len(plan), "runs": spec.n_runs, "force": force,
+            "spec_data": spec.given, "chunks": len(plan), "runs": spec.n_runs, "force": force,
             "versions": versions()}
 
 
-def _open_store(spec: EnsembleSpec | None, out: str | Path, force: bool, resume: bool,
+def open_store(spec: EnsembleSpec | None, out: str | Path, force: bool, resume: bool,
                 fmu_path: str | Path | None) -> tuple[Store, EnsembleSpec, Path]:
     """The store, the spec (a resumed one from its state) and the FMU to run."""
     store = Store(out, force=force, resume=resume)
@@ -134,7 +130,8 @@ def _open_store(spec: EnsembleSpec | None, out: str | Path, force: bool, resume:
                           f"({state['spec'].get('source')}); resume it without --config, or "
                           "start a new one")
     fmu = store.fmu
-    if fmu_path is not None and _digest(Path(fmu_path)) != state["fmu_sha256"]:
+    if (fmu_path is not None
+            and hashlib.sha256(Path(fmu_path).read_bytes()).hexdigest() != state["fmu_sha256"]):
         raise ConfigError("--fmu", str(fmu_path), f"is not the FMU the ensemble started with "
                                                   f"(SHA-256 {state['fmu_sha256'][:12]}..., kept "
                                                   f"in {fmu}); resume without --fmu")
@@ -144,10 +141,6 @@ def _open_store(spec: EnsembleSpec | None, out: str | Path, force: bool, resume:
                                                        "pass --force to replace it at the end")
     store.force = force or state["force"]
     return store, stored, fmu
-
-
-def _digest(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = None, *,
@@ -195,7 +188,7 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
     if isinstance(out, Store):  # opened and checked by the caller (the command)
         store = out
     elif out is not None:
-        store, spec, fmu_path = _open_store(spec, out, force, resume, fmu_path)
+        store, spec, fmu_path = open_store(spec, out, force, resume, fmu_path)
     elif resume:
         raise ValueError("resume=True needs out (the folder of the ensemble)")
     if fmu_path is None:
@@ -203,9 +196,9 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
         fmu_path = build_fmu()
     fmu_path = Path(fmu_path)
     plan = chunk_plan(spec.runs, spec.presets, spec.scenarios, spec.chunk_size)
-    types = _varied_types(spec)
+    types = {k: key_type(k) for k in spec.varied}
     if store is not None and store.committed:  # resumed a complete one: read it
-        return _finished(spec, store, plan, types, t_start, figures, write=False)
+        return _read_finished(spec, store)
     blob = fmu_path.read_bytes()
     digest = hashlib.sha256(blob).hexdigest()
     done: set[int] = set()
@@ -255,9 +248,8 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
                 fmu_data.release()
     if store is None:
         import pyarrow as pa
-        table = pa.concat_tables([chunks[i] for i in range(len(plan))])
-        return _result(spec, table, None, t_start, None, figures=False)
-    return _finished(spec, store, plan, types, t_start, figures, write=True)
+        return _result(spec, pa.concat_tables([chunks[i] for i in range(len(plan))]), t_start)
+    return _finish(spec, store, len(plan), t_start, figures)
 
 
 def _rows(future, task: tuple[str, str, int, int], spec: EnsembleSpec) -> list[dict[str, Any]]:
@@ -274,24 +266,33 @@ def _rows(future, task: tuple[str, str, int, int], spec: EnsembleSpec) -> list[d
                 for k in range(a, b)]
 
 
-def _finished(spec, store: Store, plan, types, t_start: float, figures: bool, write: bool):
-    import pyarrow.parquet as pq
-    if write:
-        table = store.read_chunks(len(plan))
-        tmp = store.work / "runs.parquet.tmp"
-        pq.write_table(table, tmp)
-        os.replace(tmp, store.work / "runs.parquet")
-        result = _result(spec, table, store.work, t_start, store, figures)
-        store.commit()
-        result.path = store.path
-        return result
-    table = pq.read_table(store.path / "runs.parquet")
+def _read_finished(spec: EnsembleSpec, store: Store) -> EnsembleResult:
+    """A complete ensemble's results, read from its folder."""
     import json
+
+    import pyarrow.parquet as pq
+    table = pq.read_table(store.path / "runs.parquet")
     summary = json.loads((store.path / "summary.json").read_text(encoding="utf-8"))
     return EnsembleResult(spec, table, summary["statistics"], summary, store.path)
 
 
-def _result(spec, table, folder: Path | None, t_start: float, store, figures: bool):
+def _finish(spec: EnsembleSpec, store: Store, chunks: int, t_start: float,
+            figures: bool) -> EnsembleResult:
+    """Every chunk is written: ``runs.parquet``, the summary, the report and
+    the figures, then the folder is committed."""
+    import pyarrow.parquet as pq
+    table = store.read_chunks(chunks)
+    tmp = store.work / "runs.parquet.tmp"
+    pq.write_table(table, tmp)
+    os.replace(tmp, store.work / "runs.parquet")
+    result = _result(spec, table, t_start, store, figures)
+    result.path = store.commit()
+    return result
+
+
+def _result(spec: EnsembleSpec, table, t_start: float, store: Store | None = None,
+            figures: bool = False) -> EnsembleResult:
+    """The statistics and the summary; with a store, written into its folder."""
     from .statistics import ensemble_statistics
     cols = columns_of(table)
     # a Sobol study's dimensions are the drawn keys (per_run is not one)
@@ -301,16 +302,13 @@ def _result(spec, table, folder: Path | None, t_start: float, store, figures: bo
         "status": "complete", "spec": spec.describe(), "statistics": stats,
         "runs_file": "runs.parquet", "wall_s": time.perf_counter() - t_start,
         "versions": versions()}
-    if folder is not None:
+    if store is not None:
+        from .report import ensemble_figures, write_report
         state = store.state()
         summary["fmu_sha256"] = state["fmu_sha256"]
         summary["fingerprint"] = state["fingerprint"]
-        if figures:
-            from .report import ensemble_figures
-            summary["figures"] = ensemble_figures(cols, spec.varied, folder, stats)
-        else:
-            summary["figures"] = {}
-        from .report import write_report
-        write_json(folder / "summary.json", summary)
-        write_report(folder / "report.md", summary)
+        summary["figures"] = (ensemble_figures(cols, spec.varied, store.work, stats)
+                              if figures else {})
+        write_json(store.work / "summary.json", summary)
+        write_report(store.work / "report.md", summary)
     return EnsembleResult(spec, table, stats, summary, None)

@@ -268,6 +268,8 @@ class EnsembleSpec:
     vary: dict[str, Distribution] = field(default_factory=dict)
     samples: list[dict[str, Any]] = field(default_factory=list)
     source: str | None = None
+    #: the spec's tables as given (a resumed ensemble checks them again)
+    given: dict = field(default_factory=dict, repr=False)
 
     @property
     def varied(self) -> list[str]:
@@ -301,19 +303,14 @@ class EnsembleSpec:
 
     def config_of(self, sample: int) -> Config:
         """The configuration of one sample point."""
-        return _changed(self.base, self.samples[sample])
+        return self.base.with_values(self.samples[sample])
 
     def with_runs(self, runs: int) -> "EnsembleSpec":
         """The same spec with another number of sample points (``--runs``)."""
-        data = copy.deepcopy(self._data)
+        data = copy.deepcopy(self.given)
         data["ensemble"]["runs"] = runs
         return spec_from_dict(data, self.source)
 
-    _data: dict = field(default_factory=dict, repr=False)
-
-
-def _changed(base: Config, changes: dict[str, Any]) -> Config:
-    return base.replace(**{k.replace(".", "__"): v for k, v in changes.items()})
 
 
 def _names(key: str, value: Any, default: list[str], check) -> list[str]:
@@ -410,7 +407,7 @@ def spec_from_dict(data: dict[str, Any], source: str | None = None) -> EnsembleS
     for d in drawn:  # the ends of each distribution first: the message names it
         for v in d.extremes():
             try:
-                _changed(base, {d.key: v})
+                base.with_values({d.key: v})
             except ConfigError as exc:
                 raise ConfigError(_key(d.key), d.describe(),
                                   f"takes the value {v!r}, which is refused: {exc}") from None
@@ -419,14 +416,14 @@ def spec_from_dict(data: dict[str, Any], source: str | None = None) -> EnsembleS
     for i, point in enumerate(points):
         sample = {k: (i if k in per_run else point[k]) for k in vary}
         try:
-            _changed(base, sample)
+            base.with_values(sample)
         except ConfigError as exc:
             raise ConfigError(f"ensemble sample {i}", sample, f"is refused: {exc}") from None
         samples.append(sample)
     return EnsembleSpec(base=base, runs=runs, sampling=spec["sampling"], seed=spec["seed"],
                         presets=presets, scenarios=scenarios, chunk_size=spec["chunk_size"],
                         vary=vary, samples=samples, source=source,
-                        _data={"ensemble": ens, **data})
+                        given={"ensemble": ens, **data})
 
 
 def load_spec(path: str | Path, key: str = "--config") -> EnsembleSpec:

@@ -408,7 +408,8 @@ def _pct(v: float) -> str:
     return "n/a" if not math.isfinite(v) else f"{v:+.1f}"
 
 
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+def text_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    """A terminal table: the first column left-aligned, the others right."""
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     line = lambda r: "  ".join(c.ljust(w) if i == 0 else c.rjust(w)  # noqa: E731
                                for i, (c, w) in enumerate(zip(r, widths)))
@@ -439,7 +440,7 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
                 f = g["metrics"][m]
                 cells.append(f"{_num(f['mean'])} [{_num(f['ci_low'])}, {_num(f['ci_high'])}]")
             rows.append(cells)
-        lines += _table(["preset", "runs", "div %", "fail %", *MAIN_METRICS], rows)
+        lines += text_table(["preset", "runs", "div %", "fail %", *MAIN_METRICS], rows)
         paired = stats["paired"].get(sc, {})
         if paired:
             rows = []
@@ -455,7 +456,7 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
                 rows.append(cells)
             lines += ["", f"improvement over {s['baseline']} (%, paired by sample) and the claim "
                       f"(x, y >= {CLAIM_XY:g} %, z >= -{CLAIM_Z:g} %)"]
-            lines += _table(["preset", "rmse_x", "rmse_y", "rmse_z", "claim held"], rows)
+            lines += text_table(["preset", "rmse_x", "rmse_y", "rmse_z", "claim held"], rows)
         sobol = stats.get("sobol", {}).get(sc, {})
         if sobol and s["varied"]:
             rows = [[f"{p} {m}", *(f"{_num(ind[k]['S1'], 2)} / {_num(ind[k]['ST'], 2)}"
@@ -463,5 +464,5 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
                     for p, by_metric in sobol.items() for m, ind in by_metric.items()
                     if m in MAIN_METRICS]
             lines += ["", "Sobol indices S1 / ST"]
-            lines += _table(["preset metric", *s["varied"]], rows)
+            lines += text_table(["preset metric", *s["varied"]], rows)
     return "\n".join(lines)

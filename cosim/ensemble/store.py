@@ -24,15 +24,13 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ..config import ConfigError
-from ..results import OutputError, looks_like_output, write_json
+from ..results import OutputError, check_replaceable, write_json
+from .statistics import METRICS
 
 __all__ = ["Store", "table_of", "COLUMNS", "METRIC_COLUMNS", "chunk_plan", "PARTIAL"]
 
 #: The figures of every run, after the sample's keys.
-METRIC_COLUMNS = ("rmse_x", "rmse_y", "rmse_z", "max_err_x", "max_err_y", "max_err_z",
-                  "rms_U1", "rms_U2", "rms_U3", "rms_U4",
-                  "chattering_U1", "chattering_U2", "chattering_U3", "chattering_U4",
-                  "saturated_steps", "guarded_steps", "divergence_time")
+METRIC_COLUMNS = (*METRICS, "divergence_time")
 #: The columns of ``runs.parquet`` (the varied keys come after ``scenario``).
 COLUMNS = ("sample", "preset", "scenario", *METRIC_COLUMNS, "status", "message", "wall_s",
            "engine")
@@ -110,17 +108,7 @@ class Store:
         if self.work.exists():
             raise OutputError(f"{self.work} holds an unfinished ensemble: continue it with "
                               f"--resume {path}, or remove that folder")
-        if path.exists():
-            if not path.is_dir():
-                raise OutputError(f"output path {path} exists and is not a folder")
-            if any(path.iterdir()):
-                if not force:
-                    raise OutputError(f"output folder {path} already exists and is not empty; "
-                                      "choose another --out or pass --force to replace it")
-                if not looks_like_output(path):
-                    raise OutputError(f"output folder {path} is not empty and is not a "
-                                      "quadcosim output; --force replaces only quadcosim "
-                                      "outputs: choose another --out")
+        check_replaceable(path, force)
 
     def state(self) -> dict[str, Any]:
         """The ``ensemble.json`` of this ensemble."""
@@ -175,13 +163,7 @@ class Store:
         """``DIR.partial`` becomes ``DIR`` (an old ``DIR`` removed after)."""
         from ..results import critical, swap_in
         with critical():
-            if self.path.is_dir() and not any(self.path.iterdir()):
-                # an existing empty folder (``--out .``: maybe a shell's) is kept and filled
-                for entry in self.work.iterdir():
-                    os.replace(entry, self.path / entry.name)
-                self.work.rmdir()
-            else:
-                swap_in(self.work, self.path)
+            swap_in(self.work, self.path)
             self.committed = True
             self.left = None
         return self.path

@@ -35,7 +35,8 @@ Evaluators
   grid it agrees with the exact evaluator to within 1e-3 of the output range everywhere
   (tests/controllers/test_fuzzy.py checks a grid denser than the table, edges
   included). Kp and Kd share one lookup (:func:`locate`, then :func:`interpolate`
-  per table), which the scheduler's law and the evaluator both call. Tables are cached in memory per rule base.
+  per table), which the scheduler's law and the evaluator both call. Tables are
+  cached in memory per rule base (the 16 used last).
 
 Blocks
 ------
@@ -426,16 +427,25 @@ def load_rule_bases(source=None) -> dict[str, RuleBase]:
 
 
 # ---------------------------------------------------------------------- fast evaluator
+#: The tables built or read in this process, least recently used first (at
+#: most :data:`MAX_CACHED_TABLES`).
 _TABLE_CACHE: dict = {}
+#: Most tables kept in memory (about 1.4 MB each at the default grid): a tuner
+#: builds a rule base per trial.
+MAX_CACHED_TABLES = 16
 #: A folder where the tables are kept between processes (:func:`keep_tables_in`), or None.
 _TABLE_FOLDER: Path | None = None
+#: Most table files kept in that folder (the least recently used are deleted).
+MAX_STORED_TABLES = 64
 
 
 def keep_tables_in(folder) -> None:
     """Keep every table built from now on in ``folder`` (a file per rule base and
     grid, named by the SHA-256 of both), and read it from there in later
     processes: a process that only runs (an ensemble's worker) then skips the
-    1.5 s build. ``None``: memory only (the default)."""
+    1.5 s build. The folder keeps the :data:`MAX_STORED_TABLES` tables used
+    last (by modification time, which a read renews). ``None``: memory only
+    (the default)."""
     global _TABLE_FOLDER
     _TABLE_FOLDER = None if folder is None else Path(folder)
 
@@ -456,6 +466,8 @@ def _stored_table(key):
         return None
     if values.shape != (key[1] * key[2],) or flags.shape != values.shape:
         return None
+    with contextlib.suppress(OSError):  # used now: the last to be deleted
+        os.utime(_table_file(key))
     return array("d", values.tolist()), bytes(flags.tolist()), err
 
 
@@ -474,6 +486,20 @@ def _store_table(key, tab) -> None:
     except OSError:  # a folder that cannot be made or written: memory only
         with contextlib.suppress(OSError):
             tmp.unlink()
+        return
+    _prune_tables(path.parent)
+
+
+def _prune_tables(folder: Path) -> None:
+    """Delete the table files of ``folder`` beyond the :data:`MAX_STORED_TABLES`
+    modified last (a file another process deletes first is skipped)."""
+    files = []
+    for f in folder.glob("fuzzy-table-*.npz"):
+        with contextlib.suppress(OSError):
+            files.append((f.stat().st_mtime_ns, f.name, f))
+    for *_, f in sorted(files, reverse=True)[MAX_STORED_TABLES:]:
+        with contextlib.suppress(OSError):
+            f.unlink()
 
 #: Default table size (points per input) of the fast evaluator. With 4 k + 1
 #: points the grid contains the corners of the default (evenly spaced)
@@ -536,7 +562,8 @@ class FastEvaluator:
 
     def _table(self, rb: RuleBase):
         key = (rb, self.n_e, self.n_de)
-        tab = _TABLE_CACHE.get(key)
+        tab = _TABLE_CACHE.pop(key, None)  # put back last: the most recently used
+        cached = tab is not None
         if tab is None:
             tab = _stored_table(key)
         if tab is None:
@@ -559,12 +586,13 @@ class FastEvaluator:
             # about twice as fast as a list of Python floats (cache misses)
             tab = (array("d", V.ravel().tolist()), bytes(flags.ravel().tolist()), centre_error)
             _store_table(key, tab)
-        if key not in _TABLE_CACHE:
-            _TABLE_CACHE[key] = tab
-            if tab[2] > 1e-3:
-                warnings.warn(f"fast fuzzy table of {rb.name} ({self.n_e} x {self.n_de}) is off "
-                              f"by {tab[2]:.2g} of the output range at a cell centre; "
-                              f"use a finer grid", RuntimeWarning, stacklevel=3)
+        _TABLE_CACHE[key] = tab
+        while len(_TABLE_CACHE) > MAX_CACHED_TABLES:
+            del _TABLE_CACHE[next(iter(_TABLE_CACHE))]  # the least recently used
+        if not cached and tab[2] > 1e-3:
+            warnings.warn(f"fast fuzzy table of {rb.name} ({self.n_e} x {self.n_de}) is off "
+                          f"by {tab[2]:.2g} of the output range at a cell centre; "
+                          f"use a finer grid", RuntimeWarning, stacklevel=3)
         return tab[:2], tab[2]
 
     def __call__(self, e: float, de: float) -> tuple[float, ...]:

@@ -41,11 +41,18 @@ The tables:
                   robustness table (scenarios, altitude tolerance, settle time).
 ``[fuzzy]``       the fuzzy rule bases (schema of
                   ``controllers.fuzzy.load_rule_bases``).
+``[presets]``     one table per preset (``[presets.<name>]``, declared in
+                  :data:`PRESET_DEFAULTS`), overrides for that preset only:
+                  ``kp``, ``kd`` (the fixed-gain presets), ``attitude`` and
+                  ``thrust`` (over ``[controller.attitude]`` and
+                  ``[controller.thrust]``), ``fuzzy`` (the fuzzy presets: when
+                  not empty, it replaces ``[fuzzy]``).
 
 :func:`controller_blocks` builds a preset's controller blocks from the
-``[controller]`` and ``[fuzzy]`` tables (the validation builds them once, so
-that a value the blocks refuse is reported naming its key); the diagram
-(``cosim.diagram``) uses it, and this module imports nothing of ``cosim``.
+``[controller]``, ``[fuzzy]`` and ``[presets.<name>]`` tables (the validation
+builds them once, so that a value the blocks refuse is reported naming its
+key; never a fuzzy lookup table); the diagram (``cosim.diagram``) uses it,
+and this module imports nothing of ``cosim``.
 """
 from __future__ import annotations
 
@@ -82,6 +89,7 @@ __all__ = [
     "scenario_sources",
     "PAPER_SCENARIOS",
     "SCENARIO_DEFAULTS",
+    "PRESET_DEFAULTS",
 ]
 
 
@@ -146,6 +154,19 @@ THRUST_GAINS = ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max",
 DERIVATIVE_FILTER = ("omega_f",)
 ADAPTIVE_GAINS = ("omega_a", "zeta_a", "mass_min_ratio", "mass_max_ratio")
 TRAJECTORY_KINDS = ("spiral", "figure_eight", "square", "hover")
+
+
+def _preset_table(name: str) -> dict[str, Any]:
+    preset = PRESETS[name]
+    own = {"kp": preset.kp, "kd": preset.kd} if preset.gains == "fixed" else {"fuzzy": {}}
+    return {**own, "attitude": {}, "thrust": {}}
+
+
+#: The defaults of every ``[presets.<name>]`` table: a fixed-gain preset's own
+#: ``kp`` and ``kd`` (``controllers.presets.PRESETS``), a fuzzy preset's
+#: ``fuzzy`` (empty: ``[fuzzy]``), and ``attitude`` and ``thrust`` (empty: the
+#: ``[controller]`` tables).
+PRESET_DEFAULTS: dict[str, dict[str, Any]] = {name: _preset_table(name) for name in PRESETS}
 
 #: Most communication steps of a run: the recorder preallocates n_steps + 1
 #: rows of about 70 float64 signals (1e7 rows: about 5.6 GB).
@@ -274,6 +295,7 @@ DEFAULTS: dict[str, Any] = {
         "seed": -1,
     },
     "scenarios": copy.deepcopy(SCENARIO_DEFAULTS),
+    "presets": copy.deepcopy(PRESET_DEFAULTS),
 }
 
 # Types of the leaves (anything not listed: free-form table validated elsewhere).
@@ -336,6 +358,8 @@ TYPES: dict[str, str] = {
     "wind.sample_time": _NUMBER,
     "wind.seed": _INT,
     **{f"scenarios.{name}.{part}": _BOOL for name in SCENARIOS for part in SCENARIO_PARTS},
+    **{f"presets.{name}.{gain}": _NUMBER for name, table in PRESET_DEFAULTS.items()
+       for gain in ("kp", "kd") if gain in table},
 }
 # Free-form tables: key -> allowed names (None: any name, checked by its user).
 FREE_TABLES: dict[str, tuple[str, ...] | None] = {
@@ -347,6 +371,10 @@ FREE_TABLES: dict[str, tuple[str, ...] | None] = {
     "controller.adaptive": ADAPTIVE_GAINS,
     "fuzzy": None,
     **{f"scenarios.{name}.plant": tuple(FMU_PARAMETERS) for name in SCENARIOS},
+    **{f"presets.{name}.attitude": ATTITUDE_GAINS for name in PRESETS},
+    **{f"presets.{name}.thrust": THRUST_GAINS for name in PRESETS},
+    **{f"presets.{name}.fuzzy": None for name, table in PRESET_DEFAULTS.items()
+       if "fuzzy" in table},
 }
 
 
@@ -407,13 +435,28 @@ def _merge(key: str, default: dict, given: Any) -> dict:
         if full in FREE_TABLES:  # the given keys on top of the default ones
             out[name] = {**default.get(name, {}), **_free_table(full, value)}
         elif name not in default:
-            allowed = ", ".join(sorted(default)) or "none"
-            raise ConfigError(full, value, f"unknown key (allowed here: {allowed})")
+            raise ConfigError(full, value, _unknown_key(key, name, default))
         elif isinstance(default[name], dict):
             out[name] = _merge(full, default[name], value)
         else:
             out[name] = _check_type(full, value, TYPES[full])
     return out
+
+
+def _unknown_key(key: str, name: str, default: dict) -> str:
+    """Why ``name`` is no key of the table ``key`` (whose defaults are ``default``)."""
+    if key == "presets":
+        return f"unknown preset (known: {', '.join(PRESETS)})"
+    preset = PRESETS.get(key.removeprefix("presets.")) if key.startswith("presets.") else None
+    if preset is not None and name in ("kp", "kd", "fuzzy"):
+        kinds = {g: ", ".join(n for n, p in PRESETS.items() if p.gains == g)
+                 for g in ("fixed", "fuzzy")}
+        if name == "fuzzy":
+            return (f"preset {preset.name} has fixed gains (kp, kd), no rule bases; a fuzzy "
+                    f"table applies to the fuzzy-gain presets ({kinds['fuzzy']})")
+        return (f"preset {preset.name} schedules its gains with its rule bases ({key}.fuzzy, "
+                f"else [fuzzy]); {name} applies to the fixed-gain presets ({kinds['fixed']})")
+    return f"unknown key (allowed here: {', '.join(sorted(default)) or 'none'})"
 
 
 def _free_table(key: str, value: Any) -> dict:
@@ -676,17 +719,56 @@ def _validate(data: dict) -> None:
     _validate_load(data)
 
     if data["fuzzy"]:
-        try:
-            rule_bases = load_rule_bases(data["fuzzy"])
-        except (ValueError, TypeError, KeyError) as exc:
-            raise ConfigError("fuzzy", "<table>", f"invalid rule base: {exc}") from None
-        for name, rb in rule_bases.items():
-            for universe in ("error_range", "error_rate_range", "output_range"):
-                lo, hi = getattr(rb, universe)
-                if max(abs(lo), abs(hi)) > MAX_FUZZY_RANGE:
-                    raise ConfigError(f"fuzzy.{name}.{universe}", [lo, hi],
-                                      f"must lie within +-{MAX_FUZZY_RANGE:g} (the centroid's "
-                                      "sums overflow to NaN gains far beyond)")
+        _check_rule_bases(data["fuzzy"], "fuzzy")
+    _validate_presets(data)
+
+
+def _validate_presets(data: dict) -> None:
+    """``[presets]``: each preset's gains and its own rule bases."""
+    for name, table in data["presets"].items():
+        key = f"presets.{name}"
+        for gain in ("kp", "kd"):
+            if gain in table:
+                _positive(table, key, gain, strict=False)
+        for sub in ("attitude", "thrust"):
+            for gain, v in table[sub].items():
+                if v <= 0:
+                    raise ConfigError(f"{key}.{sub}.{gain}", v, "must be > 0")
+        if table.get("fuzzy"):
+            _check_rule_bases(table["fuzzy"], f"{key}.fuzzy")
+
+
+def _renamed(msg: str, key: str) -> str:
+    """A message of ``load_rule_bases`` (which names ``fuzzy.kp...``) naming the
+    table ``key`` instead (``presets.fuzzy.fuzzy.kp...``)."""
+    return msg if key == "fuzzy" else re.sub(r"(?<![\w.])fuzzy(?=[.:\s])", key, msg)
+
+
+def _check_rule_bases(table: dict, key: str) -> None:
+    """A ``[fuzzy]`` table (``key``: where it is) as the fuzzy gain scheduler
+    takes it, without building its lookup table: what ``load_rule_bases``
+    refuses, a universe beyond :data:`MAX_FUZZY_RANGE`, and kp and kd on
+    different input ranges (one lookup of the scheduler serves both; the
+    scheduler's dt and grid are not configurable)."""
+    try:
+        rule_bases = load_rule_bases(table)
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ConfigError(key, "<table>", f"invalid rule base: {_renamed(str(exc), key)}") from None
+    for name, rb in rule_bases.items():
+        for universe in ("error_range", "error_rate_range", "output_range"):
+            lo, hi = getattr(rb, universe)
+            if max(abs(lo), abs(hi)) > MAX_FUZZY_RANGE:
+                raise ConfigError(f"{key}.{name}.{universe}", [lo, hi],
+                                  f"must lie within +-{MAX_FUZZY_RANGE:g} (the centroid's "
+                                  "sums overflow to NaN gains far beyond)")
+    for universe in ("error_range", "error_rate_range"):
+        kp, kd = (list(getattr(rule_bases[rb], universe)) for rb in ("kp", "kd"))
+        if kp != kd:
+            given, other = ("kp", kd) if universe in table.get("kp", {}) else ("kd", kp)
+            ref = f"{key}.{'kd' if given == 'kp' else 'kp'}.{universe}"
+            raise ConfigError(f"{key}.{given}.{universe}", table[given][universe],
+                              f"must equal {ref} = {other}: the kp and kd rule bases must share "
+                              "input ranges (one lookup of the gain scheduler serves both)")
 
 
 def _validate_load(data: dict) -> None:
@@ -729,31 +811,37 @@ def controller_parameters(cfg, scenario: str = "ideal"):
                    Iz=params.Iz / inertia)
 
 
-def _fuzzy_key(cfg, msg: str) -> tuple[str, Any]:
-    """The ``fuzzy.*`` key (and its value) a rule-base error is about."""
-    fz = cfg["fuzzy"]
+def _fuzzy_key(fz: dict, key: str, msg: str) -> tuple[str, Any]:
+    """The key (and its value) of the ``[fuzzy]`` table ``fz`` at ``key`` a
+    rule-base error is about."""
     if "must share input ranges" in msg:  # the user changed one of the two input ranges
         for rb in ("kp", "kd"):
             for k in ("error_range", "error_rate_range"):
                 if isinstance(fz.get(rb), dict) and k in fz[rb]:
-                    return f"fuzzy.{rb}.{k}", fz[rb][k]
+                    return f"{key}.{rb}.{k}", fz[rb][k]
     m = re.search(r"\bfuzzy\.(kp|kd)\b", msg)
     if m and isinstance(fz.get(m.group(1)), dict):
-        return f"fuzzy.{m.group(1)}", "<table>"
-    return "fuzzy", "<table>"
+        return f"{key}.{m.group(1)}", "<table>"
+    return key, "<table>"
 
 
 def controller_blocks(cfg, preset: str, scenario: str = "ideal", **extra: Any) -> dict[str, Any]:
     """The seven controller blocks of a preset, built by the controllers package.
 
+    The global tables (``[controller]``, ``[fuzzy]``), then the preset's own
+    ``[presets.<preset>]`` on top: its ``kp`` and ``kd``, its ``attitude`` and
+    ``thrust`` gains over ``[controller.attitude]`` and ``[controller.thrust]``,
+    and its ``fuzzy`` rule bases in place of ``[fuzzy]`` when not empty.
     ``scenario``: the controllers' model copy is that of the scenario
     (:func:`controller_parameters`). ``extra``: further overrides of
-    ``build_controller_blocks`` (e.g. ``gains="fixed"``, used by the
-    configuration's validation).
+    ``build_controller_blocks``, over all of these (e.g. ``gains="fixed"``,
+    used by the configuration's validation).
     """
     ctl = cfg["controller"]
+    own = cfg["presets"].get(preset, {}) if isinstance(preset, str) else {}
+    prefix = f"presets.{preset}"
     dt = cfg.step * cfg["simulation"]["controller_period"]
-    overrides: dict[str, Any] = {"signs": ctl["signs"], **extra}
+    overrides: dict[str, Any] = {"signs": ctl["signs"]}
     where = {"signs": "controller.signs"}
     if ctl["max_tilt"]:
         overrides["max_tilt"] = ctl["max_tilt"]
@@ -761,6 +849,18 @@ def controller_blocks(cfg, preset: str, scenario: str = "ideal", **extra: Any) -
     for table in ("attitude", "thrust", "reference_derivatives", "adaptive"):
         overrides.update(ctl[table])
         where.update({k: f"controller.{table}.{k}" for k in ctl[table]})
+    for table in ("attitude", "thrust"):
+        overrides.update(own.get(table, {}))
+        where.update({k: f"{prefix}.{table}.{k}" for k in own.get(table, {})})
+    for gain in ("kp", "kd"):
+        if gain in own:
+            overrides[gain] = own[gain]
+            where[gain] = f"{prefix}.{gain}"
+    overrides.update(extra)
+    for name in extra:
+        where.pop(name, None)
+    fuzzy_key, fuzzy = (f"{prefix}.fuzzy", own["fuzzy"]) if own.get("fuzzy") else ("fuzzy",
+                                                                                  cfg["fuzzy"])
     try:
         params = controller_parameters(cfg)
     except (ValueError, TypeError) as exc:
@@ -772,7 +872,7 @@ def controller_blocks(cfg, preset: str, scenario: str = "ideal", **extra: Any) -
             raise ConfigError("mismatch", cfg["mismatch"], f"gives no physical model copy: "
                                                            f"{exc}") from None
     try:
-        return build_controller_blocks(preset, dt, params, cfg["fuzzy"] or None, **overrides)
+        return build_controller_blocks(preset, dt, params, fuzzy or None, **overrides)
     except ArithmeticError as exc:  # e.g. a parameter whose square overflows
         model = {**{k: v for k, v in cfg["plant"].items() if k in MODEL_PARAMETERS},
                  **ctl["model"]}
@@ -781,9 +881,10 @@ def controller_blocks(cfg, preset: str, scenario: str = "ideal", **extra: Any) -
                           "physical range") from None
     except (ValueError, TypeError) as exc:
         msg = str(exc)
-        if cfg["fuzzy"] and ("fuzzy." in msg or "rule base" in msg):
-            key, value = _fuzzy_key(cfg, msg)
-            raise ConfigError(key, value, f"rejected by the fuzzy gain scheduler: {msg}") from None
+        if fuzzy and ("fuzzy." in msg or "rule base" in msg):
+            key, value = _fuzzy_key(fuzzy, fuzzy_key, msg)
+            raise ConfigError(key, value, "rejected by the fuzzy gain scheduler: "
+                                          f"{_renamed(msg, fuzzy_key)}") from None
         for name, key in where.items():
             if msg.startswith(name + " ") or f" {name} " in msg:
                 raise ConfigError(key, overrides[name], f"rejected by the controller blocks: {msg}") from None
@@ -879,8 +980,8 @@ def _config(data: dict[str, Any], source: str | None, controllers_checked: str |
 def _controller_inputs(data: dict[str, Any]) -> str:
     """Everything :func:`controller_blocks` reads, exactly (``repr`` keeps -0.0)."""
     sim = data["simulation"]
-    return repr((data["plant"], data["controller"], data["fuzzy"], data["mismatch"],
-                 {name: table["mismatch"] for name, table in data["scenarios"].items()},
+    return repr((data["plant"], data["controller"], data["fuzzy"], data["presets"],
+                 data["mismatch"], {name: table["mismatch"] for name, table in data["scenarios"].items()},
                  sim["step"], sim["controller_period"]))
 
 
@@ -888,22 +989,16 @@ def _validate_controllers(cfg: "Config") -> None:
     """Build the controller blocks of every preset once, so that a gain, model
     or rule-base value the blocks refuse is reported on load, naming its key.
 
-    Every preset can be run (``quadcosim run --preset``), so all are built.
-    The fuzzy gain scheduler (its lookup table takes about 1.5 s to build) is
-    built only for a user ``[fuzzy]`` table: the built-in Tables 1 and 2
-    always build, so with them the fuzzy presets' other blocks are checked
-    with fixed gains in place of the scheduler.
+    Every preset can be run (``quadcosim run --preset``), so all are built;
+    the fuzzy presets with fixed gains in place of the gain scheduler, whose
+    lookup table takes about 1.4 s to build: what the scheduler refuses of a
+    configuration's rule bases is checked without it (:func:`_check_rule_bases`).
     """
     mismatched = [s for s in SCENARIOS if cfg["scenarios"][s]["mismatch"]]
     if mismatched:  # the [mismatch] model copy (the same in every such scenario)
         controller_blocks(cfg, "pd_adaptive", scenario=mismatched[0])
-    scheduler_built = False
     for name, preset in PRESETS.items():
-        if preset.gains == "fuzzy" and (scheduler_built or not cfg["fuzzy"]):
-            controller_blocks(cfg, name, gains="fixed")
-        else:
-            controller_blocks(cfg, name)
-            scheduler_built = scheduler_built or preset.gains == "fuzzy"
+        controller_blocks(cfg, name, **({"gains": "fixed"} if preset.gains == "fuzzy" else {}))
 
 
 def default_config() -> Config:

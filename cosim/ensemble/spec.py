@@ -89,9 +89,12 @@ def key_type(name: str) -> str:
     table, _, leaf = name.rpartition(".")
     if table in FREE_TABLES and FREE_TABLES[table] is not None and leaf in FREE_TABLES[table]:
         return "number"
-    if table == "fuzzy" or table.startswith("fuzzy."):
+    parts = name.split(".")
+    own = parts[0] == "presets" and parts[2:3] == ["fuzzy"]  # presets.<name>.fuzzy...
+    if own or (parts[0] == "fuzzy" and len(parts) > 1):
         raise ConfigError(_key(name), name, "the fuzzy rule bases cannot be varied by an "
-                                             "ensemble (vary them in a [fuzzy] table per file)")
+                                             "ensemble (vary them in a [fuzzy] or "
+                                             "[presets.<name>.fuzzy] table per file)")
     raise ConfigError(_key(name), name, "not a configuration key (docs/cosim.md lists them: "
                                          "e.g. plant.m, simulation.seed, trajectory.kind)")
 

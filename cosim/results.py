@@ -45,7 +45,7 @@ from .recorder import SimulationResult, unit_of
 
 __all__ = ["OutputError", "OutputDir", "write_csv", "write_json", "read_csv", "default_out",
            "OUTPUT_MARKERS", "looks_like_output", "save_figure", "critical", "INCOMPLETE_MARKER",
-           "swap_in", "check_replaceable"]
+           "swap_in", "check_replaceable", "toml_text", "write_toml"]
 
 
 class OutputError(ValueError):
@@ -241,6 +241,54 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, Path):
         return str(obj)
     return obj
+
+
+def _toml_key(name: str) -> str:
+    return name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else json.dumps(name)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        if not math.isfinite(v):
+            raise ValueError(f"TOML has no value for {v!r} here")
+        return repr(float(v))
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a TOML basic string
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    raise ValueError(f"TOML has no value for {v!r}")
+
+
+def toml_text(tables: dict[str, Any], header: str = "") -> str:
+    """Nested dicts of TOML values as TOML text: a ``[table]`` per dict that
+    holds values, ``header`` lines as comments first (``tomllib`` reads it back
+    to the same dicts)."""
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+
+    def emit(path: list[str], table: dict[str, Any]) -> None:
+        values = {k: v for k, v in table.items() if not isinstance(v, dict)}
+        subtables = {k: v for k, v in table.items() if isinstance(v, dict)}
+        if path and (values or not subtables):
+            lines.extend(["", "[" + ".".join(map(_toml_key, path)) + "]"])
+        lines.extend(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in values.items())
+        for k, v in subtables.items():
+            emit([*path, k], v)
+
+    emit([], tables)
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def write_toml(path: str | Path, tables: dict[str, Any], header: str = "") -> Path:
+    """:func:`toml_text` written atomically (a temporary name, then renamed)."""
+    path = Path(path)
+    _atomic_write_text(path, toml_text(tables, header))
+    return path
 
 
 def write_json(path: str | Path, data: dict[str, Any]) -> Path:

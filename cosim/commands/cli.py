@@ -38,6 +38,7 @@ COMMANDS = {
     "compare": ("cosim.commands.compare", "reproduce the paper's comparison (the main job)"),
     "linearize": ("cosim.commands.linearize", "linearisation and stability report"),
     "ensemble": ("cosim.commands.ensemble", "many runs over sampled configurations, on Dask"),
+    "tune": ("cosim.commands.tune", "tune the structures on equal terms (optuna, Dask)"),
     "bench": ("benchmarks.suite", "time the project against the peers (source checkout)"),
 }
 

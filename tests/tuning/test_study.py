@@ -1,0 +1,127 @@
+"""The objective, and a study's trials: budget, published first trial, CMA-ES on an
+analytic function, failures, interruption and continuation (real optuna, SQLite)."""
+import math
+
+import numpy as np
+import optuna
+import pytest
+
+from cosim.config import ConfigError
+from cosim.tuning.spec import tune_spec_from_dict
+from cosim.tuning.study import (finished_trials, objective, open_study, optimise,
+                                trial_changes)
+
+from .test_spec import SMALL, _with
+
+
+def test_the_objective_is_the_mean_with_a_penalty_for_runs_that_did_not_complete():
+    cols = {"status": np.array(["complete", "diverged", "complete", "complete"]),
+            "rmse_x": np.array([0.1, 5.0, 0.3, np.nan]),
+            "rmse_y": np.array([0.3, 5.0, 0.1, 0.2]),
+            "chattering_U2": np.array([0.02, 1.0, 0.04, 0.0]),
+            "chattering_U3": np.array([0.04, 1.0, 0.02, 0.0])}
+    got = objective(cols, chattering_weight=2.0, divergence_penalty=10.0)
+    run0 = 0.2 + 2.0 * 0.03
+    run2 = 0.2 + 2.0 * 0.03
+    assert got["objective"] == pytest.approx((run0 + 10.0 + run2 + 10.0) / 4)
+    assert got["rmse_xy"] == pytest.approx(0.2) and got["chattering"] == pytest.approx(0.03)
+    assert (got["not_complete"], got["runs"]) == (2, 4)
+    none = objective({**cols, "status": np.array(["failed"] * 4)}, 1.0, 3.0)
+    assert none["objective"] == 3.0 and math.isnan(none["rmse_xy"])
+
+
+def test_a_trials_changes_are_dotted_keys_of_its_preset():
+    spec = tune_spec_from_dict(SMALL)
+    s = spec.structures[0]
+    assert trial_changes(s, {"kp": 0.5, "kd": 0.2}) == {"presets.pd.kp": 0.5,
+                                                        "presets.pd.kd": 0.2}
+
+
+def _bowl(params):
+    """An analytic objective with its minimum at kp = 0.5, kd = 0.2 (log scale)."""
+    v = math.log(params["kp"] / 0.5) ** 2 + math.log(params["kd"] / 0.2) ** 2
+    return {"objective": v, "rmse_xy": v, "chattering": 0.0, "not_complete": 0, "runs": 1,
+            "wall_s": 0.0}
+
+
+def test_cma_es_finds_an_analytic_minimum_and_the_first_trial_is_published(tmp_path):
+    spec = tune_spec_from_dict(_with(budget=60))
+    s = spec.structures[0]
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    study = open_study(spec, s, storage, "t-pd")
+    seen = []
+    optimise(spec, s, study, _bowl, parallel=2, progress=lambda d, n, st, t: seen.append(d))
+    trials = finished_trials(study)
+    assert len(trials) == 60 and seen[-1] == 60 and seen == sorted(seen)
+    assert trials[0].params == {"kp": 0.1, "kd": 0.15}
+    assert trials[0].value == pytest.approx(_bowl(trials[0].params)["objective"])
+    # random search would land this close with a chance of about 6 % in 60 trials
+    assert study.best_trial.params["kp"] == pytest.approx(0.5, rel=0.1)
+    assert study.best_trial.params["kd"] == pytest.approx(0.2, rel=0.1)
+    assert type(study.sampler).__name__ == "CmaEsSampler"
+    # the same command again: continued, nothing more to run at this budget
+    again = open_study(spec, s, storage, "t-pd")
+    optimise(spec, s, again, _bowl, parallel=2)
+    assert len(finished_trials(again)) == 60
+
+
+def test_an_interrupted_study_keeps_its_finished_trials_and_continues(tmp_path):
+    spec = tune_spec_from_dict(_with(budget=8))
+    s = spec.structures[0]
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    study = open_study(spec, s, storage, "t")
+
+    def stop_after_three(done, n, st, t):
+        if done == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        optimise(spec, s, study, _bowl, parallel=2, progress=stop_after_three)
+    states = [t.state for t in study.get_trials()]
+    assert states.count(optuna.trial.TrialState.COMPLETE) == 3
+    assert optuna.trial.TrialState.RUNNING not in states  # the one in flight: failed
+    again = open_study(spec, s, storage, "t")
+    optimise(spec, s, again, _bowl, parallel=2)
+    complete = finished_trials(again)
+    assert len(complete) == 8
+    assert complete[0].params == {"kp": 0.1, "kd": 0.15}  # not enqueued a second time
+
+
+def test_failed_evaluations_are_kept_as_failed_trials_and_three_in_a_row_stop(tmp_path):
+    spec = tune_spec_from_dict(_with(budget=4))
+    s = spec.structures[0]
+    study = open_study(spec, s, f"sqlite:///{tmp_path / 'f.db'}", "t")
+    calls = []
+
+    def flaky(params):
+        calls.append(params)
+        if len(calls) == 2:
+            raise RuntimeError("worker lost")
+        return _bowl(params)
+
+    optimise(spec, s, study, flaky, parallel=1)
+    failed = study.get_trials(states=(optuna.trial.TrialState.FAIL,))
+    assert len(finished_trials(study)) == 4 and len(failed) == 1
+    assert failed[0].user_attrs["error"] == "RuntimeError: worker lost"
+
+    def broken(params):
+        raise ValueError("no FMU")
+
+    spec2 = tune_spec_from_dict(_with(budget=10))
+    study2 = open_study(spec2, s, f"sqlite:///{tmp_path / 'g.db'}", "t")
+    with pytest.raises(ValueError, match="no FMU"):
+        optimise(spec2, s, study2, broken, parallel=1)
+    assert len(study2.get_trials(states=(optuna.trial.TrialState.FAIL,))) == 3
+
+
+def test_a_study_with_another_objective_or_a_bad_storage_is_refused(tmp_path):
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    spec = tune_spec_from_dict(SMALL)
+    open_study(spec, spec.structures[0], storage, "t")
+    other = tune_spec_from_dict(_with(chattering_weight=3.0))
+    with pytest.raises(ConfigError, match="'--study'.*another objective"):
+        open_study(other, other.structures[0], storage, "t")
+    with pytest.raises(ConfigError, match="'--storage'"):
+        open_study(spec, spec.structures[0], "nosuchdb://x", "t")
+    with pytest.raises(ConfigError, match="'--storage'"):
+        open_study(spec, spec.structures[0], f"sqlite:///{tmp_path}/no/such/dir/s.db", "t")

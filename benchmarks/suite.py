@@ -1,7 +1,7 @@
 """``quadcosim bench``: the project against the peers a user would pick instead.
 
     quadcosim bench [--out FILE] [--force] [--repeat N] [--stop-time S] [--peers LIST]
-                    [--engine auto|python|compiled] [--ensemble-runs N]
+                    [--engine auto|python|compiled] [--ensemble-runs N] [--tune-trials N]
 
 The work: the 30 s spiral, preset ``fuzzy``, ideal scenario, 1 ms steps
 (30 000 steps, four fuzzy evaluations a step). The contenders, each computing
@@ -24,7 +24,8 @@ fuzzy evaluators' per-call costs, and each contender's peak memory, measured
 in a fresh interpreter per contender (and for the compiled engine's summary
 runs of 30 s and 300 s), and the ensembles' figures (``benchmarks/ensemble.py``:
 ``--ensemble-runs`` runs end to end, the scaling from 1 to 2 workers, the
-workers' memory).
+workers' memory), and the tuning's (``benchmarks/tuning.py``: ``--tune-trials``
+trials of each of ``pd`` and ``fuzzy``).
 
 Writes the JSON report (structure in benchmarks/README.md) to FILE (default
 ``results/bench-<timestamp>.json``, written to a temporary name and renamed;
@@ -78,10 +79,15 @@ TARGETS = (
     ("ensemble_efficiency", "ensemble parallel efficiency, 2 workers against 1 >= 0.8", 0.8,
      "min"),
     ("ensemble_worker_memory", "ensemble worker peak memory <= 300 MB", 300.0, "max"),
+    ("tune_trial", "one tuning trial of 20 runs, slowest structure <= 1 s", 1.0, "max"),
+    ("tune_study", "200 trials of one structure, slowest <= 300 s", 300.0, "max"),
 )
 #: the ensembles' figures: runs of ``quadcosim ensemble`` (``--ensemble-runs``)
 ENSEMBLE_RUNS = 1000
 MAX_ENSEMBLE_RUNS = 100_000
+#: the tuning's figures: trials of each structure (``--tune-trials``)
+TUNE_TRIALS = 200
+MAX_TUNE_TRIALS = 10_000
 #: simulate_many's work in the report: summary runs of the disturbed scenario
 MANY_RUNS = 100
 #: the longer horizon of the summary-run memory figure (s)
@@ -142,6 +148,12 @@ def _targets(report: dict[str, Any]) -> list[dict[str, Any]]:
         values["ensemble_efficiency"] = ens["scaling"]["efficiency"]
         values["ensemble_worker_memory"] = max(ens["scaling"][w]["worker_peak_mb"]
                                                for w in ("1", "2"))
+    tun = report.get("tune")
+    if tun:
+        from benchmarks.tuning import STRUCTURES
+        values["tune_trial"] = max(tun[n]["s_per_trial"] for n in STRUCTURES)
+        if tun["trials"] == TUNE_TRIALS:
+            values["tune_study"] = max(tun[n]["trials_s"] for n in STRUCTURES)
     applies = report["work"]["stop_time"] == TARGET_STOP_TIME
     out = []
     for key, text, limit, sense in TARGETS:
@@ -168,7 +180,8 @@ def _machine() -> dict[str, Any]:
 
 def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = PEERS,
             progress=None, engine: str = "auto", many_runs: int = MANY_RUNS,
-            ensemble_runs: int = ENSEMBLE_RUNS) -> dict[str, Any]:
+            ensemble_runs: int = ENSEMBLE_RUNS, tune_trials: int = TUNE_TRIALS
+            ) -> dict[str, Any]:
     """Run the suite and return the report (the JSON structure of benchmarks/README.md).
 
     Parameters
@@ -188,6 +201,8 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
         Summary runs of the ``simulate_many`` figure (compiled engine).
     ensemble_runs : int
         Runs of the ensembles' figures (``benchmarks/ensemble.py``); 0: none.
+    tune_trials : int
+        Trials of each structure of the tuning's figures (``benchmarks/tuning.py``); 0: none.
     """
     from benchmarks import compiled, fuzzy_costs, memory, project
 
@@ -271,6 +286,10 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
         report["ensemble"] = ensemble.measure(ensemble_runs, stop_time)
         say(f"ensemble: {ensemble_runs} runs end to end in "
             f"{report['ensemble']['end_to_end']['warm']['wall_s']:.1f} s")
+    if tune_trials:
+        from benchmarks import tuning
+        report["tune"] = tuning.measure(tune_trials, stop_time)
+        say(f"tune: {tune_trials} trials of each of {', '.join(tuning.STRUCTURES)}")
     report["targets"] = _targets(report)
     checked = list(report["peers"].values()) + [report[n] for n in mine if n != reference]
     report["complete"] = all(p["rmse_matches"] for p in checked)
@@ -328,7 +347,15 @@ def render(report: dict[str, Any]) -> str:
             lines.append("summary-run peak memory: "
                          + ", ".join(f"{v['stop_time']:g} s {v['peak_rss_mb']:.1f} MB "
                                      f"(run {v['run_rss_mb']:.1f} MB)" for v in sm.values()))
-    return "\n".join(lines + _ensemble_lines(report) + _tail_lines(report, w))
+    return "\n".join(lines + _ensemble_lines(report) + _tune_lines(report)
+                     + _tail_lines(report, w))
+
+
+def _tune_lines(report: dict[str, Any]) -> list[str]:
+    if not report.get("tune"):
+        return []
+    from benchmarks.tuning import lines
+    return lines(report["tune"])
 
 
 def _ensemble_lines(report: dict[str, Any]) -> list[str]:
@@ -408,6 +435,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="the project's engines to time: python, compiled, or auto (both)")
     parser.add_argument("--ensemble-runs", type=int, default=ENSEMBLE_RUNS, metavar="N",
                         help=f"runs of the ensembles' figures (default {ENSEMBLE_RUNS}; 0: none)")
+    parser.add_argument("--tune-trials", type=int, default=TUNE_TRIALS, metavar="N",
+                        help=f"trials of each structure of the tuning's figures (default "
+                             f"{TUNE_TRIALS}; 0: none)")
 
 
 def _check_out(path: Path, force: bool) -> None:
@@ -448,6 +478,9 @@ def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
     if not 0 <= args.ensemble_runs <= MAX_ENSEMBLE_RUNS:
         raise ValueError(f"--ensemble-runs must be within 0 .. {MAX_ENSEMBLE_RUNS}, "
                          f"got {args.ensemble_runs}")
+    if not 0 <= args.tune_trials <= MAX_TUNE_TRIALS:
+        raise ValueError(f"--tune-trials must be within 0 .. {MAX_TUNE_TRIALS}, "
+                         f"got {args.tune_trials}")
     peers = tuple(p.strip() for p in args.peers.split(",") if p.strip())
     unknown = [p for p in peers if p not in PEERS]
     if unknown:
@@ -484,7 +517,8 @@ def main(args: argparse.Namespace) -> int:
     interrupt.stage("measuring (the report is written at the end)")
     report = measure(args.stop_time, args.repeat, peers,
                      progress=lambda line: print(line, file=sys.stderr, flush=True),
-                     engine=args.engine, ensemble_runs=args.ensemble_runs)
+                     engine=args.engine, ensemble_runs=args.ensemble_runs,
+                     tune_trials=args.tune_trials)
     print(render(report))
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -99,7 +99,8 @@ def main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ..tuning.report import format_tables
-    from ..tuning.runner import default_storage, public_url, tune
+    from ..tuning.runner import default_storage, tune
+    from ..tuning.study import public_url
     from ..tuning.spec import MAX_BUDGET, load_tune_spec
     if args.budget is not None:
         inputs.bounded("--budget", args.budget, 1, MAX_BUDGET)

@@ -19,7 +19,7 @@ from ..ensemble.runner import columns_of
 from ..ensemble.statistics import ensemble_statistics, text_table
 from ..results import save_figure, versions, write_json, write_toml
 from .spec import TuneSpec
-from .study import finished_trials, objective
+from .study import finished_trials, objective, public_url
 
 __all__ = ["write_outputs", "comparison_rows", "tuned_pairs", "format_tables", "OBJECTIVE"]
 
@@ -204,10 +204,9 @@ def _report(summary: dict[str, Any]) -> str:
 def write_outputs(out: Path, spec: TuneSpec, studies: dict, best: dict, ensembles: dict,
                   storage: str, study: str, wall_s: float, figures: bool) -> dict[str, Any]:
     """Write ``best.toml``, ``summary.json``, ``report.md`` and the figure; return the summary."""
-    from .runner import public_url, tuned_tables
     header = (f"quadcosim tune: the tuned parameters of {', '.join(best)} (report.md),\n"
               f"on the base configuration of {spec.source or 'the defaults'}.")
-    write_toml(out / "best.toml", tuned_tables(spec, best), header)
+    write_toml(out / "best.toml", spec.tuned_tables(best), header)
     summary: dict[str, Any] = {
         "status": "complete", "spec": spec.describe(), "objective": OBJECTIVE,
         "storage": public_url(storage), "study": study,

@@ -16,7 +16,6 @@ folder), and the output folder gets ``best.toml``, ``summary.json``,
 from __future__ import annotations
 
 import contextlib
-import copy
 import json
 import os
 import time
@@ -28,9 +27,9 @@ from ..config import ConfigError
 from ..results import OutputError, versions, write_json
 from .spec import TuneSpec, load_tune_spec, tune_spec_from_dict
 from .structures import Structure
-from .study import finished_trials, open_study, optimise, trial_changes
+from .study import open_study, optimise, public_url, trial_changes
 
-__all__ = ["tune", "TuneResult", "tuned_tables", "default_storage", "SETS"]
+__all__ = ["tune", "TuneResult", "default_storage", "SETS"]
 
 #: The four evaluation ensembles: (set, parameters).
 SETS = (("train", "tuned"), ("train", "published"), ("test", "tuned"), ("test", "published"))
@@ -47,36 +46,9 @@ class TuneResult:
     path: Path
 
 
-def tuned_tables(spec: TuneSpec, best: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """The base configuration's tables with every tuned structure's tables on top."""
-    tables = copy.deepcopy(spec.base_tables)
-    for s in spec.structures:
-        if s.name in best:
-            _merge(tables, s.tables(best[s.name]))
-    return tables
-
-
-def _merge(base: dict, upd: dict) -> None:
-    for k, v in upd.items():
-        if isinstance(v, dict) and isinstance(base.get(k), dict):
-            _merge(base[k], v)
-        else:
-            base[k] = copy.deepcopy(v)
-
-
 def default_storage(out: str | Path) -> str:
     """The default optuna storage: ``study.db`` in the output folder."""
     return f"sqlite:///{(Path(out) / 'study.db').resolve()}"
-
-
-def public_url(storage: str) -> str:
-    """``storage`` with its password hidden (for files and messages)."""
-    from sqlalchemy.engine import make_url
-    from sqlalchemy.exc import ArgumentError
-    try:
-        return make_url(storage).render_as_string(hide_password=True)
-    except ArgumentError:
-        return storage
 
 
 def _check_out(out: Path, spec: TuneSpec) -> None:
@@ -222,7 +194,7 @@ def _evaluate_sets(spec: TuneSpec, best: dict, client, out: Path, fmu_path: Path
     """The four evaluation ensembles, each written as an ensemble folder in ``out``."""
     from ..ensemble.runner import run_ensemble
     from ..ensemble.spec import spec_from_dict
-    tables = tuned_tables(spec, best)
+    tables = spec.tuned_tables(best)
     results = {}
     for name, which in SETS:
         ensemble = getattr(spec, name)

@@ -122,6 +122,15 @@ class TuneSpec:
         """The training ensemble of one trial: ``s``'s preset, the base with ``changes``."""
         return replace(self.train, base=self.base.with_values(changes), presets=[s.preset])
 
+    def tuned_tables(self, best: dict[str, dict[str, Any]]) -> dict[str, Any]:
+        """The base configuration's tables with the tables of every structure
+        in ``best`` (structure name -> its parameters) on top: ``best.toml``."""
+        tables = copy.deepcopy(self.base_tables)
+        for s in self.structures:
+            if s.name in best:
+                _merge(tables, s.tables(best[s.name]))
+        return tables
+
     def with_options(self, *, structures=None, budget=None, rules=None,
                      include_inner=None) -> "TuneSpec":
         """The spec with the command line's choices in place of the file's."""
@@ -142,6 +151,14 @@ class TuneSpec:
                 "include_inner": self.include_inner,
                 "train": self.train.describe(), "test": self.test.describe(),
                 "source": self.source}
+
+
+def _merge(base: dict, upd: dict) -> None:
+    for k, v in upd.items():
+        if isinstance(v, dict) and isinstance(base.get(k), dict):
+            _merge(base[k], v)
+        else:
+            base[k] = copy.deepcopy(v)
 
 
 def _number(key: str, value: Any, positive: bool) -> float:

@@ -30,7 +30,8 @@ from ..config import ConfigError
 from .spec import TuneSpec
 from .structures import Structure
 
-__all__ = ["objective", "open_study", "optimise", "finished_trials", "trial_changes"]
+__all__ = ["objective", "open_study", "optimise", "finished_trials", "trial_changes",
+           "public_url"]
 
 #: The attributes every finished trial records (besides its value).
 TRIAL_ATTRS = ("rmse_xy", "chattering", "not_complete", "runs", "wall_s")
@@ -61,6 +62,16 @@ def trial_changes(s: Structure, params: dict[str, Any]) -> dict[str, Any]:
     """The dotted configuration changes of a trial's parameters."""
     own = s.tables(params)["presets"][s.preset]
     return {f"presets.{s.preset}.{k}": v for k, v in own.items()}
+
+
+def public_url(storage: str) -> str:
+    """``storage`` with its password hidden (for files and messages)."""
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError
+    try:
+        return make_url(storage).render_as_string(hide_password=True)
+    except ArgumentError:
+        return storage
 
 
 def _sampler(spec: TuneSpec, s: Structure):

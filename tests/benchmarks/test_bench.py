@@ -19,7 +19,7 @@ REPEAT = 2
 def bench_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench") / "report.json"
     status = cli.main(["bench", "--stop-time", str(STOP), "--repeat", str(REPEAT),
-                       "--out", str(out), "--ensemble-runs", "0"])
+                       "--out", str(out), "--ensemble-runs", "0", "--tune-trials", "0"])
     return status, out
 
 
@@ -123,6 +123,7 @@ def test_a_peer_off_by_more_than_the_tolerance_is_void():
     (["--peers", "matlab"], "got 'matlab'"),
     (["--peers", "numpy_loop,numpy_loop"], "listed twice"),
     (["--ensemble-runs", "-1"], "--ensemble-runs must be within 0 .. 100000, got -1"),
+    (["--tune-trials", "10001"], "--tune-trials must be within 0 .. 10000, got 10001"),
 ])
 def test_bad_arguments_exit_2_naming_the_value(args, message, tmp_path, capsys):
     out = tmp_path / "r.json"
@@ -190,7 +191,8 @@ def test_default_report_name_is_fresh(tmp_path, monkeypatch):
 def test_engine_compiled_times_only_the_compiled_engine(tmp_path):
     out = tmp_path / "r.json"
     assert cli.main(["bench", "--stop-time", "0.1", "--repeat", "1", "--peers", "c_loop",
-                     "--engine", "compiled", "--out", str(out), "--ensemble-runs", "0"]) == 0
+                     "--engine", "compiled", "--out", str(out), "--ensemble-runs", "0",
+                     "--tune-trials", "0"]) == 0
     report = json.loads(out.read_text())
     assert report["engine"] == "compiled" and "project" not in report
     assert "rmse_diff" not in report["compiled"]  # the reference of the RMSE checks
@@ -215,3 +217,22 @@ def test_the_ensembles_figures_on_a_small_ensemble():
                            "scenario": "disturbed", "end_to_end": e2e, "scaling": sc}}
     lines = "\n".join(suite._ensemble_lines(report))
     assert "4 runs (fuzzy, disturbed, 0.1 s)" in lines and "parallel efficiency" in lines
+
+
+def test_the_tunings_figures_on_a_small_study():
+    """benchmarks/tuning.py on 3 trials of 0.2 s runs: the figures, consistent with
+    each other, in the lines and the targets."""
+    from benchmarks import tuning
+    tuning.TRAIN_RUNS, old = 2, tuning.TRAIN_RUNS
+    try:
+        report = tuning.measure(3, 0.2)
+    finally:
+        tuning.TRAIN_RUNS = old
+    for name in tuning.STRUCTURES:
+        e = report[name]
+        assert e["trials_s"] > 0 and e["s_per_trial"] == pytest.approx(e["trials_s"] / 3)
+        assert 0 < e["trial_latency_s"] and e["best_objective"] <= e["published_objective"]
+    text = "\n".join(tuning.lines(report))
+    assert "3 trials of 2 runs" in text and "fuzzy:" in text
+    targets = suite._targets({"work": {"stop_time": 0.2}, "tune": report})
+    assert [t["target"] for t in targets] == ["tune_trial"]  # the 200-trial one needs 200

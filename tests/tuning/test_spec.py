@@ -103,3 +103,12 @@ def test_the_objective_fingerprint_follows_the_objective_only():
         assert tune_spec_from_dict(_with(**change)).objective_fingerprint(s) != fp
     inner = tune_spec_from_dict(_with(include_inner=True))
     assert inner.objective_fingerprint(inner.structures[0]) != fp
+
+
+def test_configs_tune_toml_is_the_built_in_spec_written_out():
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / "configs" / "tune.toml"
+    written, built_in = load_tune_spec(path), load_tune_spec(None)
+    assert {**written.describe(), "source": None} == built_in.describe()
+    assert written.train.samples == built_in.train.samples
+    assert written.test.samples == built_in.test.samples

@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -194,6 +195,7 @@ def _evaluate_sets(spec: TuneSpec, best: dict, client, out: Path, fmu_path: Path
     """The four evaluation ensembles, each written as an ensemble folder in ``out``."""
     from ..ensemble.runner import run_ensemble
     from ..ensemble.spec import spec_from_dict
+    from ..ensemble.store import PARTIAL, STATE
     tables = spec.tuned_tables(best)
     results = {}
     for name, which in SETS:
@@ -201,7 +203,10 @@ def _evaluate_sets(spec: TuneSpec, best: dict, client, out: Path, fmu_path: Path
         if which == "tuned":  # a spec of its own, so that its folder can be resumed
             ensemble = spec_from_dict({**tables, "ensemble": ensemble.given["ensemble"]},
                                       spec.source)
-        results[name, which] = run_ensemble(ensemble, client, out=out / f"{name}-{which}",
-                                            force=True, fmu_path=fmu_path, engine=engine,
-                                            figures=False)
+        folder = out / f"{name}-{which}"
+        stale = folder.with_name(folder.name + PARTIAL)
+        if (stale / STATE).is_file():  # left by an interrupted tuning: run it again
+            shutil.rmtree(stale)
+        results[name, which] = run_ensemble(ensemble, client, out=folder, force=True,
+                                            fmu_path=fmu_path, engine=engine, figures=False)
     return results

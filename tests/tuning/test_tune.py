@@ -99,12 +99,16 @@ def test_the_outputs_and_the_table_agree_with_the_ensembles_files(tuned):
 def test_the_same_folder_continues_and_another_objective_is_refused(tuned, client, fmu_path):
     before = [t.value for t in optuna.load_study(
         study_name="quadcosim-pd", storage=f"sqlite:///{tuned.path / 'study.db'}").trials]
+    stale = tuned.path / "test-tuned.partial"  # as an interrupted evaluation leaves it
+    stale.mkdir()
+    (stale / "ensemble.json").write_text("{}")
     more = {**SHORT, "tune": {**SHORT["tune"], "structures": ["pd"], "budget": 5}}
     again = tune(more, client, out=tuned.path, fmu_path=fmu_path, figures=False)
     trials = optuna.load_study(study_name="quadcosim-pd",
                                storage=f"sqlite:///{tuned.path / 'study.db'}").trials
     assert len(trials) == 5 and [t.value for t in trials[:3]] == before
     assert again.summary["structures"]["pd"]["trials"] == 5
+    assert not stale.exists() and (tuned.path / "test-tuned" / "runs.parquet").is_file()
     other = {**SHORT, "tune": {**SHORT["tune"], "chattering_weight": 0.5}}
     with pytest.raises(ConfigError, match="'--out'.*another objective"):
         tune(other, client, out=tuned.path, fmu_path=fmu_path)

@@ -94,6 +94,10 @@ def test_the_outputs_and_the_table_agree_with_the_ensembles_files(tuned):
     assert pair["rmse_y"]["improvement_pct"] == pytest.approx(np.mean(100 * (base - fz) / base))
     report = (out / "report.md").read_text()
     assert "## Tuned against tuned" in report and "| kp |" in report
+    from cosim.tuning.report import format_tables
+    text = format_tables(summary)
+    assert "tuned against tuned, held-out test set (4 sample points, paired):" in text
+    assert text.count("\nfuzzy ") == 4  # published and tuned, train and test
 
 
 def test_the_same_folder_continues_and_another_objective_is_refused(tuned, client, fmu_path):

@@ -97,7 +97,7 @@ def test_the_outputs_and_the_table_agree_with_the_ensembles_files(tuned):
     from cosim.tuning.report import format_tables
     text = format_tables(summary)
     assert "tuned against tuned, held-out test set (4 sample points, paired):" in text
-    assert text.count("\nfuzzy ") == 4  # published and tuned, train and test
+    assert text.count("\nfuzzy ") == 4 + 1  # published and tuned, train and test; the pair
 
 
 def test_the_same_folder_continues_and_another_objective_is_refused(tuned, client, fmu_path):

@@ -40,8 +40,10 @@ from ..config import ATTITUDE_GAINS, ConfigError
 __all__ = ["Parameter", "Structure", "STRUCTURES", "structure", "ordered_centres",
            "triangles"]
 
-#: Bounds of a fixed gain, and of a fuzzy output range's low end and span.
+#: Bounds of a fixed gain; of a fuzzy output range's low end and of its span
+#: (so that fuzzy gains reach the same [0.01, 8]).
 GAIN_BOUNDS = (0.01, 8.0)
+LOW_BOUNDS = (0.01, 4.0)
 SPAN_BOUNDS = (0.01, 4.0)
 #: Bounds of a centre parameter (a fraction of the room left, see ordered_centres).
 CENTRE_BOUNDS = (0.1, 0.9)
@@ -110,7 +112,7 @@ def _centre_parameters(prefix: str) -> tuple[Parameter, ...]:
 def _fuzzy_parameters(rules: bool) -> tuple[Parameter, ...]:
     out = [*_centre_parameters("error"), *_centre_parameters("error_rate")]
     for gain, (lo, hi) in (("kp", KP_RANGE), ("kd", KD_RANGE)):
-        out += [Parameter(f"{gain}_low", lo, *GAIN_BOUNDS[:1], SPAN_BOUNDS[1], log=True),
+        out += [Parameter(f"{gain}_low", lo, *LOW_BOUNDS, log=True),
                 Parameter(f"{gain}_span", hi - lo, *SPAN_BOUNDS, log=True),
                 *_centre_parameters(gain)]
     if rules:
@@ -207,6 +209,5 @@ def structure(name: Any, *, rules: bool = False, include_inner: bool = False,
     if not isinstance(name, str) or name not in _DESCRIPTIONS:
         raise ConfigError(key, name, f"unknown structure (known: {', '.join(STRUCTURES)})")
     preset, text = _DESCRIPTIONS[name]
-    s = Structure(name, preset, text, rules=rules and PRESETS[preset].gains == "fuzzy",
-                  include_inner=include_inner)
-    return s
+    return Structure(name, preset, text, rules=rules and PRESETS[preset].gains == "fuzzy",
+                     include_inner=include_inner)

@@ -128,3 +128,20 @@ def test_tune_from_a_file_with_the_default_fmu(tmp_path, client, monkeypatch):
     assert result.summary["spec"]["source"] == str(spec)
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["figures"] == {}
     assert "tuned against tuned" not in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_include_inner_puts_the_inner_gains_of_that_preset_only_into_best_toml(tmp_path, client,
+                                                                              fmu_path):
+    from cosim.config import controller_blocks, load_config
+    spec = {"simulation": {"stop_time": 2.0},
+            "tune": {"structures": ["fixed"], "budget": 2, "include_inner": True,
+                     "train": {"runs": 2, "vary": {"simulation.seed": {"integers": [0, 9]}}},
+                     "test": {"runs": 2, "vary": {"simulation.seed": {"integers": [10, 19]}}}}}
+    result = runner.tune(spec, client, out=tmp_path / "out", fmu_path=fmu_path, figures=False)
+    best = result.best["fixed"]
+    cfg = load_config(tmp_path / "out" / "best.toml")
+    tuned = controller_blocks(cfg, "fixed_mid")
+    assert tuned["attitude_smc"].c_phi == best["attitude.c_phi"]
+    assert tuned["thrust_hsmc"].K == best["thrust.K"]
+    assert tuned["scheduler_x"].kp == best["kp"]
+    assert controller_blocks(cfg, "pd")["attitude_smc"].c_phi == 3.5  # Table 3, untouched

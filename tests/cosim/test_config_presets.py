@@ -250,3 +250,19 @@ def test_an_ensemble_spec_refuses_to_vary_a_preset_rule_base(name):
     assert info.value.key == f'ensemble.vary."{name}"'
     with pytest.raises(ConfigError, match="not a configuration key"):
         key_type("presets.fuzzy.kp")  # a fuzzy preset has no fixed gains
+
+
+def test_the_documented_example_loads_as_it_says():
+    import re
+    import tomllib
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[2] / "docs" / "cosim.md").read_text()
+    section = text[text.index("### Per-preset tables"):]
+    example = re.search(r"```toml\n(.*?)```", section, re.S).group(1)
+    cfg = config_from_dict(tomllib.loads(example))
+    pd = controller_blocks(cfg, "pd")
+    assert (pd["scheduler_x"].kp, pd["scheduler_x"].kd) == (0.3, 0.25)
+    assert (pd["attitude_smc"].c_phi, pd["attitude_smc"].K_phi) == (5.0, 0.5)
+    assert controller_blocks(cfg, "pd_error_rate")["attitude_smc"].c_phi == 3.5
+    rbs = cfg["presets"]["fuzzy_velocity"]["fuzzy"]
+    assert load_rule_bases(rbs)["kd"].output_range == (0.2, 0.9)

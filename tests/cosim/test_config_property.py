@@ -36,7 +36,12 @@ KEYS = sorted(set(_paths(DEFAULTS))
               | {("controller", "model", n) for n in MODEL_PARAMETERS}
               | {("controller", "reference_derivatives", "omega_f")}
               | {("fuzzy", rb, k) for rb in ("kp", "kd") for k in RULE_BASE_KEYS}
-              | {("fuzzy", "kx"), ("typo",), ("simulation", "typo"), ("plant", "mass")})
+              | {("fuzzy", "kx"), ("typo",), ("simulation", "typo"), ("plant", "mass")}
+              | {("presets", p, "attitude", n) for p in ("pd", "fuzzy") for n in ATTITUDE_GAINS}
+              | {("presets", "pd_adaptive", "thrust", n) for n in THRUST_GAINS}
+              | {("presets", "fuzzy_velocity", "fuzzy", rb, k) for rb in ("kp", "kd")
+                 for k in RULE_BASE_KEYS}
+              | {("presets", "fuzzy", "kp"), ("presets", "pd", "fuzzy"), ("presets", "pid")})
 
 EDGES = [0, 0.0, -0.0, -1, 1, 1e-12, 5e-324, 1e-300, 1e300, 1.7e308, 2**63 - 1, 2**63, 2**64,
          -(2**63) - 1, 10**30, 30.0, 1e-3, 1e-4, 0.5, 2.1, 1e6, 1e7, math.inf, -math.inf, math.nan]
@@ -69,7 +74,8 @@ def _of_its_type(path: tuple):
     d = _default(path)
     if isinstance(d, bool):
         return st.booleans()
-    if isinstance(d, (int, float)) or path[0] in ("plant", "controller"):
+    if (isinstance(d, (int, float)) or path[0] in ("plant", "controller")
+            or (path[0] == "presets" and len(path) == 4)):
         return numbers
     if isinstance(d, str):
         return st.sampled_from(NAMES)
@@ -79,7 +85,7 @@ def _of_its_type(path: tuple):
         return st.lists(st.lists(numbers, min_size=2, max_size=4), max_size=4)
     if isinstance(d, list):
         return st.lists(numbers, max_size=6)
-    if path[0] == "fuzzy" and len(path) == 3:
+    if (path[0] == "fuzzy" and len(path) == 3) or (path[0] == "presets" and len(path) == 5):
         labels = st.sampled_from(["NB", "NS", "Z", "PS", "PB"])
         return st.one_of(st.lists(numbers, min_size=2, max_size=2),
                          st.dictionaries(labels, st.lists(numbers, min_size=3, max_size=4),
@@ -111,6 +117,10 @@ def _usable(cfg: Config) -> None:
                 assert math.isfinite(value), (table, key, value)
     for key in ("presets", "scenarios"):
         assert len(set(cfg["compare"][key])) == len(cfg["compare"][key])
+    for name, table in cfg["presets"].items():
+        for gain in ("kp", "kd"):
+            if gain in table:
+                assert math.isfinite(table[gain]) and table[gain] >= 0, (name, gain)
 
 
 @settings(max_examples=600, deadline=None, suppress_health_check=list(HealthCheck))

@@ -762,13 +762,13 @@ def _check_rule_bases(table: dict, key: str) -> None:
                                   f"must lie within +-{MAX_FUZZY_RANGE:g} (the centroid's "
                                   "sums overflow to NaN gains far beyond)")
     for universe in ("error_range", "error_rate_range"):
-        kp, kd = (list(getattr(rule_bases[rb], universe)) for rb in ("kp", "kd"))
-        if kp != kd:
-            given, other = ("kp", kd) if universe in table.get("kp", {}) else ("kd", kp)
-            ref = f"{key}.{'kd' if given == 'kp' else 'kp'}.{universe}"
+        ranges = {rb: list(getattr(rule_bases[rb], universe)) for rb in ("kp", "kd")}
+        if ranges["kp"] != ranges["kd"]:  # one of them given (the defaults are equal)
+            given, other = ("kp", "kd") if universe in table.get("kp", {}) else ("kd", "kp")
             raise ConfigError(f"{key}.{given}.{universe}", table[given][universe],
-                              f"must equal {ref} = {other}: the kp and kd rule bases must share "
-                              "input ranges (one lookup of the gain scheduler serves both)")
+                              f"must equal {key}.{other}.{universe} = {ranges[other]}: the kp "
+                              "and kd rule bases must share input ranges (one lookup of the "
+                              "gain scheduler serves both)")
 
 
 def _validate_load(data: dict) -> None:
@@ -859,8 +859,8 @@ def controller_blocks(cfg, preset: str, scenario: str = "ideal", **extra: Any) -
     overrides.update(extra)
     for name in extra:
         where.pop(name, None)
-    fuzzy_key, fuzzy = (f"{prefix}.fuzzy", own["fuzzy"]) if own.get("fuzzy") else ("fuzzy",
-                                                                                  cfg["fuzzy"])
+    fuzzy = own.get("fuzzy") or cfg["fuzzy"]  # the preset's rule bases replace [fuzzy]
+    fuzzy_key = f"{prefix}.fuzzy" if own.get("fuzzy") else "fuzzy"
     try:
         params = controller_parameters(cfg)
     except (ValueError, TypeError) as exc:
@@ -981,7 +981,8 @@ def _controller_inputs(data: dict[str, Any]) -> str:
     """Everything :func:`controller_blocks` reads, exactly (``repr`` keeps -0.0)."""
     sim = data["simulation"]
     return repr((data["plant"], data["controller"], data["fuzzy"], data["presets"],
-                 data["mismatch"], {name: table["mismatch"] for name, table in data["scenarios"].items()},
+                 data["mismatch"],
+                 {name: table["mismatch"] for name, table in data["scenarios"].items()},
                  sim["step"], sim["controller_period"]))
 
 

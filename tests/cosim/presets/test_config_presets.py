@@ -256,7 +256,7 @@ def test_the_documented_example_loads_as_it_says():
     import re
     import tomllib
     from pathlib import Path
-    text = (Path(__file__).resolve().parents[2] / "docs" / "cosim.md").read_text()
+    text = (Path(__file__).resolve().parents[3] / "docs" / "cosim.md").read_text()
     section = text[text.index("### Per-preset tables"):]
     example = re.search(r"```toml\n(.*?)```", section, re.S).group(1)
     cfg = config_from_dict(tomllib.loads(example))

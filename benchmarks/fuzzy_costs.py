@@ -14,16 +14,25 @@
 
 A whole 30 s run with scikit-fuzzy in the loop (four evaluations a step) is
 not run: it is extrapolated from the per-call figure (``skfuzzy_run_s``).
+
+:func:`table_build`: the build of the scheduler's pair of lookup tables (Kp
+and Kd, 401 x 401 and the cell centres), from the NumPy exact evaluator and
+from the numba-compiled one, in the same process, and their ratio (a tuner
+builds a pair per trial). ``python -m benchmarks.fuzzy_costs [--processes N]``
+prints it, measured in N processes at once (default 1).
 """
 from __future__ import annotations
 
+import argparse
 import math
+import multiprocessing
 import time
 import warnings
 
 import numpy as np
 
-from controllers.fuzzy import FastEvaluator, FuzzyGainScheduler, default_rule_bases
+from controllers.fuzzy import (FAST_GRID, FastEvaluator, FuzzyGainScheduler, build_table,
+                               default_rule_bases, exact_grid)
 
 #: evaluations a communication step: Kp and Kd for x and for y
 EVALUATIONS_PER_STEP = 4
@@ -123,3 +132,68 @@ def measure(n_steps: int, points: int = 20_000, seed: int = 0) -> dict[str, floa
         out["skfuzzy_run_s"] = out["skfuzzy_us"] * 1e-6 * EVALUATIONS_PER_STEP * n_steps
         out["skfuzzy_speedup"] = out["skfuzzy_us"] / out["fast_us"]
     return out
+
+
+def table_build(grid: tuple[int, int] = FAST_GRID, repeat: int = 3) -> dict[str, float]:
+    """Seconds to build the tables of the default Kp and Kd rule bases, both ways.
+
+    Each of ``repeat`` rounds builds the pair from NumPy, then from numba
+    (:func:`controllers.fuzzy.build_table`); the least of each is kept.
+
+    Returns
+    -------
+    dict
+        ``grid``; ``numpy_s`` and ``numba_s`` (s, the pair); ``speedup``
+        (``numpy_s / numba_s``); ``numba_first_s`` (s, this process's first
+        compiled call on one point: numba's import and the kernel's load from
+        its disk cache, or its compilation when the cache is cold).
+    """
+    rbs = default_rule_bases()
+    t0 = time.perf_counter()
+    exact_grid(rbs["kp"], [0.0], [0.0])
+    first = time.perf_counter() - t0
+    best = {True: math.inf, False: math.inf}
+    for _ in range(repeat):
+        for compiled in (False, True):
+            t0 = time.perf_counter()
+            for name in ("kp", "kd"):
+                build_table(rbs[name], *grid, compiled=compiled)
+            best[compiled] = min(best[compiled], time.perf_counter() - t0)
+    return {"grid": list(grid), "numpy_s": best[False], "numba_s": best[True],
+            "speedup": best[False] / best[True], "numba_first_s": first}
+
+
+def table_build_line(tb: dict[str, float]) -> str:
+    """One line of :func:`table_build`'s figures."""
+    n_e, n_de = tb["grid"]
+    return (f"fuzzy table build (Kp + Kd, {n_e} x {n_de}): NumPy {tb['numpy_s']:.3f} s, "
+            f"numba {tb['numba_s']:.3f} s ({tb['speedup']:.1f}x; numba's first call in the "
+            f"process {tb['numba_first_s']:.2f} s)")
+
+
+def _table_build_in_a_process(_):
+    return table_build()
+
+
+def main(argv=None) -> int:
+    """``python -m benchmarks.fuzzy_costs [--processes N]``: :func:`table_build` in
+    N processes at once, a line each."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.fuzzy_costs",
+                                     description=main.__doc__)
+    parser.add_argument("--processes", type=int, default=1,
+                        help="processes building at once (default 1)")
+    args = parser.parse_args(argv)
+    if args.processes < 1:
+        parser.error(f"--processes must be >= 1, got {args.processes}")
+    if args.processes == 1:
+        results = [table_build()]
+    else:
+        with multiprocessing.get_context("spawn").Pool(args.processes) as pool:
+            results = pool.map(_table_build_in_a_process, range(args.processes))
+    for k, tb in enumerate(results):
+        print(f"process {k + 1}/{args.processes}: {table_build_line(tb)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

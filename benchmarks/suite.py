@@ -253,7 +253,8 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
         say(f"simulate_many: {many_runs} summary runs in "
             f"{report['compiled']['many']['wall_s']:.2f} s")
     report["fuzzy"] = fuzzy_costs.measure(n_steps)
-    say("fuzzy evaluators measured")
+    report["fuzzy"]["table_build"] = fuzzy_costs.table_build(repeat=min(repeat, 3))
+    say("fuzzy evaluators and table build measured")
     for name in names:
         entry = report[name] if name in mine else report["peers"][name]
         entry.update(memory.measure(name, stop_time, STEP))
@@ -373,6 +374,9 @@ def _tail_lines(report: dict[str, Any], w: dict[str, Any]) -> list[str]:
                   f"fast one); a whole run with it in the loop: about {fz['skfuzzy_run_s']:.0f} s "
                   f"in the fuzzy calls alone (extrapolated from the per-call figure, "
                   f"{w['fuzzy_evaluations_per_step']} x {w['n_steps']} calls; not run)"]
+    if "table_build" in fz:
+        from benchmarks.fuzzy_costs import table_build_line
+        lines.append(f"  {table_build_line(fz['table_build'])}")
     lines.append("")
     if report["targets"] and not report["targets"][0]["applies"]:
         lines.append(f"(the targets are set for the {TARGET_STOP_TIME:g} s run; this run's "

@@ -346,6 +346,152 @@ def evaluate_exact(rb: RuleBase, e, de, chunk: int = 2048) -> np.ndarray:
     return out
 
 
+# ---------------------------------------------------------------------- compiled table build
+def _segment_forms(rb: RuleBase):
+    """Each output MF inside each segment between two consecutive fixed points
+    of ``rb`` (the corners are fixed points, so one piece per segment), as
+    arrays (segments x MFs): ``top`` (1 where it is 1, else 0), and
+    ``x0, k``: mf(y) = top + (y - x0) k (k = 0 off the edges; the rounding of
+    :func:`_mf_array`), ``p, q``: the edge as mu = p + q y (those of
+    ``rb._edges``, for the crossings with the firing levels)."""
+    fixed = rb._fixed
+    mid = 0.5 * (fixed[:-1] + fixed[1:])
+    top, x0, k, p, q = (np.zeros((mid.size, len(rb._o_tr))) for _ in range(5))
+    for L, (a, b, c, d) in enumerate(rb._o_tr):
+        top[(mid >= b) & (mid <= c), L] = 1.0
+        rise = (mid > a) & (mid < b)  # (never with a = b, nor the fall with c = d)
+        fall = (mid > c) & (mid < d)
+        for on, x, w in ((rise, a, b - a), (fall, d, c - d)):
+            if on.any():
+                x0[on, L], k[on, L] = x, 1.0 / w
+                p[on, L], q[on, L] = -x / w, 1.0 / w
+    return top, x0, k, p, q
+
+
+def exact_grid(rb: RuleBase, e, de, compiled: bool = True) -> np.ndarray:
+    """Exact outputs of ``rb`` on the grid ``e x de``: ``out[j, i]`` at (e[i], de[j]).
+
+    ``compiled=True``: :func:`_centroid_grid` compiled by numba (the same
+    mathematics as :func:`evaluate_exact`; without numba, ``evaluate_exact``);
+    ``compiled=False``: :func:`evaluate_exact` on every grid point.
+    """
+    e = np.asarray(e, dtype=float).ravel()
+    de = np.asarray(de, dtype=float).ravel()
+    kernel = _compiled_centroid_grid() if compiled else None
+    if kernel is None:
+        E, D = np.meshgrid(e, de)  # rows: de, columns: e
+        return evaluate_exact(rb, E.ravel(), D.ravel()).reshape(de.size, e.size)
+    return kernel(*_kernel_arguments(rb, e, de))
+
+
+def _kernel_arguments(rb: RuleBase, e: np.ndarray, de: np.ndarray) -> tuple:
+    """The arguments of :func:`_centroid_grid` for ``rb`` on the grid ``e x de``."""
+    e = np.clip(e, *rb.error_range)
+    de = np.clip(de, *rb.error_rate_range)
+    me = np.stack([_mf_array(tr, e) for tr in rb._e_tr], axis=1)
+    md = np.stack([_mf_array(tr, de) for tr in rb._d_tr], axis=1)
+    labels = {lab: L for L, (lab, _) in enumerate(rb.output_mfs)}
+    rules = np.array([[labels[lab] for lab in row] for row in rb.rules], dtype=np.int64)
+    fixed_mf = np.stack([_mf_array(tr, rb._fixed) for tr in rb._o_tr], axis=1)
+    lo, hi = rb.output_range
+    return (me, md, rules, rb._fixed, fixed_mf) + _segment_forms(rb) + (lo, hi)
+
+
+@functools.cache
+def _compiled_centroid_grid():
+    """:func:`_centroid_grid` compiled by numba (kept in numba's cache beside
+    this module, so that a later process loads it), or None without numba."""
+    try:
+        import numba
+    except ImportError:
+        return None
+    return numba.njit(cache=True, nogil=True)(_centroid_grid)
+
+
+def _centroid_grid(me, md, rules, fixed, fixed_mf, top, x0, k, p, q, lo, hi):
+    """Exact centroids on a grid, for numba (a plain function: CPython runs it too).
+
+    ``me[i, c]``, ``md[j, r]``: grades of the (clipped) error e_i in its MF c
+    and of the error rate de_j in its MF r; ``rules[r, c]``: the output MF of
+    the rule (r, c); ``fixed``: the sorted fixed breakpoints of the aggregated
+    set (range ends, MF corners, edge-edge crossings), ``fixed_mf[s, L]`` the
+    output MF L at ``fixed[s]``; inside the segment (fixed[s], fixed[s + 1])
+    the MF L is ``top[s, L] + (y - x0[s, L]) k[s, L]``, and where it is an
+    edge (k != 0) the line ``p[s, L] + q[s, L] y``.
+    Returns ``out[j, i]``, the output at (e_i, de_j).
+
+    Per point: the firing strengths alpha_L; then, per segment, the crossings
+    of its edges with the firing levels, the only breakpoints of
+    mu(y) = max_L min(alpha_L, mf_L(y)) inside it (a few, sorted by
+    insertion); mu is linear between breakpoints, so the area and the first
+    moment are summed exactly, as :func:`evaluate_exact` does.
+    """
+    n_e, n_le = me.shape
+    n_d, n_ld = md.shape
+    n_fix, n_out = fixed_mf.shape
+    out = np.empty((n_d, n_e))
+    alpha = np.zeros(n_out)
+    levels = np.zeros(n_out)
+    ys = np.zeros(n_out * n_out + 1)
+    for j in range(n_d):
+        for i in range(n_e):
+            alpha[:] = 0.0
+            for r in range(n_ld):
+                if md[j, r] > 0.0:
+                    for c in range(n_le):
+                        w = min(md[j, r], me[i, c])
+                        if w > alpha[rules[r, c]]:
+                            alpha[rules[r, c]] = w
+            n_lv = 0
+            for L in range(n_out):
+                if alpha[L] > 0.0:
+                    levels[n_lv] = alpha[L]
+                    n_lv += 1
+            area = 0.0
+            moment = 0.0
+            if n_lv:
+                m1 = 0.0
+                for L in range(n_out):
+                    m1 = max(m1, min(alpha[L], fixed_mf[0, L]))
+                for s in range(n_fix - 1):
+                    y0, ya, yb = fixed[s], fixed[s], fixed[s + 1]
+                    m0 = m1
+                    n_ys = 0  # the crossings inside (ya, yb), sorted
+                    for L in range(n_out):
+                        if k[s, L] != 0.0:
+                            for lv in range(n_lv):
+                                y = (levels[lv] - p[s, L]) / q[s, L]
+                                if ya < y < yb:
+                                    at = n_ys
+                                    while at > 0 and ys[at - 1] > y:
+                                        ys[at] = ys[at - 1]
+                                        at -= 1
+                                    ys[at] = y
+                                    n_ys += 1
+                    for n in range(n_ys + 1):
+                        if n < n_ys:
+                            y1 = ys[n]
+                            m1 = 0.0
+                            for L in range(n_out):
+                                mf = top[s, L] + (y1 - x0[s, L]) * k[s, L]
+                                m1 = max(m1, min(alpha[L], mf))
+                        else:
+                            y1 = yb
+                            m1 = 0.0
+                            for L in range(n_out):
+                                m1 = max(m1, min(alpha[L], fixed_mf[s + 1, L]))
+                        h = y1 - y0
+                        area += h * (m0 + m1)
+                        moment += h * (m0 * (2.0 * y0 + y1) + m1 * (y0 + 2.0 * y1))
+                        y0, m0 = y1, m1
+            if area > 0.0:
+                y = (moment / 6.0) / (area * 0.5)
+                out[j, i] = min(max(y, lo), hi)
+            else:
+                out[j, i] = 0.5 * (lo + hi)
+    return out
+
+
 # ---------------------------------------------------------------------- defaults
 @functools.cache
 def default_rule_base(name: str) -> RuleBase:
@@ -567,24 +713,7 @@ class FastEvaluator:
         if tab is None:
             tab = _stored_table(key)
         if tab is None:
-            ne, nd = self.n_e, self.n_de
-            eg = np.linspace(self.e_lo, self.e_hi, ne)
-            dg = np.linspace(self.d_lo, self.d_hi, nd)
-            E, D = np.meshgrid(eg, dg)  # rows: de, columns: e
-            V = evaluate_exact(rb, E.ravel(), D.ravel()).reshape(nd, ne)
-            ec = 0.5 * (eg[:-1] + eg[1:])
-            dc = 0.5 * (dg[:-1] + dg[1:])
-            Ec, Dc = np.meshgrid(ec, dc)
-            C = evaluate_exact(rb, Ec.ravel(), Dc.ravel()).reshape(nd - 1, ne - 1)
-            main = 0.5 * (V[:-1, :-1] + V[1:, 1:])
-            anti = 0.5 * (V[:-1, 1:] + V[1:, :-1])
-            flags = np.zeros((nd, ne), dtype=bool)
-            flags[:-1, :-1] = np.abs(anti - C) < np.abs(main - C)
-            width = rb.output_range[1] - rb.output_range[0]
-            centre_error = float(np.minimum(np.abs(anti - C), np.abs(main - C)).max()) / width
-            # contiguous storage (array of doubles, bytes of flags): random access is
-            # about twice as fast as a list of Python floats (cache misses)
-            tab = (array("d", V.ravel().tolist()), bytes(flags.ravel().tolist()), centre_error)
+            tab = build_table(rb, self.n_e, self.n_de)
             _store_table(key, tab)
         _TABLE_CACHE[key] = tab
         while len(_TABLE_CACHE) > MAX_CACHED_TABLES:
@@ -599,6 +728,40 @@ class FastEvaluator:
         """Outputs of every rule base at (e, de), in the order given."""
         e, de, k, fx, fy = locate(self.grid, e, de)
         return tuple(interpolate(v, anti, k, self.n_e, fx, fy) for v, anti in self.tables)
+
+
+#: Centre errors closer than this (a fraction of the output range) are a tie,
+#: broken in favour of the main diagonal.
+TIE_TOLERANCE = 1e-12
+
+
+def build_table(rb: RuleBase, n_e: int, n_de: int, compiled: bool = True):
+    """The table of :class:`FastEvaluator` for ``rb`` on an (n_e x n_de) grid.
+
+    Returns (values, anti, centre_error): the exact outputs (``array('d')``,
+    ``values[j * n_e + i]`` at (e_i, de_j)), the flags of the cells split
+    along their anti-diagonal (``bytes``), and the largest |table - exact| at
+    the cell centres as a fraction of the output range. ``compiled``: the
+    exact outputs from numba (:func:`exact_grid`), else from NumPy.
+    """
+    eg = np.linspace(*rb.error_range, n_e)
+    dg = np.linspace(*rb.error_rate_range, n_de)
+    V = exact_grid(rb, eg, dg, compiled)
+    C = exact_grid(rb, 0.5 * (eg[:-1] + eg[1:]), 0.5 * (dg[:-1] + dg[1:]), compiled)
+    main = 0.5 * (V[:-1, :-1] + V[1:, 1:])
+    anti = 0.5 * (V[:-1, 1:] + V[1:, :-1])
+    err_main, err_anti = np.abs(main - C), np.abs(anti - C)
+    width = rb.output_range[1] - rb.output_range[0]
+    # the anti-diagonal only where it is better by more than rounding: on a
+    # plane both diagonals are exact, and the choice must not depend on the
+    # last bits (NumPy and numba sum in different orders)
+    anti_better = err_main - err_anti > TIE_TOLERANCE * width
+    flags = np.zeros((n_de, n_e), dtype=bool)
+    flags[:-1, :-1] = anti_better
+    centre_error = float(np.where(anti_better, err_anti, err_main).max()) / width
+    # contiguous storage (array of doubles, bytes of flags): random access is
+    # about twice as fast as a list of Python floats (cache misses)
+    return array("d", V.ravel().tolist()), bytes(flags.ravel().tolist()), centre_error
 
 
 @compilable

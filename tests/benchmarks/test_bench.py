@@ -80,6 +80,10 @@ def test_smoke_report_structure(bench_run):
     for key in ("fast_us", "exact_us", "skfuzzy_us", "scheduler_us", "numpy_mamdani_us"):
         assert fz[key] > 0
     assert fz["skfuzzy_run_s"] == pytest.approx(fz["skfuzzy_us"] * 1e-6 * 4 * n)
+    tb = fz["table_build"]
+    assert tb["grid"] == [401, 401] and tb["numpy_s"] > 0 and tb["numba_s"] > 0
+    assert tb["speedup"] == pytest.approx(tb["numpy_s"] / tb["numba_s"])
+    assert "fuzzy table build (Kp + Kd, 401 x 401): NumPy" in suite.render(report)
     assert {t["target"] for t in report["targets"]} == {
         "project_wall", "ratio_numpy_loop", "ratio_python_control", "project_memory",
         "compiled_vs_c_loop", "compiled_speedup", "many_vs_c_loop", "summary_memory_growth"}

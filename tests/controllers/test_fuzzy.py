@@ -415,7 +415,7 @@ def test_a_kept_table_is_read_back_bit_for_bit_without_building(table_folder, mo
     first = build_tables()
     assert len(list(table_folder.glob("fuzzy-table-*.npz"))) == 2
     monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
-    monkeypatch.setattr(fuzzy, "evaluate_exact", lambda *a: pytest.fail("built again"))
+    monkeypatch.setattr(fuzzy, "exact_grid", lambda *a: pytest.fail("built again"))
     again = build_tables()
     assert [t[0].tobytes() for t in again.tables] == [t[0].tobytes() for t in first.tables]
     assert [t[1] for t in again.tables] == [t[1] for t in first.tables]

@@ -23,17 +23,17 @@ def rule_base(k: int):
 
 @pytest.fixture
 def builds(monkeypatch):
-    """The rule bases tabulated (each a call of the exact evaluator on the grid)."""
+    """The rule bases tabulated (each a call of exact_grid on the grid)."""
     monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
     monkeypatch.setattr(fuzzy, "_TABLE_FOLDER", None)
     seen = []
-    real = fuzzy.evaluate_exact
+    real = fuzzy.exact_grid
 
     def counting(rb, *a, **kw):
         seen.append(rb)
         return real(rb, *a, **kw)
 
-    monkeypatch.setattr(fuzzy, "evaluate_exact", counting)
+    monkeypatch.setattr(fuzzy, "exact_grid", counting)
     return seen
 
 

@@ -163,7 +163,7 @@ def test_the_global_fuzzy_table_is_refused_by_the_same_rules():
 def test_loading_builds_no_fuzzy_lookup_table(monkeypatch):
     monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
     monkeypatch.setattr(fuzzy, "_TABLE_FOLDER", None)
-    monkeypatch.setattr(fuzzy, "evaluate_exact", lambda *a: pytest.fail("a table was built"))
+    monkeypatch.setattr(fuzzy, "exact_grid", lambda *a: pytest.fail("a table was built"))
     same = {"error_range": [-2.0, 2.0]}
     cfg = config_from_dict({"fuzzy": {"kp": {"output_range": [0.5, 1.5]}},
                             "presets": {"fuzzy_velocity": {"fuzzy": {"kp": dict(same),

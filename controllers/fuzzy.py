@@ -37,6 +37,12 @@ Evaluators
   included). Kp and Kd share one lookup (:func:`locate`, then :func:`interpolate`
   per table), which the scheduler's law and the evaluator both call. Tables are
   cached in memory per rule base (the 16 used last).
+* :func:`exact_grid` / :func:`build_table`: the exact outputs on a grid, for
+  the tables: the same mathematics as :func:`evaluate_exact` in a kernel
+  compiled by numba (:func:`_centroid_grid`: the input grades per row and
+  column, the fixed breakpoints sorted once per rule base, only the level
+  crossings added per point), about 10 times faster; agrees with it to 1e-12
+  of the output range (tests/controllers/test_fuzzy_compiled.py).
 
 Blocks
 ------
@@ -589,7 +595,7 @@ def keep_tables_in(folder) -> None:
     """Keep every table built from now on in ``folder`` (a file per rule base and
     grid, named by the SHA-256 of both), and read it from there in later
     processes: a process that only runs (an ensemble's worker) then skips the
-    1.5 s build. The folder keeps the :data:`MAX_STORED_TABLES` tables used
+    build (0.15-0.3 s for Kp and Kd, and numba's start-up). The folder keeps the :data:`MAX_STORED_TABLES` tables used
     last (by modification time, which a read renews). ``None``: memory only
     (the default)."""
     global _TABLE_FOLDER

@@ -68,6 +68,26 @@ def test_python_kernel_equals_numpy_and_numba_on_the_default_tables(name):
     assert np.array_equal(exact_grid(rb, e, de, compiled=False), ref)
 
 
+@pytest.mark.parametrize("compiled", [False, True])
+def test_the_anti_diagonal_only_where_it_is_better_by_more_than_rounding(compiled):
+    """Cells on a plane (both diagonals exact at the centre) take the main
+    diagonal, whatever the last bits say; the others the better one."""
+    rb = default_rule_bases()["kp"]
+    n = 41
+    e, de = np.linspace(*rb.error_range, n), np.linspace(*rb.error_rate_range, n)
+    V = numpy_grid(rb, e, de)
+    C = numpy_grid(rb, 0.5 * (e[:-1] + e[1:]), 0.5 * (de[:-1] + de[1:]))
+    main = np.abs(0.5 * (V[:-1, :-1] + V[1:, 1:]) - C)
+    anti = np.abs(0.5 * (V[:-1, 1:] + V[1:, :-1]) - C)
+    flags = np.frombuffer(build_table(rb, n, n, compiled)[1], dtype=np.uint8).reshape(n, n)
+    planar = (main < 1e-14) & (anti < 1e-14)
+    clear = np.abs(main - anti) > 1e-9
+    assert planar.sum() >= 40 and clear.sum() > 1000
+    assert not flags[:-1, :-1][planar].any()
+    assert np.array_equal(flags[:-1, :-1][clear], anti[clear] < main[clear])
+    assert not flags[-1].any() and not flags[:, -1].any()
+
+
 def test_no_rule_firing_gives_mid_range_both_ways():
     rb = load_rule_bases({"kp": {
         "error_mf": {"N": [-1, -1, -0.5], "P": [0.5, 1, 1]},

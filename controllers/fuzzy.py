@@ -406,10 +406,14 @@ def _kernel_arguments(rb: RuleBase, e: np.ndarray, de: np.ndarray) -> tuple:
 @functools.cache
 def _compiled_centroid_grid():
     """:func:`_centroid_grid` compiled by numba (kept in numba's cache beside
-    this module, so that a later process loads it), or None without numba."""
+    this module, so that a later process loads it), or None without numba or
+    with its JIT disabled (``NUMBA_DISABLE_JIT=1``: CPython would run the
+    kernel point by point)."""
     try:
         import numba
     except ImportError:
+        return None
+    if numba.config.DISABLE_JIT:
         return None
     return numba.njit(cache=True, nogil=True)(_centroid_grid)
 

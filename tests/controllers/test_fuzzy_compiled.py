@@ -192,6 +192,12 @@ def test_point_output_mfs_at_the_range_ends_agree_with_numpy():
 
 # ------------------------------------------------------------------ numba: missing, cache
 def test_without_numba_the_tables_come_from_numpy(monkeypatch):
+    import numba
+
+    monkeypatch.setattr(numba.config, "DISABLE_JIT", True)
+    assert fuzzy._compiled_centroid_grid.__wrapped__() is None
+    monkeypatch.setattr(numba.config, "DISABLE_JIT", False)
+    assert fuzzy._compiled_centroid_grid.__wrapped__() is not None
     monkeypatch.setitem(sys.modules, "numba", None)  # import numba fails
     assert fuzzy._compiled_centroid_grid.__wrapped__() is None
     monkeypatch.setattr(fuzzy, "_compiled_centroid_grid", lambda: None)

@@ -210,10 +210,16 @@ def test_to_dict_round_trip():
 def test_example_configurations_load():
     from pathlib import Path
     from cosim.ensemble.spec import load_spec
+    from cosim.tuning.spec import load_tune_spec
     files = sorted((Path(__file__).resolve().parents[2] / "configs").glob("*.toml"))
     assert len(files) >= 4
-    for f in files:  # the ensemble specs load as specs (docs/ensembles.md)
-        load_spec(f) if f.name.startswith("ensemble_") else load_config(f)
+    for f in files:  # the ensemble and tune specs load as specs (docs/ensembles.md, tuning.md)
+        if f.name.startswith("ensemble_"):
+            load_spec(f)
+        elif f.name.startswith("tune"):
+            load_tune_spec(f)
+        else:
+            load_config(f)
     paper = load_config(files[[f.name for f in files].index("paper.toml")])
     assert paper.to_dict() == default_config().to_dict()
 

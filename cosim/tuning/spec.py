@@ -105,16 +105,15 @@ class TuneSpec:
     given: dict = field(default_factory=dict, repr=False)
 
     def objective_fingerprint(self, s: Structure) -> str:
-        """A digest of everything a trial's objective depends on: the base
-        configuration, the training set, the scenario, the weights and the
-        structure's parameters. A study continues only with the same."""
-        data = {"base": self.base.data, "train": self.train.describe(),
-                "samples": self.train.samples, "scenario": self.scenario,
-                "chattering_weight": self.chattering_weight,
+        """A digest of what a trial's objective depends on, as the spec gives
+        it: the base configuration's tables, the training set, the scenario,
+        the weights and the structure's parameters. A study continues only
+        with the same (defaults that a later version adds do not count)."""
+        data = {"base": self.base_tables, "train": self.given.get("tune", {}).get(
+                    "train", DEFAULT_TUNE["train"]),
+                "scenario": self.scenario, "chattering_weight": self.chattering_weight,
                 "divergence_penalty": self.divergence_penalty, "structure": s.name,
                 "parameters": [(p.name, p.low, p.high, p.log, p.choices) for p in s.parameters]}
-        for k in ("source", "presets"):  # the structures tuned with it do not matter
-            data["train"].pop(k)
         text = json.dumps(data, sort_keys=True, default=repr, allow_nan=True)
         return hashlib.sha256(text.encode()).hexdigest()
 

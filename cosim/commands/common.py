@@ -9,7 +9,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-__all__ = ["fail", "add_common_arguments", "add_engine_argument", "report_partial"]
+__all__ = ["fail", "add_common_arguments", "add_engine_argument", "add_cluster_arguments",
+           "check_cluster", "report_partial", "MAX_WORKERS"]
+
+#: Most worker processes of a local Dask cluster.
+MAX_WORKERS = 256
 
 
 def fail(command: str, message: str, status: int) -> int:
@@ -22,6 +26,27 @@ def add_engine_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--engine", choices=("auto", "python", "compiled"), default="auto",
                         help="auto (default): the compiled engine when every block has a "
                              "compiled form, else the Python master")
+
+
+def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--scheduler ADDRESS`` and ``--workers K``: the Dask cluster of the runs."""
+    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                        help="a running Dask scheduler, e.g. tcp://host:8786 (default: a "
+                             "local cluster)")
+    parser.add_argument("--workers", type=int, default=None, metavar="K",
+                        help="worker processes of the local cluster (default: one per core)")
+
+
+def check_cluster(args: argparse.Namespace) -> None:
+    """``--workers`` within 1 .. MAX_WORKERS, and not with ``--scheduler``."""
+    from ..config import ConfigError
+    from . import inputs
+    if args.workers is not None:
+        inputs.bounded("--workers", args.workers, 1, MAX_WORKERS, "one process each")
+        if args.scheduler is not None:
+            raise ConfigError("--workers", args.workers, "sets the size of the local cluster; "
+                                                         "with --scheduler the cluster has its "
+                                                         "own workers")
 
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:

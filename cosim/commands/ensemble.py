@@ -23,12 +23,9 @@ from pathlib import Path
 from ..config import ConfigError
 from ..results import default_out
 from . import inputs, interrupt
-from .common import add_engine_argument
+from .common import add_cluster_arguments, add_engine_argument, check_cluster
 
 __all__ = ["configure", "main", "tty_progress"]
-
-#: Most worker processes of the local cluster.
-MAX_WORKERS = 256
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -41,11 +38,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="output folder (default: results/ensemble-<timestamp>)")
     parser.add_argument("--force", action="store_true",
                         help="replace an existing quadcosim output folder when complete")
-    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                        help="a running Dask scheduler, e.g. tcp://host:8786 (default: a "
-                             "local cluster)")
-    parser.add_argument("--workers", type=int, default=None, metavar="K",
-                        help="worker processes of the local cluster (default: one per core)")
+    add_cluster_arguments(parser)
     parser.add_argument("--resume", metavar="DIR", default=None,
                         help="continue the unfinished ensemble of this output folder")
     parser.add_argument("--fmu", metavar="FILE", default=None,
@@ -76,12 +69,7 @@ def _check_arguments(args: argparse.Namespace) -> None:
     if args.runs is not None:
         from ..ensemble.spec import MAX_RUNS
         inputs.bounded("--runs", args.runs, 1, MAX_RUNS)
-    if args.workers is not None:
-        inputs.bounded("--workers", args.workers, 1, MAX_WORKERS, "one process each")
-        if args.scheduler is not None:
-            raise ConfigError("--workers", args.workers, "sets the size of the local cluster; "
-                                                         "with --scheduler the cluster has its "
-                                                         "own workers")
+    check_cluster(args)
     if args.resume is not None:
         if args.out is not None:
             raise ConfigError("--out", args.out, "has no effect with --resume (the ensemble "

@@ -20,8 +20,7 @@ import sys
 
 from ..config import ConfigError
 from . import inputs, interrupt
-from .common import add_engine_argument
-from .ensemble import MAX_WORKERS
+from .common import add_cluster_arguments, add_engine_argument, check_cluster
 
 __all__ = ["configure", "main"]
 
@@ -43,10 +42,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="an optuna storage URL (default: sqlite:///DIR/study.db)")
     parser.add_argument("--study", metavar="NAME", default="quadcosim",
                         help="the studies' name prefix (default: quadcosim)")
-    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                        help="a running Dask scheduler (default: a local cluster)")
-    parser.add_argument("--workers", type=int, default=None, metavar="K",
-                        help="worker processes of the local cluster (default: one per core)")
+    add_cluster_arguments(parser)
     parser.add_argument("--include-inner", action="store_true", default=None,
                         help="also tune the SMC and HSMC gains")
     parser.add_argument("--rules", action="store_true", default=None,
@@ -100,16 +96,11 @@ def main(args: argparse.Namespace) -> int:
 
     from ..tuning.report import format_tables
     from ..tuning.runner import default_storage, tune
-    from ..tuning.study import public_url
     from ..tuning.spec import MAX_BUDGET, load_tune_spec
+    from ..tuning.study import public_url
     if args.budget is not None:
         inputs.bounded("--budget", args.budget, 1, MAX_BUDGET)
-    if args.workers is not None:
-        inputs.bounded("--workers", args.workers, 1, MAX_WORKERS, "one process each")
-        if args.scheduler is not None:
-            raise ConfigError("--workers", args.workers, "sets the size of the local cluster; "
-                                                         "with --scheduler the cluster has its "
-                                                         "own workers")
+    check_cluster(args)
     if not args.study or not args.study.strip():
         raise ConfigError("--study", args.study, "must be a non-empty name")
     spec = load_tune_spec(None if args.config is None

@@ -41,8 +41,9 @@ Evaluators
   the tables: the same mathematics as :func:`evaluate_exact` in a kernel
   compiled by numba (:func:`_centroid_grid`: the input grades per row and
   column, the fixed breakpoints sorted once per rule base, only the level
-  crossings added per point), about 10 times faster; agrees with it to 1e-12
-  of the output range (tests/controllers/test_fuzzy_compiled.py).
+  crossings added per point), 7-10 times faster (``python -m
+  benchmarks.fuzzy_costs``); agrees with it to 1e-12 of the output range
+  (tests/controllers/test_fuzzy_compiled.py).
 
 Blocks
 ------
@@ -442,7 +443,7 @@ def _centroid_grid(me, md, rules, fixed, fixed_mf, top, x0, k, p, q, lo, hi):
     out = np.empty((n_d, n_e))
     alpha = np.zeros(n_out)
     levels = np.zeros(n_out)
-    ys = np.zeros(n_out * n_out + 1)
+    ys = np.zeros(n_out * n_out)  # a segment's crossings: edges x levels
     for j in range(n_d):
         for i in range(n_e):
             alpha[:] = 0.0
@@ -464,14 +465,14 @@ def _centroid_grid(me, md, rules, fixed, fixed_mf, top, x0, k, p, q, lo, hi):
                 for L in range(n_out):
                     m1 = max(m1, min(alpha[L], fixed_mf[0, L]))
                 for s in range(n_fix - 1):
-                    y0, ya, yb = fixed[s], fixed[s], fixed[s + 1]
+                    y0, yb = fixed[s], fixed[s + 1]
                     m0 = m1
-                    n_ys = 0  # the crossings inside (ya, yb), sorted
+                    n_ys = 0  # the crossings inside (y0, yb), sorted
                     for L in range(n_out):
                         if k[s, L] != 0.0:
                             for lv in range(n_lv):
                                 y = (levels[lv] - p[s, L]) / q[s, L]
-                                if ya < y < yb:
+                                if y0 < y < yb:
                                     at = n_ys
                                     while at > 0 and ys[at - 1] > y:
                                         ys[at] = ys[at - 1]

@@ -4,7 +4,9 @@
 ``parallel`` at a time (one per Dask worker): optuna is asked for a trial
 in this thread, the trial's training ensemble runs through
 :func:`cosim.ensemble.run_ensemble` in a helper thread on the shared Dask
-client, and its :func:`objective` is told back here. The sampler is
+client, and its :func:`objective` is told back here, in the order the
+trials were asked (so that the same seed gives the same study whatever the
+order the trials finish in). The sampler is
 CMA-ES (``optuna.samplers.CmaEsSampler``, from the centre of the search
 space, in log scale for the log parameters) when every parameter is continuous, TPE (``optuna.samplers.TPESampler``,
 multivariate) when the rule consequents, categorical, are tuned too. The
@@ -137,32 +139,33 @@ def optimise(spec: TuneSpec, s: Structure, study, evaluate: Callable[[dict], dic
     distributions = {p.name: p.distribution() for p in s.parameters}
     done = len(finished_trials(study))
     t0, failures = time.perf_counter(), 0
-    running: dict[cf.Future, Any] = {}
+    running: dict[cf.Future, Any] = {}  # in the order asked
     pool = cf.ThreadPoolExecutor(max_workers=parallel, thread_name_prefix="quadcosim-trial")
     try:
         while done < spec.budget:
             while len(running) < parallel and done + len(running) < spec.budget:
                 trial = study.ask(distributions)
                 running[pool.submit(evaluate, dict(trial.params))] = trial
-            finished, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
-            for f in finished:
-                trial = running.pop(f)
-                try:
-                    result = f.result()
-                except Exception as exc:  # noqa: BLE001 - kept in the study, then re-raised
-                    trial.set_user_attr("error", f"{type(exc).__name__}: {exc}")
-                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
-                    failures += 1
-                    if failures >= 3:
-                        raise
-                    continue
-                failures = 0
-                for k in TRIAL_ATTRS:
-                    trial.set_user_attr(k, result[k])
-                study.tell(trial, result["objective"])
-                done += 1
-                if progress is not None:
-                    progress(done, spec.budget, study, time.perf_counter() - t0)
+            # told in the order asked, so that a seed gives the same study
+            f = next(iter(running))
+            cf.wait([f])
+            trial = running.pop(f)
+            try:
+                result = f.result()
+            except Exception as exc:  # noqa: BLE001 - kept in the study, then re-raised
+                trial.set_user_attr("error", f"{type(exc).__name__}: {exc}")
+                study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                failures += 1
+                if failures >= 3:
+                    raise
+                continue
+            failures = 0
+            for k in TRIAL_ATTRS:
+                trial.set_user_attr(k, result[k])
+            study.tell(trial, result["objective"])
+            done += 1
+            if progress is not None:
+                progress(done, spec.budget, study, time.perf_counter() - t0)
     finally:
         for trial in running.values():
             study.tell(trial, state=optuna.trial.TrialState.FAIL, skip_if_finished=True)

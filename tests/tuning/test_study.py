@@ -125,3 +125,22 @@ def test_a_study_with_another_objective_or_a_bad_storage_is_refused(tmp_path):
         open_study(spec, spec.structures[0], "nosuchdb://x", "t")
     with pytest.raises(ConfigError, match="'--storage'"):
         open_study(spec, spec.structures[0], f"sqlite:///{tmp_path}/no/such/dir/s.db", "t")
+
+
+def test_the_same_seed_gives_the_same_study_whatever_order_trials_finish_in(tmp_path):
+    import random
+    import time
+
+    spec = tune_spec_from_dict(_with(budget=12))
+    s = spec.structures[0]
+
+    def jittery(params, rng=random.Random()):
+        time.sleep(rng.uniform(0, 0.03))  # trials finish in a random order
+        return _bowl(params)
+
+    params = []
+    for k in range(2):
+        study = open_study(spec, s, f"sqlite:///{tmp_path / f'{k}.db'}", "t")
+        optimise(spec, s, study, jittery, parallel=3)
+        params.append([t.params for t in finished_trials(study)])
+    assert params[0] == params[1] and len(params[0]) == 12

@@ -29,6 +29,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..config import ConfigError
+from ..results import critical
 from .spec import TuneSpec
 from .structures import Structure
 
@@ -144,7 +145,8 @@ def optimise(spec: TuneSpec, s: Structure, study, evaluate: Callable[[dict], dic
     try:
         while done < spec.budget:
             while len(running) < parallel and done + len(running) < spec.budget:
-                trial = study.ask(distributions)
+                with critical():  # a signal waits for the storage's transaction
+                    trial = study.ask(distributions)
                 running[pool.submit(evaluate, dict(trial.params))] = trial
             # told in the order asked, so that a seed gives the same study
             f = next(iter(running))
@@ -153,20 +155,25 @@ def optimise(spec: TuneSpec, s: Structure, study, evaluate: Callable[[dict], dic
             try:
                 result = f.result()
             except Exception as exc:  # noqa: BLE001 - kept in the study, then re-raised
-                trial.set_user_attr("error", f"{type(exc).__name__}: {exc}")
-                study.tell(trial, state=optuna.trial.TrialState.FAIL)
+                with critical():
+                    trial.set_user_attr("error", f"{type(exc).__name__}: {exc}")
+                    study.tell(trial, state=optuna.trial.TrialState.FAIL)
                 failures += 1
                 if failures >= 3:
                     raise
                 continue
             failures = 0
-            for k in TRIAL_ATTRS:
-                trial.set_user_attr(k, result[k])
-            study.tell(trial, result["objective"])
+            with critical():
+                for k in TRIAL_ATTRS:
+                    trial.set_user_attr(k, result[k])
+                study.tell(trial, result["objective"])
             done += 1
             if progress is not None:
                 progress(done, spec.budget, study, time.perf_counter() - t0)
     finally:
-        for trial in running.values():
-            study.tell(trial, state=optuna.trial.TrialState.FAIL, skip_if_finished=True)
         pool.shutdown(wait=False, cancel_futures=True)
+        for trial in running.values():
+            try:
+                study.tell(trial, state=optuna.trial.TrialState.FAIL, skip_if_finished=True)
+            except Exception:  # noqa: BLE001 - e.g. a locked database: failed at the next start
+                pass

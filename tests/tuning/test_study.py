@@ -144,3 +144,29 @@ def test_the_same_seed_gives_the_same_study_whatever_order_trials_finish_in(tmp_
         optimise(spec, s, study, jittery, parallel=3)
         params.append([t.params for t in finished_trials(study)])
     assert params[0] == params[1] and len(params[0]) == 12
+
+
+def test_a_storage_error_on_the_way_out_leaves_the_interruption_and_the_next_start_fails_it(
+        tmp_path, monkeypatch):
+    spec = tune_spec_from_dict(_with(budget=8))
+    s = spec.structures[0]
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    study = open_study(spec, s, storage, "t")
+    real_tell = study.tell
+
+    def locked_on_the_way_out(trial, *args, skip_if_finished=False, **kw):
+        if skip_if_finished:
+            raise RuntimeError("database is locked")
+        return real_tell(trial, *args, **kw)
+
+    monkeypatch.setattr(study, "tell", locked_on_the_way_out)
+
+    def stop(done, n, st, t):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        optimise(spec, s, study, _bowl, parallel=2, progress=stop)
+    running = optuna.trial.TrialState.RUNNING
+    assert [t.state for t in study.get_trials()].count(running) == 1  # left running
+    again = open_study(spec, s, storage, "t")
+    assert running not in [t.state for t in again.get_trials()]  # failed at the start

@@ -93,9 +93,7 @@ def open_study(spec: TuneSpec, s: Structure, storage: str, name: str):
     try:
         study = optuna.create_study(study_name=name, storage=storage, direction="minimize",
                                     sampler=_sampler(spec, s), load_if_exists=True)
-    except (ValueError, ImportError, optuna.exceptions.OptunaError) as exc:
-        raise ConfigError("--storage", storage, f"cannot open the study there: {exc}") from None
-    except Exception as exc:  # noqa: BLE001 - SQLAlchemy's errors (a bad URL, no server)
+    except Exception as exc:  # noqa: BLE001 - optuna's and SQLAlchemy's (a bad URL, no server)
         raise ConfigError("--storage", storage, f"cannot open the study there: "
                                                 f"{type(exc).__name__}: {exc}") from None
     fingerprint = spec.objective_fingerprint(s)

@@ -132,8 +132,14 @@ def test_a_worker_killed_mid_chunk_has_its_chunk_run_again_every_run_once(
                               cwd=tmp_path, env=env, stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL)]
     try:
-        _wait_for(sched_file.is_file)
-        address = json.loads(sched_file.read_text())["address"]
+        def written():  # the scheduler writes the file in more than one step
+            try:
+                return json.loads(sched_file.read_text())["address"]
+            except (OSError, ValueError, KeyError):
+                return None
+
+        _wait_for(written)
+        address = written()
         # a scheduler without workers: refused after the wait, naming it
         from cosim.config import ConfigError
         with pytest.MonkeyPatch.context() as mp:

@@ -44,9 +44,9 @@ Evaluators
   crossings added per point), 7-10 times faster (``python -m
   benchmarks.fuzzy_costs``); agrees with it to 1e-12 of the output range
   (tests/controllers/fuzzy/test_fuzzy_compiled.py). :class:`FastEvaluator`
-  uses it where numba is loaded already (the compiled engine, the ensembles'
-  and the tuner's workers) and NumPy elsewhere, so that a process running
-  only the Python master does not load numba's 100 MB for its tables.
+  builds every table with it, in every process, so that every engine and
+  process runs the same tables bit for bit (a process that runs only the
+  Python master then loads numba too: about 100 MB).
 
 Blocks
 ------
@@ -61,7 +61,6 @@ import functools
 import hashlib
 import math
 import os
-import sys
 import tomllib
 import warnings
 from array import array
@@ -728,10 +727,7 @@ class FastEvaluator:
         if tab is None:
             tab = _stored_table(key)
         if tab is None:
-            # numba's kernel where numba is loaded already (the compiled engine,
-            # the ensembles' workers): a process that runs only the Python
-            # master does not load its 100 MB for a table
-            tab = build_table(rb, self.n_e, self.n_de, compiled="numba" in sys.modules)
+            tab = build_table(rb, self.n_e, self.n_de)
             _store_table(key, tab)
         _TABLE_CACHE[key] = tab
         while len(_TABLE_CACHE) > MAX_CACHED_TABLES:

@@ -72,7 +72,6 @@ def run_chunk(fmu_blob: bytes, fmu_digest: str, base: dict[str, Any], preset: st
     one ``simulate_many`` call (the FMU loaded once); if that raises, each
     run is retried alone so that only the runs that raise are ``failed``.
     """
-    import numba  # noqa: F401 - loaded first: the fuzzy tables are built by its kernel
     from controllers.fuzzy import keep_tables_in
     from ..compiled.codegen import cache_dir
     from ..config import config_from_dict

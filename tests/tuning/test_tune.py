@@ -161,14 +161,15 @@ def test_sigint_keeps_the_finished_trials_and_the_same_command_continues(tmp_pat
     proc = _cli(*args)
     storage = f"sqlite:///{out / 'study.db'}"
     deadline = time.time() + 120
+    while time.time() < deadline:  # the studies are made before tune.json is written
+        time.sleep(0.2)
+        if (out / "tune.json").is_file():
+            break
     while time.time() < deadline:  # wait for some finished trials
         time.sleep(0.5)
-        try:
-            study = optuna.load_study(study_name="quadcosim-pd", storage=storage)
-            if len([t for t in study.trials if t.value is not None]) >= 3:
-                break
-        except (KeyError, Exception):  # noqa: BLE001 - not created yet
-            continue
+        study = optuna.load_study(study_name="quadcosim-pd", storage=storage)
+        if len([t for t in study.trials if t.value is not None]) >= 3:
+            break
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err

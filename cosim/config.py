@@ -82,6 +82,7 @@ __all__ = [
     "check_preset",
     "check_scenario",
     "check_distinct",
+    "check_integer",
     "read_text",
     "controller_blocks",
     "controller_parameters",
@@ -484,6 +485,15 @@ def check_scenario(name: Any, key: str = "scenario") -> str:
     if not isinstance(name, str) or name not in SCENARIOS:
         raise ConfigError(key, name, f"unknown scenario (known: {', '.join(SCENARIOS)})")
     return name
+
+
+def check_integer(key: str, value: Any, low: int, high: int) -> int:
+    """An integer within ``low .. high`` (not a bool), or a ConfigError naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(key, value, "must be an integer")
+    if not low <= value <= high:
+        raise ConfigError(key, value, f"must be within {low} .. {high}")
+    return value
 
 
 def check_distinct(key: str, names: list) -> list:

@@ -58,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import (FREE_TABLES, TYPES, Config, ConfigError, check_distinct,
+from ..config import (FREE_TABLES, TYPES, Config, ConfigError, check_distinct, check_integer,
                       check_preset, check_scenario, config_from_dict, read_text)
 
 __all__ = ["EnsembleSpec", "load_spec", "spec_from_dict", "SAMPLINGS", "DISTRIBUTIONS",
@@ -326,14 +326,6 @@ def _names(key: str, value: Any, default: list[str], check) -> list[str]:
     return check_distinct(key, list(value))
 
 
-def _integer(key: str, value: Any, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(key, value, "must be an integer")
-    if not low <= value <= high:
-        raise ConfigError(key, value, f"must be within {low} .. {high}")
-    return value
-
-
 def _unit_design(spec: dict, drawn: list[Distribution], runs: int) -> np.ndarray:
     """The uniform numbers of the design: one row per sample, one column per drawn key."""
     d, seed, sampling = len(drawn), spec["seed"], spec["sampling"]
@@ -378,8 +370,8 @@ def spec_from_dict(data: dict[str, Any], source: str | None = None) -> EnsembleS
     if spec["sampling"] not in SAMPLINGS:
         raise ConfigError("ensemble.sampling", spec["sampling"],
                           f"unknown sampling (known: {', '.join(SAMPLINGS)})")
-    _integer("ensemble.seed", spec["seed"], 0, 2**63 - 1)
-    _integer("ensemble.chunk_size", spec["chunk_size"], 1, MAX_CHUNK)
+    check_integer("ensemble.seed", spec["seed"], 0, 2**63 - 1)
+    check_integer("ensemble.chunk_size", spec["chunk_size"], 1, MAX_CHUNK)
     presets = _names("ensemble.presets", ens.get("presets"), DEFAULTS["presets"],
                      lambda v, k: check_preset(v, k))
     scenarios = _names("ensemble.scenarios", ens.get("scenarios"), DEFAULTS["scenarios"],
@@ -398,10 +390,10 @@ def spec_from_dict(data: dict[str, Any], source: str | None = None) -> EnsembleS
             raise ConfigError("ensemble.runs", ens["runs"],
                               f"a grid's runs are the product of its levels, {runs}: leave "
                               "runs out or set it to that")
-        _integer("ensemble.runs", runs, 1, MAX_RUNS)
+        check_integer("ensemble.runs", runs, 1, MAX_RUNS)
         points = [dict(zip([d.key for d in drawn], combo)) for combo in itertools.product(*grids)]
     else:
-        runs = _integer("ensemble.runs", spec["runs"], 1, MAX_RUNS)
+        runs = check_integer("ensemble.runs", spec["runs"], 1, MAX_RUNS)
         if spec["sampling"] == "sobol":
             _check_sobol(runs, len(drawn))
         u = _unit_design(spec, drawn, runs) if drawn else np.zeros((runs, 0))

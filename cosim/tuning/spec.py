@@ -44,7 +44,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..config import Config, ConfigError, check_scenario, read_text
+from ..config import (Config, ConfigError, check_distinct, check_integer, check_scenario,
+                      read_text)
 from ..ensemble.spec import EnsembleSpec, spec_from_dict
 from .structures import STRUCTURES, Structure, structure
 
@@ -168,12 +169,6 @@ def _number(key: str, value: Any, positive: bool) -> float:
     return float(value)
 
 
-def _integer(key: str, value: Any, low: int, high: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ConfigError(key, value, f"must be an integer within {low} .. {high}")
-    return value
-
-
 def _flag(key: str, value: Any) -> bool:
     if not isinstance(value, bool):
         raise ConfigError(key, value, "must be true or false")
@@ -222,12 +217,7 @@ def tune_spec_from_dict(data: dict[str, Any], source: str | None = None) -> Tune
                                                     f"(known: {', '.join(STRUCTURES)})")
     structures = tuple(structure(n, rules=rules, include_inner=include_inner,
                                  key=f"tune.structures[{i}]") for i, n in enumerate(names))
-    seen: dict[str, int] = {}
-    for i, s in enumerate(structures):
-        if s.name in seen:
-            raise ConfigError(f"tune.structures[{i}]", s.name,
-                              f"listed twice (also tune.structures[{seen[s.name]}])")
-        seen[s.name] = i
+    check_distinct("tune.structures", [s.name for s in structures])
     scenario = check_scenario(t["scenario"], "tune.scenario")
     presets = [s.preset for s in structures]
     train = _set("train", t["train"], data, presets, scenario)
@@ -240,8 +230,8 @@ def tune_spec_from_dict(data: dict[str, Any], source: str | None = None) -> Tune
                                                           "test set must be held out (draw its "
                                                           "seeds from another range)")
     return TuneSpec(base=train.base, structures=structures,
-                    budget=_integer("tune.budget", t["budget"], 1, MAX_BUDGET),
-                    seed=_integer("tune.seed", t["seed"], 0, 2**32 - 1),
+                    budget=check_integer("tune.budget", t["budget"], 1, MAX_BUDGET),
+                    seed=check_integer("tune.seed", t["seed"], 0, 2**32 - 1),
                     scenario=scenario,
                     chattering_weight=_number("tune.chattering_weight", t["chattering_weight"],
                                               False),

@@ -18,6 +18,7 @@ worker processes call :func:`worker_signals` first (the parent ends them).
 from __future__ import annotations
 
 import contextlib
+import logging
 import signal
 import sys
 
@@ -54,6 +55,9 @@ def watch(output) -> None:
 def _handler(signum: int, frame) -> None:  # noqa: ANN001
     for s in SIGNALS:  # once: the clean-up that follows is not interrupted again
         signal.signal(s, signal.SIG_IGN)
+    # the clean-up is not logged either: closing a Dask cluster mid-task makes
+    # its event loop log the callbacks it cut short (handled() re-enables)
+    logging.disable(logging.CRITICAL)
     exc = Interrupted(signum)
     results = sys.modules.get("cosim.results")  # not loaded: no commit under way
     if results is not None and results._Critical.depth:  # a commit's renames: raised at their end
@@ -74,6 +78,7 @@ def handled():
     try:
         yield
     finally:
+        logging.disable(logging.NOTSET)
         for s, h in old.items():
             signal.signal(s, h)
 

@@ -81,6 +81,9 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         finally:
             client.close()
         return
+    # The processes log nothing below CRITICAL: what a run or a chunk raises is
+    # a row of the table, and a worker that outlives the scheduler when the
+    # command is interrupted would print a heartbeat traceback.
     # The worker processes ignore SIGINT, which a terminal's Ctrl-C sends to
     # the whole process group: this process ends them (an ignored signal stays
     # ignored in a child, and Python and asyncio then install no handler).
@@ -89,7 +92,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     try:
         cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
                                processes=True, dashboard_address=":0",
-                               silence_logs=logging.ERROR)
+                               silence_logs=logging.CRITICAL)
     finally:
         if main:
             signal.signal(signal.SIGINT, handler)

@@ -462,7 +462,7 @@ def _check_out(path: Path, force: bool) -> None:
 
 def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
     from cosim.commands.inputs import creatable
-    from cosim.config import ConfigError, check_distinct
+    from cosim.checks import ConfigError, check_distinct
     from cosim.results import default_out
 
     if args.repeat < 1:

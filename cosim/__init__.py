@@ -23,7 +23,7 @@ __all__ = [
 
 _WHERE = {
     "load_config": "config", "default_config": "config", "config_from_dict": "config",
-    "Config": "config", "ConfigError": "config",
+    "Config": "config", "ConfigError": "checks",
     "simulate": "simulation", "simulate_many": "simulation", "build_diagram": "simulation",
     "SimulationResult": "recorder",
     "Diagram": "diagram", "paper_diagram": "diagram",

@@ -56,7 +56,6 @@ and this module imports nothing of ``cosim``.
 """
 from __future__ import annotations
 
-import codecs
 import copy
 import math
 import re
@@ -69,8 +68,9 @@ from controllers.fuzzy import load_rule_bases
 from controllers.parameters import QuadcopterParameters
 from controllers.presets import PRESETS, build_controller_blocks
 
+from .checks import ConfigError, check_distinct, check_integer, read_text
+
 __all__ = [
-    "ConfigError",
     "Config",
     "default_config",
     "load_config",
@@ -81,9 +81,6 @@ __all__ = [
     "TRAJECTORY_KINDS",
     "check_preset",
     "check_scenario",
-    "check_distinct",
-    "check_integer",
-    "read_text",
     "controller_blocks",
     "controller_parameters",
     "plant_parameters",
@@ -94,19 +91,6 @@ __all__ = [
 ]
 
 
-class ConfigError(ValueError):
-    """A configuration value is invalid; the message names the key and value.
-
-    A ``key`` starting with ``-`` is a command-line argument (``--jobs``,
-    ``--config``): the message then says ``argument '--jobs': ...``.
-    """
-
-    def __init__(self, key: str, value: Any, problem: str):
-        self.key = key
-        self.value = value
-        self.problem = problem
-        what = "argument" if key.startswith("-") else "configuration key"
-        super().__init__(f"{what} '{key}': {problem} (got {value!r})")
 
 
 #: The presets of ``controllers.presets.PRESETS`` (docs/architecture.md).
@@ -190,8 +174,6 @@ MAX_FUZZY_RANGE = 1e6
 #: The low-altitude Dryden model's altitudes (m): 10 ft to 1000 ft.
 WIND_ALTITUDES = (3.048, 304.8)
 TURBULENCE = ("none", "light", "moderate", "severe")
-#: Largest configuration file read (bytes).
-MAX_FILE_BYTES = 16 * 1024 * 1024
 #: TOML integers are 64-bit; tomllib reads larger ones, which are refused.
 _INT64 = 2**63
 
@@ -485,31 +467,6 @@ def check_scenario(name: Any, key: str = "scenario") -> str:
     if not isinstance(name, str) or name not in SCENARIOS:
         raise ConfigError(key, name, f"unknown scenario (known: {', '.join(SCENARIOS)})")
     return name
-
-
-def check_integer(key: str, value: Any, low: int, high: int) -> int:
-    """An integer within ``low .. high`` (not a bool), or a ConfigError naming ``key``."""
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(key, value, "must be an integer")
-    if not low <= value <= high:
-        raise ConfigError(key, value, f"must be within {low} .. {high}")
-    return value
-
-
-def check_distinct(key: str, names: list) -> list:
-    """Refuse a list of presets, scenarios, peers, ... that names one twice.
-
-    The one rule for every such list (``[compare]``, ``bench --peers``, and
-    the lists of later commands): each entry runs once, so a duplicate is an
-    error naming it and both places, never silently merged.
-    """
-    first: dict[Any, int] = {}
-    for i, name in enumerate(names):
-        if name in first:
-            raise ConfigError(f"{key}[{i}]", name, f"listed twice (also {key}[{first[name]}]); "
-                                                   "each entry runs once: remove the duplicate")
-        first[name] = i
-    return names
 
 
 def _positive(d: dict, key: str, name: str, strict: bool = True) -> None:
@@ -1033,43 +990,3 @@ def load_config(path: str | Path | None, key: str = "config") -> Config:
     return config_from_dict(data, source=str(path))
 
 
-_BOMS = ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"),
-         (codecs.BOM_UTF16_LE, "UTF-16"), (codecs.BOM_UTF16_BE, "UTF-16"))
-
-
-def read_text(path: str | Path, key: str = "config", limit: int | None = MAX_FILE_BYTES) -> str:
-    """The text of a UTF-8 file, or a ConfigError naming what is wrong with it.
-
-    The causes a user can act on: not found, a folder, not readable, larger
-    than ``limit`` bytes, a byte-order mark (UTF-8, UTF-16 or UTF-32), or
-    not valid UTF-8 (the byte offset, line and column of the first bad byte).
-    ``limit=None``: no size limit.
-    """
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read() if limit is None else fh.read(limit + 1)
-    except FileNotFoundError:
-        raise ConfigError(key, str(path), "file not found") from None
-    except IsADirectoryError:
-        raise ConfigError(key, str(path), "is a folder, not a file") from None
-    except OSError as exc:
-        raise ConfigError(key, str(path), f"cannot be read: {exc.strerror}") from None
-    if limit is not None and len(raw) > limit:
-        raise ConfigError(key, str(path), f"larger than {limit // 2**20} MiB: not a "
-                                          "configuration file")
-    for bom, encoding in _BOMS:
-        if raw.startswith(bom):
-            raise ConfigError(key, str(path), f"is {encoding} (it starts with the byte-order "
-                                              f"mark {bom.hex(' ').upper()}); save it as UTF-8")
-    if raw.startswith(codecs.BOM_UTF8):
-        raise ConfigError(key, str(path), "starts with a UTF-8 byte-order mark (EF BB BF), "
-                                          "which TOML does not allow; save it without one")
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw.count(b"\n", 0, exc.start) + 1
-        column = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
-        raise ConfigError(key, str(path), f"not valid UTF-8 at byte {exc.start} "
-                                          f"(0x{raw[exc.start]:02X}, line {line}, column {column}); "
-                                          "save it as UTF-8") from None

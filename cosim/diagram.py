@@ -20,12 +20,10 @@ from typing import Any
 
 from .config import (check_preset, check_scenario, controller_blocks, disturbance_duration,
                      noise_duration, plant_parameters, scenario_sources)
+from .signals import APPLIED, STATES
 
-__all__ = ["Diagram", "paper_diagram", "plant_block", "plant_ports", "STATES", "APPLIED"]
+__all__ = ["Diagram", "paper_diagram", "plant_block", "plant_ports"]
 
-STATES = ("x", "y", "z", "phi", "theta", "psi",
-          "vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot")
-APPLIED = ("U1", "U2", "U3", "U4")
 
 
 def _split(ref: str) -> tuple[str, str]:

@@ -42,12 +42,13 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi3 import FMU3Slave
 
+from .signals import APPLIED, STATES
+
 __all__ = ["FMUError", "FMULoadError", "FMUPlant", "PLANT_INPUTS", "PLANT_OUTPUTS",
            "PAYLOAD_INPUTS", "WIND_INPUTS", "OPTION_OUTPUTS", "FMI2Calls", "FMI3Calls", "unpacked"]
 
 PLANT_INPUTS = ("Omega1", "Omega2", "Omega3", "Omega4", "dU1", "dU2", "dU3", "dU4")
-PLANT_OUTPUTS = ("x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz",
-                 "phi_dot", "theta_dot", "psi_dot", "U1", "U2", "U3", "U4")
+PLANT_OUTPUTS = STATES + APPLIED
 #: the FMU's payload input (kg): a port of the plant in a diagram with a payload
 PAYLOAD_INPUTS = ("m_payload",)
 #: the FMU's wind inputs (m/s, world frame): ports of the plant in a diagram with wind

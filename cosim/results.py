@@ -41,7 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from .recorder import SimulationResult, unit_of
+from .recorder import SimulationResult
+from .signals import unit_of
 
 __all__ = ["OutputError", "OutputDir", "write_csv", "write_json", "read_csv", "default_out",
            "OUTPUT_MARKERS", "looks_like_output", "save_figure", "critical", "INCOMPLETE_MARKER",
@@ -330,12 +331,12 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     """Read a CSV written by :func:`write_csv`: column name (without unit) -> array.
 
     A file that cannot be one is a ``ValueError`` starting with its name and
-    naming the cause: the encoding (``cosim.config.read_text``), no header
+    naming the cause: the encoding (``cosim.checks.read_text``), no header
     or no rows, a row with another number of values than the header or a
     value that is not a number (its row), a last line without its line end
     (:func:`write_csv` ends every row with one: the file is truncated).
     """
-    from .config import ConfigError, read_text
+    from .checks import ConfigError, read_text
     path = Path(path)
     try:
         text = read_text(path, "csv", limit=None)

@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from .linear_plant import GENERALIZED, STATES, OperatingPoint, PlantLinearization
+from ..signals import STATES
+from .linear_plant import GENERALIZED, OperatingPoint, PlantLinearization
 
 IDX = {name: i for i, name in enumerate(STATES)}
 #: The lag states in generalized coordinates: U1..U4 as the actual rotor speeds give them.

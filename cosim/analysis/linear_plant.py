@@ -26,9 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-#: The twelve states of eq. (7), in the order of every matrix here.
-STATES = ("x", "y", "z", "phi", "theta", "psi",
-          "vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot")
+from ..signals import STATES
+
 #: The rotor-lag states (the actual rotor speeds), states after STATES with a lag.
 LAGS = ("Omega1_lag", "Omega2_lag", "Omega3_lag", "Omega4_lag")
 #: Rotor-speed inputs (rad/s).

@@ -38,8 +38,9 @@ from .linear_loops import (INNER_LOOPS, ControllerLinearization, LinearLoop,
                            describing_function_check, full_inner_loop, generalized_B,
                            generalized_plant, hover_references, inner_loop, linearize_controllers,
                            margins, position_loop, smc_sat_loop, thrust_limit_loop)
-from .linear_plant import (GENERALIZED, INPUTS, OUTPUTS, STATES, ModelExchangePlant,
-                           OperatingPoint, PlantLinearization, analytic_jacobian, hover_point,
+from ..signals import STATES
+from .linear_plant import (GENERALIZED, INPUTS, OUTPUTS, ModelExchangePlant, OperatingPoint,
+                           PlantLinearization, analytic_jacobian, hover_point,
                            lagged, reference_jacobian)
 
 __all__ = ["analyse", "controller_blocks_for", "operating_point_from_run", "trajectory_yaw",
@@ -92,7 +93,7 @@ def operating_point_from_run(path: str | Path, time: float, parameters: dict,
         # more than one communication step outside the run: an error, not the nearest end
         h = float(np.max(np.diff(t))) if len(t) > 1 else 0.0
         if time < t[0] - h * (1 + 1e-9) or time > t[-1] + h * (1 + 1e-9):
-            from ..config import ConfigError
+            from ..checks import ConfigError
             raise ConfigError("--time", time, f"outside the run {Path(path).name}, which covers "
                                               f"t = {t[0]:.6g} .. {t[-1]:.6g} s")
         k = int(np.argmin(np.abs(t - time)))

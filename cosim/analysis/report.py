@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from ..results import save_figure
-from .linear_plant import GENERALIZED, STATES
+from ..signals import STATES
+from .linear_plant import GENERALIZED
 from .linearize import ADAPTIVE_LOOP, KD_RANGE, KP_RANGE, LOOPS, SCHEMA, analyse
 
 __all__ = ["write_report", "linearization_report", "validate_report", "make_figures", "pole_str",

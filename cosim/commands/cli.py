@@ -103,7 +103,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _status_of(exc: Exception) -> int | None:
     """2 for bad input, 1 for an FMU that cannot be built, None for anything else."""
-    from ..config import ConfigError
+    from ..checks import ConfigError
     from ..results import OutputError
     from .inputs import FMUBuildFailed
     if isinstance(exc, (ConfigError, OutputError)):

@@ -39,7 +39,7 @@ def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:
 
 def check_cluster(args: argparse.Namespace) -> None:
     """``--workers`` within 1 .. MAX_WORKERS, and not with ``--scheduler``."""
-    from ..config import ConfigError
+    from ..checks import ConfigError
     from . import inputs
     if args.workers is not None:
         inputs.bounded("--workers", args.workers, 1, MAX_WORKERS, "one process each")

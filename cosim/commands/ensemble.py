@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..config import ConfigError
+from ..checks import ConfigError
 from ..results import default_out
 from . import inputs, interrupt
 from .common import add_cluster_arguments, add_engine_argument, check_cluster

@@ -29,7 +29,8 @@ import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
-from ..config import Config, ConfigError, load_config
+from ..config import Config, load_config
+from ..checks import ConfigError
 from ..results import OutputDir, default_out, read_csv
 from . import interrupt
 

@@ -15,7 +15,8 @@ import math
 
 from ..analysis.linearize import analyse, operating_point_from_run
 from ..analysis.report import pole_str, write_report
-from ..config import ConfigError, check_scenario
+from ..config import check_scenario
+from ..checks import ConfigError
 from . import inputs, interrupt
 
 __all__ = ["configure", "main"]

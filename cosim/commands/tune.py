@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..config import ConfigError
+from ..checks import ConfigError
 from . import inputs, interrupt
 from .common import add_cluster_arguments, add_engine_argument, check_cluster
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from ..config import ConfigError
+from ..checks import ConfigError
 from ..results import versions, write_json
 from .chunk import run_chunk
 from .spec import EnsembleSpec, key_type, load_spec, spec_from_dict

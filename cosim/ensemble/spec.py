@@ -58,8 +58,8 @@ from typing import Any
 
 import numpy as np
 
-from ..config import (FREE_TABLES, TYPES, Config, ConfigError, check_distinct, check_integer,
-                      check_preset, check_scenario, config_from_dict, read_text)
+from ..config import Config, FREE_TABLES, TYPES, check_preset, check_scenario, config_from_dict
+from ..checks import ConfigError, check_distinct, check_integer, read_text
 
 __all__ = ["EnsembleSpec", "load_spec", "spec_from_dict", "SAMPLINGS", "DISTRIBUTIONS",
            "MAX_RUNS"]

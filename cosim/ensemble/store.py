@@ -23,7 +23,7 @@ import shutil
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..config import ConfigError
+from ..checks import ConfigError
 from ..results import OutputError, check_replaceable, write_json
 from .statistics import METRICS
 

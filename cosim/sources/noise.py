@@ -16,11 +16,9 @@ import numpy as np
 
 from controllers.block import LawBlock
 
-__all__ = ["STATES", "MEASURED", "MeasurementNoise"]
+from ..signals import MEASURED, STATES
 
-STATES = ("x", "y", "z", "phi", "theta", "psi",
-          "vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot")
-MEASURED = tuple(f"{s}_meas" for s in STATES)
+__all__ = ["MeasurementNoise"]
 _GROUP = ("position",) * 3 + ("angle",) * 3 + ("velocity",) * 3 + ("rate",) * 3
 
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from ..config import ConfigError
+from ..checks import ConfigError
 from ..results import OutputError, versions, write_json
 from .spec import TuneSpec, load_tune_spec, tune_spec_from_dict
 from .structures import Structure

@@ -28,7 +28,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..config import ConfigError
+from ..checks import ConfigError
 from ..results import critical
 from .spec import TuneSpec
 from .structures import Structure

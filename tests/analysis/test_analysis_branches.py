@@ -122,7 +122,7 @@ def test_a_payload_on_an_fmu_without_the_payload_input_is_refused():
 
 def write_run(path, columns: dict) -> None:
     """A CSV as ``quadcosim run`` writes it (``name [unit]`` headers)."""
-    from cosim.recorder import unit_of
+    from cosim.signals import unit_of
     names = list(columns)
     rows = np.column_stack([columns[n] for n in names]) if names else np.zeros((0, 0))
     path.write_text(",".join(f"{n} [{unit_of(n)}]" for n in names) + "\n"

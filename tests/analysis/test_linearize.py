@@ -17,9 +17,8 @@ from cosim.config import config_from_dict, default_config
 from cosim.analysis.linear_loops import (INNER_LOOPS, SatLoop, block_jacobian, derivative_filter,
                                 describing_function_check, inner_loop, linearize_controllers,
                                 position_loop)
-from cosim.analysis.linear_plant import (GENERALIZED, INPUTS, OUTPUTS, STATES, ModelExchangePlant,
-                                OperatingPoint, analytic_jacobian, hover_point,
-                                hover_rotor_speed, mixer_jacobian)
+from cosim.analysis.linear_plant import GENERALIZED, INPUTS, ModelExchangePlant, OUTPUTS, OperatingPoint, analytic_jacobian, hover_point, hover_rotor_speed, mixer_jacobian
+from cosim.signals import STATES
 from cosim.analysis.linearize import (SCHEMA, analyse, controller_blocks_for,
                                       operating_point_from_run)
 from cosim.analysis.report import _public, validate_report
@@ -312,7 +311,7 @@ def test_operating_point_from_a_recorded_run(tmp_path, me_plant, default_blocks)
 
 
 def test_time_outside_the_recorded_run_is_refused(tmp_path, capsys):
-    from cosim.config import ConfigError
+    from cosim.checks import ConfigError
     from cosim.results import write_csv
     from cosim.simulation import simulate
     cfg = config_from_dict({"simulation": {"stop_time": 0.2, "step": 1e-3}})

@@ -11,7 +11,7 @@ import threading
 import pytest
 
 from cosim.commands import cli, inputs, interrupt
-from cosim.config import ConfigError
+from cosim.checks import ConfigError
 
 
 def _args(main, command="run"):

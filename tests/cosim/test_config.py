@@ -4,7 +4,8 @@ import re
 
 import pytest
 
-from cosim.config import ConfigError, config_from_dict, default_config, load_config
+from cosim.config import config_from_dict, default_config, load_config
+from cosim.checks import ConfigError
 
 
 def test_defaults_reproduce_the_paper():

@@ -13,7 +13,8 @@ import sys
 
 import pytest
 
-from cosim.config import Config, ConfigError, config_from_dict, controller_blocks, load_config
+from cosim.config import Config, config_from_dict, controller_blocks, load_config
+from cosim.checks import ConfigError
 
 BAD = [
     # the two holes: both used to crash later, in the source blocks

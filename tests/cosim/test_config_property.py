@@ -14,8 +14,9 @@ from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from cosim.config import (ATTITUDE_GAINS, DEFAULTS, FMU_PARAMETERS, MODEL_PARAMETERS,
-                          THRUST_GAINS, Config, ConfigError, config_from_dict, load_config)
+from cosim.config import (ATTITUDE_GAINS, Config, DEFAULTS, FMU_PARAMETERS, MODEL_PARAMETERS,
+                          THRUST_GAINS, config_from_dict, load_config)
+from cosim.checks import ConfigError
 
 PAPER_TOML = (Path(__file__).resolve().parents[2] / "configs" / "paper.toml").read_bytes()
 RULE_BASE_KEYS = ("error_range", "error_rate_range", "output_range", "error_mf", "error_rate_mf",

@@ -141,7 +141,7 @@ def test_a_worker_killed_mid_chunk_has_its_chunk_run_again_every_run_once(
         _wait_for(written)
         address = written()
         # a scheduler without workers: refused after the wait, naming it
-        from cosim.config import ConfigError
+        from cosim.checks import ConfigError
         with pytest.MonkeyPatch.context() as mp:
             mp.setattr(runner_module, "WORKER_TIMEOUT", 0.5)
             with pytest.raises(ConfigError, match="no worker joined the scheduler within 0.5 s"):

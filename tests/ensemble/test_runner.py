@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from cosim import simulate
-from cosim.config import ConfigError
+from cosim.checks import ConfigError
 from cosim.ensemble import chunk as chunk_module
 from cosim.ensemble import runner as runner_module
 from cosim.ensemble.chunk import run_chunk

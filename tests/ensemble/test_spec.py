@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from cosim.config import ConfigError
+from cosim.checks import ConfigError
 from cosim.ensemble.spec import load_spec, spec_from_dict
 
 

@@ -6,7 +6,8 @@ import pytest
 
 from cosim.sources.disturbances import Disturbance, NoDisturbance
 from cosim.master import tty_progress
-from cosim.sources.noise import MEASURED, STATES, MeasurementNoise
+from cosim.sources.noise import MeasurementNoise
+from cosim.signals import MEASURED, STATES
 
 S = tuple(float(i) / 7 for i in range(12))
 
@@ -63,7 +64,7 @@ def test_thrust_guard_is_recorded_as_column_guarded():
     (port name, unique in the diagram): 0 in the paper's runs, 1.0 in exactly
     the steps where |denominator| < denominator_min."""
     from cosim import default_config, simulate
-    from cosim.recorder import unit_of
+    from cosim.signals import unit_of
     from tests.fmu_helpers import fmu_path
 
     cfg = default_config().replace(simulation__stop_time=0.5)

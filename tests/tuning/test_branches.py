@@ -11,7 +11,7 @@ import optuna
 import pytest
 
 import cosim.tuning as tuning
-from cosim.config import ConfigError
+from cosim.checks import ConfigError
 from cosim.results import OutputError, toml_text, write_toml
 from cosim.tuning import runner
 from cosim.tuning.spec import tune_spec_from_dict

@@ -3,7 +3,7 @@ import copy
 
 import pytest
 
-from cosim.config import ConfigError
+from cosim.checks import ConfigError
 from cosim.tuning.spec import DEFAULT_TUNE, load_tune_spec, tune_spec_from_dict
 
 SMALL = {"tune": {"structures": ["pd"], "budget": 3,

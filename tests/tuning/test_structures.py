@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 from controllers.attitude_smc import AttitudeSMC
 from controllers.fuzzy import (TABLE_KD, TABLE_KP, default_rule_bases, evaluate_exact,
                                load_rule_bases)
-from cosim.config import ConfigError
+from cosim.checks import ConfigError
 from cosim.tuning.structures import (CENTRE_BOUNDS, GAIN_BOUNDS, STRUCTURES, ordered_centres,
                                      structure, triangles)
 

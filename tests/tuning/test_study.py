@@ -6,7 +6,7 @@ import numpy as np
 import optuna
 import pytest
 
-from cosim.config import ConfigError
+from cosim.checks import ConfigError
 from cosim.tuning.spec import tune_spec_from_dict
 from cosim.tuning.study import (finished_trials, objective, open_study, optimise,
                                 trial_changes)

@@ -16,7 +16,8 @@ import optuna
 import pytest
 
 from cosim import simulate
-from cosim.config import ConfigError, load_config
+from cosim.config import load_config
+from cosim.checks import ConfigError
 from cosim.ensemble.runner import columns_of
 from cosim.tuning import tune
 from cosim.tuning.spec import tune_spec_from_dict

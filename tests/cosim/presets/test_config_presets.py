@@ -15,8 +15,8 @@ import controllers.fuzzy as fuzzy
 from controllers.fuzzy import load_rule_bases
 from controllers.presets import PRESETS, build_controller_blocks
 from cosim import simulate
-from cosim.config import (Config, ConfigError, DEFAULTS, TYPES, config_from_dict,
-                          controller_blocks)
+from cosim.config import Config, DEFAULTS, TYPES, config_from_dict, controller_blocks
+from cosim.checks import ConfigError
 from cosim.diagram import paper_diagram
 from cosim.ensemble.spec import key_type, spec_from_dict
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from cosim import default_config, simulate
-from cosim.config import (SCENARIOS, ConfigError, config_from_dict, plant_parameters,
-                          scenario_sources)
+from cosim.config import SCENARIOS, config_from_dict, plant_parameters, scenario_sources
+from cosim.checks import ConfigError
 from cosim.diagram import paper_diagram
 from cosim.simulation import simulate_many
 from cosim.sources.wind import Wind

@@ -1,0 +1,99 @@
+"""What every reader of a user's input shares: the error that names the key, the
+checks of an integer and of a list, and the reading of a text file.
+
+The ground floor of ``cosim``: the configuration, the ensemble and tuning specs,
+the results and the benchmarks' arguments use it, and it imports nothing of the
+project. The CLI turns a :class:`ConfigError` into exit status 2.
+"""
+from __future__ import annotations
+
+import codecs
+from pathlib import Path
+from typing import Any
+
+__all__ = ["ConfigError", "MAX_FILE_BYTES", "check_distinct", "check_integer", "read_text"]
+
+#: Largest configuration file read (bytes).
+MAX_FILE_BYTES = 16 * 1024 * 1024
+
+
+class ConfigError(ValueError):
+    """A configuration value is invalid; the message names the key and value.
+
+    A ``key`` starting with ``-`` is a command-line argument (``--jobs``,
+    ``--config``): the message then says ``argument '--jobs': ...``.
+    """
+
+    def __init__(self, key: str, value: Any, problem: str):
+        self.key = key
+        self.value = value
+        self.problem = problem
+        what = "argument" if key.startswith("-") else "configuration key"
+        super().__init__(f"{what} '{key}': {problem} (got {value!r})")
+
+
+def check_integer(key: str, value: Any, low: int, high: int) -> int:
+    """An integer within ``low .. high`` (not a bool), or a ConfigError naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(key, value, "must be an integer")
+    if not low <= value <= high:
+        raise ConfigError(key, value, f"must be within {low} .. {high}")
+    return value
+
+
+def check_distinct(key: str, names: list) -> list:
+    """Refuse a list of presets, scenarios, peers, ... that names one twice.
+
+    The one rule for every such list (``[compare]``, ``bench --peers``, and
+    the lists of later commands): each entry runs once, so a duplicate is an
+    error naming it and both places, never silently merged.
+    """
+    first: dict[Any, int] = {}
+    for i, name in enumerate(names):
+        if name in first:
+            raise ConfigError(f"{key}[{i}]", name, f"listed twice (also {key}[{first[name]}]); "
+                                                   "each entry runs once: remove the duplicate")
+        first[name] = i
+    return names
+
+
+_BOMS = ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"),
+         (codecs.BOM_UTF16_LE, "UTF-16"), (codecs.BOM_UTF16_BE, "UTF-16"))
+
+
+def read_text(path: str | Path, key: str = "config", limit: int | None = MAX_FILE_BYTES) -> str:
+    """The text of a UTF-8 file, or a ConfigError naming what is wrong with it.
+
+    The causes a user can act on: not found, a folder, not readable, larger
+    than ``limit`` bytes, a byte-order mark (UTF-8, UTF-16 or UTF-32), or
+    not valid UTF-8 (the byte offset, line and column of the first bad byte).
+    ``limit=None``: no size limit.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read() if limit is None else fh.read(limit + 1)
+    except FileNotFoundError:
+        raise ConfigError(key, str(path), "file not found") from None
+    except IsADirectoryError:
+        raise ConfigError(key, str(path), "is a folder, not a file") from None
+    except OSError as exc:
+        raise ConfigError(key, str(path), f"cannot be read: {exc.strerror}") from None
+    if limit is not None and len(raw) > limit:
+        raise ConfigError(key, str(path), f"larger than {limit // 2**20} MiB: not a "
+                                          "configuration file")
+    for bom, encoding in _BOMS:
+        if raw.startswith(bom):
+            raise ConfigError(key, str(path), f"is {encoding} (it starts with the byte-order "
+                                              f"mark {bom.hex(' ').upper()}); save it as UTF-8")
+    if raw.startswith(codecs.BOM_UTF8):
+        raise ConfigError(key, str(path), "starts with a UTF-8 byte-order mark (EF BB BF), "
+                                          "which TOML does not allow; save it without one")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise ConfigError(key, str(path), f"not valid UTF-8 at byte {exc.start} "
+                                          f"(0x{raw[exc.start]:02X}, line {line}, column {column}); "
+                                          "save it as UTF-8") from None

@@ -34,7 +34,7 @@ from ..config import SCENARIO_PARTS, Config
 # the claim checked: fuzzy lowers x and y RMSE by at least 40 % against pd and
 # the z RMSE is not worse by more than 10 % (the ensembles' statistics check it too)
 from ..ensemble.statistics import CLAIM_XY, CLAIM_Z
-from ..results import csv_name, run_summary, versions, write_csv, write_json
+from ..results import run_file_name, run_summary, versions, write_csv, write_json
 
 __all__ = ["configure", "main", "PAPER", "run_comparison", "comparison_summary", "format_table",
            "claim", "claim_verdict"]
@@ -85,7 +85,7 @@ def _one(cfg: Config, preset: str, scenario: str, fmu_path: str, csv_dir: str | 
     from ..simulation import simulate
     r = simulate(cfg, preset, scenario, fmu_path=fmu_path, engine=engine)
     if csv_dir is not None:  # written by the worker: CSV formatting is the slow part
-        r.meta["csv"] = write_csv(Path(csv_dir) / csv_name(r, f"{preset}-{scenario}"), r).name
+        r.meta["csv"] = write_csv(Path(csv_dir) / run_file_name(r, f"{preset}-{scenario}", "csv"), r).name
     return preset, scenario, r
 
 
@@ -370,7 +370,7 @@ def _beyond_the_paper(summary: dict) -> list[str]:
 
 
 def write_report(path: Path, summary: dict) -> None:
-    from ..results import _atomic_write_text
+    from ..results import write_text
     figs = summary.get("figures", {})
     c = summary["claim"]
     cfg = summary["config"]
@@ -464,7 +464,7 @@ def write_report(path: Path, summary: dict) -> None:
                if e["status"] != "complete"]
         lines.insert(2, "**Not every run completed (stopped early or diverged; see summary.json): "
                      + "; ".join(bad) + ".**\n")
-    _atomic_write_text(path, "\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")
 
 
 # --------------------------------------------------------------------------

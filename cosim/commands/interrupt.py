@@ -59,7 +59,7 @@ def _handler(signum: int, frame) -> None:  # noqa: ANN001
     # its event loop log the callbacks it cut short (handled() re-enables)
     logging.disable(logging.CRITICAL)
     exc = Interrupted(signum)
-    results = sys.modules.get("cosim.results")  # not loaded: no commit under way
+    results = sys.modules.get("cosim.results.folders")  # not loaded: no commit under way
     if results is not None and results._Critical.depth:  # a commit's renames: raised at their end
         results._Critical.pending = exc
         return

@@ -13,7 +13,7 @@ import argparse
 from typing import Any
 
 from ..config import check_preset, check_scenario
-from ..results import csv_name, run_summary, versions, write_csv, write_json
+from ..results import run_file_name, run_summary, versions, write_csv, write_json
 from . import inputs, interrupt
 from .common import add_common_arguments, report_partial
 
@@ -46,7 +46,7 @@ def main(args: argparse.Namespace) -> int:
     interrupt.stage("writing the results")
     with out:
         stem = f"{args.preset}-{args.scenario}"
-        csv = write_csv(out.tmp / csv_name(result, stem), result)
+        csv = write_csv(out.tmp / run_file_name(result, stem, "csv"), result)
         summary: dict[str, Any] = {
             "command": "run",
             "status": result.status,

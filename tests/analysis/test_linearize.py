@@ -22,7 +22,7 @@ from cosim.signals import STATES
 from cosim.analysis.linearize import (SCHEMA, analyse, controller_blocks_for,
                                       operating_point_from_run)
 from cosim.analysis.report import _public, validate_report
-from cosim.results import _jsonable
+from cosim.results.files import _jsonable
 
 TOL = 1e-6
 

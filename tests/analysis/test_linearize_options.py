@@ -20,7 +20,7 @@ from cosim.analysis.linearize import analyse, controller_blocks_for, operating_p
 from cosim.analysis.report import _public, validate_report
 from cosim.commands import cli
 from cosim.config import default_config, plant_parameters
-from cosim.results import _jsonable
+from cosim.results.files import _jsonable
 from tests.fmu_helpers import fmu_path
 
 TAU = 0.02

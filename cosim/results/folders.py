@@ -1,0 +1,204 @@
+"""Output folders that are never half written and never replace a user's files.
+
+Data safety:
+
+* a run writes into ``DIR.tmp-<pid>`` next to the final folder and renames it
+  to ``DIR`` only when everything is written (a crash leaves the temporary
+  folder, never a half-written ``DIR``);
+* an existing non-empty ``DIR`` is never overwritten silently: it is refused
+  with a clear message (exit status 2) unless ``--force`` is given, in which
+  case the old folder is removed only after the new one is complete, and
+  only if it is a quadcosim output (a ``summary.json``, ``linearization.json``
+  or ``surfaces.json`` at its top); any other folder is refused even with
+  ``--force``;
+* ``--out .`` and ``--out ..`` name the folder they resolve to;
+* an interrupted or crashed command leaves ``DIR.tmp-<pid>`` marked: its
+  half-written ``*.tmp`` files removed, and ``incomplete.json`` listing the
+  files in it that are complete (:meth:`OutputDir.abandon`); an empty one is
+  removed. The renames of :meth:`OutputDir.commit` are not cut in half by a
+  signal (:func:`critical`).
+"""
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import os
+import shutil
+import sys
+from pathlib import Path
+
+from .files import write_json
+
+__all__ = ["OutputError", "OutputDir", "default_out", "OUTPUT_MARKERS", "looks_like_output",
+           "critical", "INCOMPLETE_MARKER", "swap_in", "check_replaceable"]
+
+
+class OutputError(ValueError):
+    """The output folder cannot be used (exists and is not empty, ...)."""
+
+
+def default_out(command: str, suffix: str = "") -> Path:
+    """``results/<command>-<YYYYmmdd-HHMMSS><suffix>``, with ``-2``, ``-3``, ...
+    before the suffix when that folder (or file, e.g. ``suffix=".json"``)
+    already exists (the default never collides)."""
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = f"{command}-{stamp}"
+    path, n = Path("results") / f"{base}{suffix}", 1
+    while path.exists() or list(path.parent.glob(f"{path.name}.tmp*")):
+        n += 1
+        path = path.with_name(f"{base}-{n}{suffix}")
+    return path
+
+
+#: A folder with one of these files at its top was written by quadcosim
+#: (run/compare, linearize, fuzzy-surfaces): only such a folder is replaced
+#: by ``--force``.
+OUTPUT_MARKERS = ("summary.json", "linearization.json", "surfaces.json")
+
+
+def looks_like_output(path: Path) -> bool:
+    """Does ``path`` have a quadcosim output's marker file at its top?"""
+    return any((path / name).is_file() for name in OUTPUT_MARKERS)
+
+
+#: Written into the temporary folder of an output that did not complete.
+INCOMPLETE_MARKER = "incomplete.json"
+
+
+class _Critical:
+    """State of :func:`critical`: its depth, and the exception a signal
+    handler deferred (``cosim.commands.interrupt`` sets ``pending`` instead
+    of raising while ``depth > 0``)."""
+
+    depth = 0
+    pending: BaseException | None = None
+
+
+@contextlib.contextmanager
+def critical():
+    """A section a signal must not cut in half (the renames of a commit):
+    the exception of a signal arriving inside is raised at its end."""
+    _Critical.depth += 1
+    try:
+        yield
+    finally:
+        _Critical.depth -= 1
+        if _Critical.depth == 0 and _Critical.pending is not None:
+            exc, _Critical.pending = _Critical.pending, None
+            raise exc
+
+
+class OutputDir:
+    """A folder written under a temporary name and renamed when complete.
+
+    ``with OutputDir(path, force) as out: write into out.tmp``; on a clean
+    exit (or an explicit ``commit()``) the folder becomes ``path``. On an
+    exception (a crash, Ctrl-C) nothing is renamed: what was written stays in
+    the temporary folder, whose name says it is incomplete, and ``path`` is
+    untouched. (A run stopped by an FMU error is not an exception: its rows
+    are written as ``*.partial.csv`` and the folder is committed.)
+    """
+
+    def __init__(self, path: str | Path, force: bool = False):
+        path = Path(path).expanduser()
+        if path.name in ("", ".", ".."):  # "." or "..": name the folder itself
+            path = path.resolve()
+        if not path.name:
+            raise OutputError(f"output folder {path} is a file system root; choose another --out")
+        self.path = path
+        self.force = force
+        check_replaceable(path, force)
+        self.tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
+        self.committed = False
+        #: after :meth:`abandon`: the marked temporary folder, or None (nothing kept)
+        self.left: Path | None = None
+
+    def __enter__(self) -> "OutputDir":
+        if self.tmp.exists():
+            shutil.rmtree(self.tmp)
+        self.tmp.mkdir(parents=True)
+        return self
+
+    def commit(self) -> Path:
+        with critical():
+            return self._commit()
+
+    def _commit(self) -> Path:
+        if self.committed:
+            return self.path
+        swap_in(self.tmp, self.path)
+        self.committed = True
+        return self.path
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self.committed or not self.tmp.exists():
+            return
+        if exc_type is None:
+            self.commit()
+            return
+        self.abandon(exc)
+        if self.left is not None and not isinstance(exc, KeyboardInterrupt):
+            # an interruption is reported in one line by the dispatcher
+            print(f"incomplete output left in {self.left}", file=sys.stderr)
+
+    def abandon(self, reason: BaseException | str) -> Path | None:
+        """Mark the temporary folder of an output that will not complete.
+
+        Half-written files (``*.tmp``, the names every writer here uses
+        before its rename) are removed; if nothing is left the folder goes
+        too, else ``incomplete.json`` lists the complete files in it and
+        the reason. Returns the folder kept, or None.
+        """
+        for partial in sorted(self.tmp.rglob("*.tmp"), reverse=True):
+            if partial.is_file():
+                partial.unlink(missing_ok=True)
+        complete = sorted(str(p.relative_to(self.tmp)) for p in self.tmp.rglob("*")
+                          if p.is_file() and p.name != INCOMPLETE_MARKER)
+        if not complete:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            self.left = None
+            return None
+        why = reason if isinstance(reason, str) else (str(reason) or type(reason).__name__)
+        write_json(self.tmp / INCOMPLETE_MARKER, {
+            "status": "incomplete", "reason": why, "final_path": str(self.path),
+            "complete_files": complete,
+            "note": "every file listed is complete; the others were never written"})
+        self.left = self.tmp
+        return self.tmp
+
+
+def check_replaceable(path: Path, force: bool) -> None:
+    """Refuse an output folder ``path`` that :func:`swap_in` must not replace:
+    a file, a non-empty folder without ``force``, or with it one that is not
+    a quadcosim output."""
+    if not path.exists():
+        return
+    if not path.is_dir():
+        raise OutputError(f"output path {path} exists and is not a folder")
+    if any(path.iterdir()):
+        if not force:
+            raise OutputError(f"output folder {path} already exists and is not empty; "
+                              "choose another --out or pass --force to replace it")
+        if not looks_like_output(path):
+            raise OutputError(f"output folder {path} is not empty and is not a quadcosim "
+                              f"output (no {', '.join(OUTPUT_MARKERS)} at its top); --force "
+                              "replaces only quadcosim outputs: choose another --out")
+
+
+def swap_in(new: Path, path: Path) -> None:
+    """Rename the folder ``new`` to ``path``; an existing ``path`` is renamed
+    aside first and removed after, so that ``path`` is at no moment half one
+    and half the other (call it inside :func:`critical`). An existing empty
+    ``path`` (``--out .``: maybe a shell's current folder) is kept and filled."""
+    if path.is_dir() and not any(path.iterdir()):
+        for entry in new.iterdir():
+            os.replace(entry, path / entry.name)
+        new.rmdir()
+        return
+    old = None
+    if path.exists():
+        old = path.with_name(f"{path.name}.old-{os.getpid()}")
+        os.replace(path, old)
+    os.replace(new, path)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

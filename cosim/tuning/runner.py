@@ -159,7 +159,6 @@ def tune(spec: TuneSpec | str | Path | dict | None = None, client: Any = None, *
         spec = tune_spec_from_dict(spec)
     out = Path(out)
     _check_out(out, spec)
-    out.mkdir(parents=True, exist_ok=True)
     storage = storage or default_storage(out)
     if fmu_path is None:
         from fmu import build_fmu
@@ -167,10 +166,7 @@ def tune(spec: TuneSpec | str | Path | dict | None = None, client: Any = None, *
     fmu_path = Path(fmu_path)
     t0 = time.perf_counter()
     stage = stage or (lambda text: None)
-    studies = {}
-    for s in spec.structures:  # every study is checked before any trial runs
-        studies[s.name] = open_study(spec, s, storage, f"{study}-{s.name}")
-    _write_state(out, spec, storage, study)
+    studies = _open_studies(spec, out, storage, study)
     context = contextlib.nullcontext(client) if client is not None else \
         _quiet_tables(dask_client, scheduler, workers)
     with context as c:
@@ -188,6 +184,22 @@ def tune(spec: TuneSpec | str | Path | dict | None = None, client: Any = None, *
     summary = write_outputs(out, spec, studies, best, ensembles, storage, study,
                             time.perf_counter() - t0, figures)
     return TuneResult(spec, best, summary, out)
+
+
+def _open_studies(spec: TuneSpec, out: Path, storage: str, study: str) -> dict[str, Any]:
+    """Every structure's study, each checked before any trial runs, and
+    ``tune.json``; a study refused leaves no output folder that this call made."""
+    made = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        studies = {s.name: open_study(spec, s, storage, f"{study}-{s.name}")
+                   for s in spec.structures}
+    except ConfigError:
+        if made:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+    _write_state(out, spec, storage, study)
+    return studies
 
 
 def _evaluate_sets(spec: TuneSpec, best: dict, client, out: Path, fmu_path: Path,

@@ -77,6 +77,24 @@ def public_url(storage: str) -> str:
         return storage
 
 
+def public_text(text: str, storage: str) -> str:
+    """``text`` (a driver's or SQLAlchemy's error) with ``storage``'s password
+    hidden, as given or URL-encoded, and without SQLAlchemy's "Background on
+    this error" lines: the first line only."""
+    from urllib.parse import quote
+
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError
+    first = (text.strip().splitlines() or [""])[0]
+    try:
+        password = make_url(storage).password
+    except ArgumentError:
+        return first
+    for secret in {str(password), quote(str(password), safe="")} if password else ():
+        first = first.replace(secret, "***")
+    return first
+
+
 def _sampler(spec: TuneSpec, s: Structure):
     import optuna
     if s.continuous:
@@ -94,8 +112,8 @@ def open_study(spec: TuneSpec, s: Structure, storage: str, name: str):
         study = optuna.create_study(study_name=name, storage=storage, direction="minimize",
                                     sampler=_sampler(spec, s), load_if_exists=True)
     except Exception as exc:  # noqa: BLE001 - optuna's and SQLAlchemy's (a bad URL, no server)
-        raise ConfigError("--storage", storage, f"cannot open the study there: "
-                                                f"{type(exc).__name__}: {exc}") from None
+        raise ConfigError("--storage", public_url(storage), "cannot open the study there: "
+                          f"{type(exc).__name__}: {public_text(str(exc), storage)}") from None
     fingerprint = spec.objective_fingerprint(s)
     stored = study.user_attrs.get("fingerprint")
     if stored is None:

@@ -16,7 +16,7 @@ from cosim.results import OutputError, toml_text, write_toml
 from cosim.tuning import runner
 from cosim.tuning.spec import tune_spec_from_dict
 from cosim.tuning.structures import structure
-from cosim.tuning.study import open_study, public_url
+from cosim.tuning.study import open_study, public_text, public_url
 
 from .test_spec import SMALL, _with
 
@@ -100,6 +100,11 @@ def test_rules_take_the_tpe_sampler_and_categorical_distributions(tmp_path):
 def test_storage_urls_keep_their_password_out_of_files_and_bad_ones_are_refused(tmp_path):
     assert public_url("postgresql://me:secret@db.example/q") == "postgresql://me:***@db.example/q"
     assert public_url("not a url") == "not a url"
+    url = "postgresql://me:s%40cret@db.example/q"  # the password "s@cret", URL-encoded
+    said = "FATAL: password s@cret refused for s%40cret\n\n(Background on this error at: ...)"
+    assert public_text(said, url) == "FATAL: password *** refused for ***"
+    assert public_text("no such host\nmore", "not a url") == "no such host"
+    assert public_text("", "sqlite:///x.db") == ""
     spec = tune_spec_from_dict(SMALL)
     with pytest.raises(ConfigError, match="'--storage'.*cannot open the study there"):
         open_study(spec, spec.structures[0], "postgresql+nosuchdriver://u@h/db", "t")

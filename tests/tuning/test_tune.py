@@ -191,6 +191,23 @@ def test_sigint_keeps_the_finished_trials_and_the_same_command_continues(tmp_pat
         optuna.load_study(study_name="quadcosim-pd", storage=storage).best_params["kp"]
 
 
+@pytest.mark.parametrize("url", [
+    "postgresql+psycopg2://user:PASS%2Fw0rd@127.0.0.1:1/db",  # no driver here, or no server
+    "mysql+pymysql://user:PASS%2Fw0rd@127.0.0.1:1/db",
+    "sqlite:////no/such/folder/study.db",
+])
+def test_a_storage_that_cannot_be_opened_shows_no_password_and_leaves_no_folder(url, tmp_path):
+    proc = _cli("--storage", url, "--budget", "1", "--workers", "1", "--out", str(tmp_path / "o"))
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "cannot open the study there" in lines[0], err
+    assert "PASS" not in err and "w0rd" not in err and "Traceback" not in err
+    if "user" in url:
+        assert "user:***@127.0.0.1" in err
+    assert not (tmp_path / "o").exists()
+
+
 def test_the_spec_s_structures_and_the_bad_storage_are_checked_before_any_trial(tmp_path,
                                                                                client, fmu_path):
     with pytest.raises(ConfigError, match="'--storage'"):

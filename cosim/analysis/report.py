@@ -364,7 +364,7 @@ def linearization_report(cfg=None, out_dir: str | Path = "linearization", *, for
     of ``linearization.md``: the hook for ``quadcosim compare`` to link to."""
     from ..results import OutputDir
     report = analyse(cfg, fmu_path=fmu_path, grid_n=grid_n, scenario=scenario)
-    out = OutputDir(out_dir, force=force)
+    out = OutputDir(out_dir, force=force, command="linearize")
     with out:
         write_report(report, out.tmp)
         out.commit()

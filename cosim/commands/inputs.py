@@ -187,7 +187,7 @@ def output_folder(command: str, out: str | Path | None, force: bool,
     if force and out is None:
         raise ConfigError("--force", True, f"has no effect without --out (the default "
                                            f"results/{command}-<timestamp> is always new)")
-    od = OutputDir(out if out is not None else default_out(command), force=force)
+    od = OutputDir(out if out is not None else default_out(command), force=force, command=command)
     creatable("--out", od.path if out is None else out, od.path)
     if force:
         inputs_outside(od.path, inputs)

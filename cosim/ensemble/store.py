@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ..checks import ConfigError
-from ..results import OutputError, check_replaceable, write_json
+from ..results import OutputError, check_replaceable, mark, write_json
 from .statistics import METRICS
 
 __all__ = ["Store", "table_of", "COLUMNS", "METRIC_COLUMNS", "chunk_plan", "PARTIAL"]
@@ -119,6 +119,7 @@ class Store:
         """Make the working folder: the state, the FMU, ``runs/``."""
         (self.work / "runs").mkdir(parents=True)
         self.left = self.work
+        mark(self.work, "ensemble")
         tmp = self.work / "Quadcopter.fmu.tmp"
         shutil.copyfile(fmu_path, tmp)
         os.replace(tmp, self.work / "Quadcopter.fmu")

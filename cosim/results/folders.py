@@ -29,7 +29,7 @@ from pathlib import Path
 
 from .files import write_json
 
-__all__ = ["OutputError", "OutputDir", "default_out", "OUTPUT_MARKERS", "looks_like_output",
+__all__ = ["OutputError", "OutputDir", "default_out", "MARKER", "mark", "looks_like_output",
            "critical", "INCOMPLETE_MARKER", "swap_in", "check_replaceable"]
 
 
@@ -50,15 +50,35 @@ def default_out(command: str, suffix: str = "") -> Path:
     return path
 
 
-#: A folder with one of these files at its top was written by quadcosim
-#: (run/compare, linearize, fuzzy-surfaces): only such a folder is replaced
-#: by ``--force``.
-OUTPUT_MARKERS = ("summary.json", "linearization.json", "surfaces.json")
+#: The file at the top of every folder quadcosim writes (run, compare,
+#: linearize, fuzzy-surfaces, ensemble): only a folder holding it is
+#: replaced by ``--force``, never one that merely holds a ``summary.json``.
+MARKER = ".quadcosim-output"
+
+
+def mark(folder: Path, command: str) -> None:
+    """Write :data:`MARKER` into ``folder``: quadcosim made it for ``command``."""
+    write_json(folder / MARKER, {"written_by": "quadcosim", "command": command,
+                                 "note": "--force may replace this folder"})
 
 
 def looks_like_output(path: Path) -> bool:
-    """Does ``path`` have a quadcosim output's marker file at its top?"""
-    return any((path / name).is_file() for name in OUTPUT_MARKERS)
+    """Was ``path`` written by quadcosim (:data:`MARKER` at its top)?"""
+    return (path / MARKER).is_file()
+
+
+def _protected(path: Path) -> str | None:
+    """Why ``path`` is never replaced, whatever it holds: the home folder,
+    the working folder or a folder above it; else None."""
+    real = path.resolve()
+    if real == Path.home().resolve():
+        return "is your home folder"
+    cwd = Path.cwd().resolve()
+    if real == cwd:
+        return "is the working folder"
+    if real in cwd.parents:
+        return "holds the working folder"
+    return None
 
 
 #: Written into the temporary folder of an output that did not complete.
@@ -99,7 +119,7 @@ class OutputDir:
     are written as ``*.partial.csv`` and the folder is committed.)
     """
 
-    def __init__(self, path: str | Path, force: bool = False):
+    def __init__(self, path: str | Path, force: bool = False, command: str = "output"):
         path = Path(path).expanduser()
         if path.name in ("", ".", ".."):  # "." or "..": name the folder itself
             path = path.resolve()
@@ -107,6 +127,7 @@ class OutputDir:
             raise OutputError(f"output folder {path} is a file system root; choose another --out")
         self.path = path
         self.force = force
+        self.command = command
         check_replaceable(path, force)
         self.tmp = self.path.with_name(f"{self.path.name}.tmp-{os.getpid()}")
         self.committed = False
@@ -117,6 +138,7 @@ class OutputDir:
         if self.tmp.exists():
             shutil.rmtree(self.tmp)
         self.tmp.mkdir(parents=True)
+        mark(self.tmp, self.command)
         return self
 
     def commit(self) -> Path:
@@ -153,7 +175,7 @@ class OutputDir:
             if partial.is_file():
                 partial.unlink(missing_ok=True)
         complete = sorted(str(p.relative_to(self.tmp)) for p in self.tmp.rglob("*")
-                          if p.is_file() and p.name != INCOMPLETE_MARKER)
+                          if p.is_file() and p.name not in (INCOMPLETE_MARKER, MARKER))
         if not complete:
             shutil.rmtree(self.tmp, ignore_errors=True)
             self.left = None
@@ -169,8 +191,9 @@ class OutputDir:
 
 def check_replaceable(path: Path, force: bool) -> None:
     """Refuse an output folder ``path`` that :func:`swap_in` must not replace:
-    a file, a non-empty folder without ``force``, or with it one that is not
-    a quadcosim output."""
+    a file, a non-empty folder without ``force``, or with it one that quadcosim
+    did not write (no :data:`MARKER`), the home folder, the working folder
+    or a folder above it."""
     if not path.exists():
         return
     if not path.is_dir():
@@ -179,10 +202,15 @@ def check_replaceable(path: Path, force: bool) -> None:
         if not force:
             raise OutputError(f"output folder {path} already exists and is not empty; "
                               "choose another --out or pass --force to replace it")
+        why = _protected(path)
+        if why is not None:
+            raise OutputError(f"output folder {path} {why}: --force never replaces it; "
+                              "choose another --out")
         if not looks_like_output(path):
-            raise OutputError(f"output folder {path} is not empty and is not a quadcosim "
-                              f"output (no {', '.join(OUTPUT_MARKERS)} at its top); --force "
-                              "replaces only quadcosim outputs: choose another --out")
+            raise OutputError(f"output folder {path} is not empty and is not a quadcosim output "
+                              f"(no {MARKER} at its top, the file quadcosim writes into "
+                              "each of its outputs); --force replaces only quadcosim outputs: "
+                              "choose another --out")
 
 
 def swap_in(new: Path, path: Path) -> None:

@@ -63,7 +63,7 @@ def test_existing_output_folder_is_not_overwritten(tmp_path, short_cfg, capsys):
     # --force replaces only a quadcosim output: this folder is not one
     status, _, err = run_cli(argv + ["--force"], capsys)
     assert status == 2
-    assert "is not a quadcosim output" in err and "summary.json" in err
+    assert "is not a quadcosim output" in err and ".quadcosim-output" in err
     assert (out / "precious.txt").read_text() == "keep me"
     assert not list(tmp_path.glob("out.tmp-*"))
     # a previous run's folder is replaced with --force
@@ -76,22 +76,23 @@ def test_existing_output_folder_is_not_overwritten(tmp_path, short_cfg, capsys):
     assert not (out / "old.txt").exists() and (out / "pd-ideal.csv").exists()
 
 
-@pytest.mark.parametrize("marker", ["summary.json", "linearization.json", "surfaces.json"])
-def test_force_replaces_a_folder_with_a_quadcosim_marker(tmp_path, marker):
-    from cosim.results import OutputDir, OutputError
+@pytest.mark.parametrize("lookalike", ["summary.json", "linearization.json", "surfaces.json"])
+def test_force_replaces_a_folder_with_a_quadcosim_marker(tmp_path, lookalike):
+    from cosim.results import MARKER, OutputDir, OutputError
     final = tmp_path / "r"
     final.mkdir()
     (final / "notes.txt").write_text("x")
+    (final / lookalike).write_text("{}")  # the name of an output's file is not a marker
     with pytest.raises(OutputError, match="not a quadcosim output"):
         OutputDir(final, force=True)
     (final / "sub").mkdir()
-    (final / "sub" / marker).write_text("{}")  # only at the top counts
+    (final / "sub" / MARKER).write_text("{}")  # only at the top counts
     with pytest.raises(OutputError, match="not a quadcosim output"):
         OutputDir(final, force=True)
-    (final / marker).write_text("{}")
+    (final / MARKER).write_text("{}")
     with OutputDir(final, force=True) as out:
         (out.tmp / "new.txt").write_text("1")
-    assert sorted(p.name for p in final.iterdir()) == ["new.txt"]
+    assert sorted(p.name for p in final.iterdir()) == [MARKER, "new.txt"]
 
 
 def test_force_never_replaces_the_home_folder(tmp_path, monkeypatch):
@@ -100,7 +101,8 @@ def test_force_never_replaces_the_home_folder(tmp_path, monkeypatch):
     home.mkdir()
     (home / ".bashrc").write_text("keep")
     monkeypatch.setenv("HOME", str(home))
-    with pytest.raises(OutputError, match="not a quadcosim output"):
+    (home / "summary.json").write_text("{}")  # as `quadcosim run --out ~` leaves it
+    with pytest.raises(OutputError, match="is your home folder: --force never replaces it"):
         OutputDir("~", force=True)
     assert (home / ".bashrc").exists()
 
@@ -115,7 +117,7 @@ def test_out_dot_and_dotdot_name_the_resolved_folder(tmp_path, short_cfg, capsys
     with pytest.raises(OutputError, match="already exists") as info:
         OutputDir("..")  # "a" holds "work"
     assert str(tmp_path / "a") in str(info.value)
-    with pytest.raises(OutputError, match="not a quadcosim output"):
+    with pytest.raises(OutputError, match="holds the working folder"):
         OutputDir("..", force=True)
     # the CLI: --out . into the (empty) current folder
     status, stdout, err = run_cli(["run", "--preset", "pd", "--scenario", "ideal", "--config",
@@ -266,7 +268,7 @@ def test_output_dir_commit_and_crash(tmp_path):
     assert (final / "a.txt").exists() and not out.tmp.exists()
     with pytest.raises(OutputError, match="already exists"):
         OutputDir(final)
-    (final / "summary.json").write_text("{}")  # a quadcosim output: --force may replace it
+    (final / ".quadcosim-output").write_text("{}")  # a quadcosim output: --force may replace it
     # a crash leaves the old folder alone and the new data in the temporary one
     with pytest.raises(KeyboardInterrupt):
         with OutputDir(final, force=True) as out2:

@@ -83,7 +83,7 @@ def test_output_folders_that_cannot_be_used(tmp_path):
     with out:
         (out.tmp / "summary.json").write_text("{}")
         assert out.commit() == out.path and out.commit() == out.path  # committing twice is fine
-    assert sorted(p.name for p in out.path.iterdir()) == ["summary.json"]
+    assert sorted(p.name for p in out.path.iterdir()) == [".quadcosim-output", "summary.json"]
     failed = OutputDir(tmp_path / "failed")
     with pytest.raises(RuntimeError):
         with failed:

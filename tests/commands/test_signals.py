@@ -155,12 +155,14 @@ def test_compare_sigterm_keeps_the_output_it_would_replace(tmp_path):
     old = tmp_path / "out"
     old.mkdir()
     (old / "summary.json").write_text('{"old": true}\n')
+    (old / ".quadcosim-output").write_text("{}")
     (old / "pd-ideal.csv").write_text("time [s]\n0\n")
     proc, tmp, stdout, stderr = _compare(tmp_path, signal.SIGTERM, group=False, force=True)
     assert proc.returncode == 143, stderr
     assert len(stderr.splitlines()) == 1 and "interrupted by SIGTERM" in stderr
     assert "Traceback" not in stderr
-    assert sorted(p.name for p in old.iterdir()) == ["pd-ideal.csv", "summary.json"]
+    assert sorted(p.name for p in old.iterdir()) == [".quadcosim-output", "pd-ideal.csv",
+                                                     "summary.json"]
     assert (old / "summary.json").read_text() == '{"old": true}\n'
     _check_marked(tmp)
     time.sleep(0.5)  # the workers got SIGTERM from the parent before it exited

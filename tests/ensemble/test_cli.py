@@ -230,7 +230,7 @@ def test_no_spec_and_a_missing_spec_are_refused(tmp_path, capsys, monkeypatch):
 def test_force_refuses_to_replace_the_folder_of_its_own_spec(slow_spec, tmp_path, capsys):
     out = tmp_path / "e"
     out.mkdir()
-    (out / "summary.json").write_text("{}")
+    (out / ".quadcosim-output").write_text("{}")  # a quadcosim output: --force may replace it
     spec = out / "spec.toml"
     spec.write_text(slow_spec.read_text())
     assert cli.main(["ensemble", "--config", str(spec), "--out", str(out), "--force"]) == 2

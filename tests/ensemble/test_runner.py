@@ -268,7 +268,7 @@ def test_force_replaces_an_old_output_only_at_the_end_and_fills_an_empty_folder(
         client, fmu_path, tmp_path, reference):
     old = tmp_path / "old"
     old.mkdir()
-    (old / "summary.json").write_text("{}")
+    (old / ".quadcosim-output").write_text("{}")
     (old / "report.md").write_text("the old one")
     r = run_ensemble(spec_from_dict(SPEC), client, out=old, force=True, fmu_path=fmu_path,
                      figures=False)

@@ -10,7 +10,8 @@ import pytest
 
 from cosim.commands import interrupt
 from cosim.recorder import SimulationResult
-from cosim.results import (INCOMPLETE_MARKER, OutputDir, critical, read_csv, save_figure,
+from cosim.results import (INCOMPLETE_MARKER, MARKER, OutputDir, OutputError, critical, read_csv,
+                           save_figure,
                            write_csv)
 
 
@@ -34,7 +35,7 @@ def test_an_abandoned_folder_keeps_and_lists_only_complete_files(tmp_path):
     assert marker["complete_files"] == ["a.csv", "sub/b.json"]
     assert marker["final_path"] == str(tmp_path / "r")
     assert sorted(str(p.relative_to(out.tmp)) for p in out.tmp.rglob("*") if p.is_file()) == [
-        "a.csv", INCOMPLETE_MARKER, "sub/b.json"]
+        MARKER, "a.csv", INCOMPLETE_MARKER, "sub/b.json"]
     assert len(read_csv(out.tmp / "a.csv")["time"]) == 5
 
 
@@ -74,6 +75,7 @@ def test_a_commit_interrupted_by_a_signal_still_completes(tmp_path, monkeypatch)
     final = tmp_path / "r"
     final.mkdir()
     (final / "summary.json").write_text('{"old": 1}')
+    (final / MARKER).write_text("{}")
     out = OutputDir(final, force=True)
     real_replace = os.replace
 
@@ -132,3 +134,37 @@ def test_read_csv_rows_of_another_width_and_what_only_numpy_refuses(tmp_path):
     odd.write_text("time [s],x [m]\n0,1_000\n")  # a float for Python, not for the reader
     with pytest.raises(ValueError, match="odd.csv: not a CSV of numbers under its header"):
         read_csv(odd)
+
+
+def test_force_replaces_only_what_quadcosim_wrote(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "summary.json").write_text("{}")  # looks like an output, but no marker
+    (mine / "thesis.tex").write_text("years of work")
+    with pytest.raises(OutputError, match=r"is not a quadcosim output \(no .quadcosim-output"):
+        OutputDir(mine, force=True)
+    with OutputDir(tmp_path / "ours", command="run") as out:
+        (out.tmp / "summary.json").write_text("{}")
+    assert json.loads((tmp_path / "ours" / MARKER).read_text())["command"] == "run"
+    with OutputDir(tmp_path / "ours", force=True) as again:  # replaced: its own marker
+        (again.tmp / "x.json").write_text("{}")
+    assert sorted(p.name for p in (tmp_path / "ours").iterdir()) == [MARKER, "x.json"]
+    assert (mine / "thesis.tex").read_text() == "years of work"
+
+
+@pytest.mark.parametrize("where, why", [("home", "is your home folder"),
+                                        ("cwd", "is the working folder"),
+                                        ("above", "holds the working folder")])
+def test_force_never_replaces_home_the_working_folder_or_above_it(where, why, tmp_path,
+                                                                   monkeypatch):
+    home, work = tmp_path / "home", tmp_path / "home" / "work"
+    work.mkdir(parents=True)
+    for folder in (home, work):
+        (folder / MARKER).write_text("{}")  # even with a marker
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.chdir(work)
+    target = {"home": "~", "cwd": ".", "above": str(tmp_path)}[where]
+    (tmp_path / MARKER).write_text("{}")
+    with pytest.raises(OutputError, match=why):
+        OutputDir(target, force=True)
+    assert (work / MARKER).is_file() and (home / MARKER).is_file()

@@ -36,8 +36,8 @@ def test_writes_plots_and_json(tmp_path):
         assert v[0][-1] == pytest.approx(RB[name].evaluate(1.0, -10.0), abs=1e-12)
     # no temporary files left behind, no temporary folder next to the output
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["membership_kd.png", "membership_kp.png", "surface_kd.png", "surface_kp.png",
-         "surfaces.json"])
+        [".quadcosim-output", "membership_kd.png", "membership_kp.png", "surface_kd.png",
+         "surface_kp.png", "surfaces.json"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["surf"]
 
 

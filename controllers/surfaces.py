@@ -58,7 +58,7 @@ def _plot_membership(rb: RuleBase, title: str, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .fuzzy import _as_trap, _mf_array
+    from .fuzzy.inference import _as_trap, _mf_array
 
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.4))
     for ax, (label, rng, mfs) in zip(axes, (

@@ -22,7 +22,7 @@ import pytest
 
 from benchmarks.peers import equations as peer
 from controllers.fuzzy import FuzzyGainScheduler, default_rule_bases
-from tests.controllers.test_fuzzy import skfuzzy_system
+from tests.controllers.fuzzy.test_inference import skfuzzy_system
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")  # scikit-fuzzy 0.5
 

@@ -14,8 +14,8 @@ import pytest
 from controllers.allocation import Allocation
 from controllers.attitude_smc import AttitudeSMC
 from controllers.fuzzy import (FastEvaluator, FixedGains, FuzzyGainScheduler, RuleBase,
-                               default_rule_base, default_rule_bases, evaluate_exact,
-                               even_triangles, load_rule_bases)
+                               default_rule_bases, evaluate_exact, load_rule_bases)
+from controllers.fuzzy.inference import default_rule_base, even_triangles
 from controllers.parameters import QuadcopterParameters
 from controllers.presets import Preset
 from controllers.reference_attitude import ReferenceAttitude

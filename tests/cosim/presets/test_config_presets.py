@@ -11,8 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import controllers.fuzzy as fuzzy
-from controllers.fuzzy import load_rule_bases
+from controllers.fuzzy import load_rule_bases, tables
 from controllers.presets import PRESETS, build_controller_blocks
 from cosim import simulate
 from cosim.config import Config, DEFAULTS, TYPES, config_from_dict, controller_blocks
@@ -161,15 +160,15 @@ def test_the_global_fuzzy_table_is_refused_by_the_same_rules():
 
 
 def test_loading_builds_no_fuzzy_lookup_table(monkeypatch):
-    monkeypatch.setattr(fuzzy, "_TABLE_CACHE", {})
-    monkeypatch.setattr(fuzzy, "_TABLE_FOLDER", None)
-    monkeypatch.setattr(fuzzy, "exact_grid", lambda *a: pytest.fail("a table was built"))
+    monkeypatch.setattr(tables, "_TABLE_CACHE", {})
+    monkeypatch.setattr(tables, "_TABLE_FOLDER", None)
+    monkeypatch.setattr(tables, "exact_grid", lambda *a: pytest.fail("a table was built"))
     same = {"error_range": [-2.0, 2.0]}
     cfg = config_from_dict({"fuzzy": {"kp": {"output_range": [0.5, 1.5]}},
                             "presets": {"fuzzy_velocity": {"fuzzy": {"kp": dict(same),
                                                                      "kd": dict(same)}}}})
     cfg.with_values({"presets.fuzzy.attitude.c_phi": 4.0, "fuzzy.kd.output_range": [0.2, 0.9]})
-    assert fuzzy._TABLE_CACHE == {}
+    assert tables._TABLE_CACHE == {}
 
 
 def test_with_values_sets_a_preset_gain_and_checks_the_blocks_again(monkeypatch):

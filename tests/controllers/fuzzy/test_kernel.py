@@ -1,6 +1,6 @@
-"""The compiled table build (numba, :func:`controllers.fuzzy.exact_grid`) against
-the NumPy exact evaluator (:func:`controllers.fuzzy.evaluate_exact`, itself
-checked against scikit-fuzzy in test_fuzzy.py): the default Tables 1 and 2 and
+"""The compiled table build (numba, :func:`controllers.fuzzy.kernel.exact_grid`)
+against the NumPy exact evaluator (:func:`controllers.fuzzy.evaluate_exact`, itself
+checked against scikit-fuzzy in test_inference.py): the default Tables 1 and 2 and
 hypothesis-drawn rule bases (trapezoids, triangles, shoulders, gaps where no
 rule fires, overlapping output MFs, random rule tables, asymmetric ranges),
 each tabulated both ways. The plain-Python kernel (what numba compiles) is run
@@ -16,9 +16,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from controllers import fuzzy
-from controllers.fuzzy import (RuleBase, build_table, default_rule_bases, evaluate_exact,
-                               exact_grid, load_rule_bases)
+from controllers.fuzzy import kernel
+from controllers.fuzzy import (FAST_GRID, RuleBase, build_table, default_rule_bases,
+                               evaluate_exact, exact_grid, load_rule_bases)
 
 #: agreement with the NumPy evaluator, a fraction of the output range
 TOLERANCE = 1e-12
@@ -29,8 +29,8 @@ pytestmark = pytest.mark.filterwarnings("ignore:fast fuzzy table")
 
 def python_kernel(rb, e, de):
     """The kernel run by CPython (not compiled)."""
-    return fuzzy._centroid_grid(*fuzzy._kernel_arguments(rb, np.asarray(e, float),
-                                                        np.asarray(de, float)))
+    return kernel._centroid_grid(*kernel._kernel_arguments(rb, np.asarray(e, float),
+                                                          np.asarray(de, float)))
 
 
 def numpy_grid(rb, e, de):
@@ -54,7 +54,7 @@ def assert_tables_agree(rb, n_e, n_de):
 
 @pytest.mark.parametrize("name", ["kp", "kd"])
 def test_default_tables_agree_with_numpy(name):
-    assert_tables_agree(default_rule_bases()[name], *fuzzy.FAST_GRID)
+    assert_tables_agree(default_rule_bases()[name], *FAST_GRID)
 
 
 @pytest.mark.parametrize("name", ["kp", "kd"])
@@ -195,12 +195,12 @@ def test_without_numba_the_tables_come_from_numpy(monkeypatch):
     import numba
 
     monkeypatch.setattr(numba.config, "DISABLE_JIT", True)
-    assert fuzzy._compiled_centroid_grid.__wrapped__() is None
+    assert kernel._compiled_centroid_grid.__wrapped__() is None
     monkeypatch.setattr(numba.config, "DISABLE_JIT", False)
-    assert fuzzy._compiled_centroid_grid.__wrapped__() is not None
+    assert kernel._compiled_centroid_grid.__wrapped__() is not None
     monkeypatch.setitem(sys.modules, "numba", None)  # import numba fails
-    assert fuzzy._compiled_centroid_grid.__wrapped__() is None
-    monkeypatch.setattr(fuzzy, "_compiled_centroid_grid", lambda: None)
+    assert kernel._compiled_centroid_grid.__wrapped__() is None
+    monkeypatch.setattr(kernel, "_compiled_centroid_grid", lambda: None)
     rb = default_rule_bases()["kd"]
     e, de = np.linspace(-1, 1, 9), np.linspace(-10, 10, 7)
     assert np.array_equal(exact_grid(rb, e, de), numpy_grid(rb, e, de))
@@ -209,9 +209,9 @@ def test_without_numba_the_tables_come_from_numpy(monkeypatch):
 def test_a_fresh_process_loads_the_compiled_kernel_from_the_cache():
     exact_grid(default_rule_bases()["kp"], [0.0], [0.0])  # compiled (or loaded) and cached
     code = textwrap.dedent("""
-        from controllers import fuzzy
-        fuzzy.exact_grid(fuzzy.default_rule_bases()["kp"], [0.1], [0.2])
-        stats = fuzzy._compiled_centroid_grid().stats
+        from controllers.fuzzy import default_rule_bases, kernel
+        kernel.exact_grid(default_rule_bases()["kp"], [0.1], [0.2])
+        stats = kernel._compiled_centroid_grid().stats
         print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -1,7 +1,9 @@
-"""``quadcosim bench``: the project against the peers a user would pick instead.
+"""The suite of ``quadcosim bench``: the project against the peers a user would pick instead.
 
-    quadcosim bench [--out FILE] [--force] [--repeat N] [--stop-time S] [--peers LIST]
-                    [--engine auto|python|compiled] [--ensemble-runs N] [--tune-trials N]
+:func:`measure` runs it and returns the report (structure in
+benchmarks/README.md), :func:`render` prints the report as a table; the
+command (arguments, the report file, exit statuses) is
+:mod:`cosim.commands.bench`.
 
 The work: the 30 s spiral, preset ``fuzzy``, ideal scenario, 1 ms steps
 (30 000 steps, four fuzzy evaluations a step). The contenders, each computing
@@ -26,34 +28,21 @@ runs of 30 s and 300 s), and the ensembles' figures (``benchmarks/ensemble.py``:
 ``--ensemble-runs`` runs end to end, the scaling from 1 to 2 workers, the
 workers' memory), and the tuning's (``benchmarks/tuning.py``: ``--tune-trials``
 trials of each of ``pd`` and ``fuzzy``).
-
-Writes the JSON report (structure in benchmarks/README.md) to FILE (default
-``results/bench-<timestamp>.json``, written to a temporary name and renamed;
-an existing file is refused unless ``--force``, which replaces only an
-earlier report of this command; every argument, the output path included,
-is checked before any work) and prints a table. Exit status: 0, 1 when a
-comparison is void, 2 for bad arguments, 130/143 when interrupted (nothing
-is written then: the report is written at the end).
 """
 from __future__ import annotations
 
-import argparse
 import datetime as _dt
-import json
 import math
 import os
 import platform
 import statistics
-import sys
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from benchmarks.contenders import ENGINES, PEERS, contender_module
 
-COMMAND = "bench"
 SCHEMA = "quadcosim-bench/1"
 STEP = 1e-3
 #: a peer's RMSE must be within this of the project's on each axis (m)
@@ -204,12 +193,46 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
     tune_trials : int
         Trials of each structure of the tuning's figures (``benchmarks/tuning.py``); 0: none.
     """
-    from benchmarks import compiled, fuzzy_costs, memory, project
+    from benchmarks import fuzzy_costs, project
 
     say = progress or (lambda line: None)
     mine = ENGINES[engine]
     names = mine + tuple(peers)
     n_steps = project.config(stop_time, STEP).n_steps
+    setup, first, walls = _rounds(names, stop_time, repeat, say)
+    report: dict[str, Any] = {
+        "schema": SCHEMA,
+        "created": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+        "machine": _machine(),
+        "work": {"trajectory": "spiral", "preset": project.PRESET, "scenario": project.SCENARIO,
+                 "stop_time": stop_time, "step": STEP, "n_steps": n_steps,
+                 "fuzzy_evaluations_per_step": fuzzy_costs.EVALUATIONS_PER_STEP},
+        "repeat": repeat,
+        "engine": engine,
+        "rmse_tolerance_m": RMSE_TOLERANCE,
+    }
+    reference = mine[0]  # the RMSE every other contender must reproduce
+    _entries(report, mine, peers, setup, first,
+             {name: _stats(w, n_steps) for name, w in walls.items()})
+    _ratios(report, mine, peers, walls)
+    _engine_figures(report, mine, stop_time, repeat, many_runs, say)
+    report["fuzzy"] = fuzzy_costs.measure(n_steps)
+    report["fuzzy"]["table_build"] = fuzzy_costs.table_build(repeat=min(repeat, 3))
+    say("fuzzy evaluators and table build measured")
+    _memory_figures(report, mine, names, stop_time, say)
+    _ensemble_and_tuning(report, ensemble_runs, tune_trials, stop_time, say)
+    report["targets"] = _targets(report)
+    checked = list(report["peers"].values()) + [report[n] for n in mine if n != reference]
+    report["complete"] = all(p["rmse_matches"] for p in checked)
+    return report
+
+
+def _rounds(names: tuple[str, ...], stop_time: float, repeat: int, say
+            ) -> tuple[dict[str, float], dict[str, Any], dict[str, list[float]]]:
+    """Set up and warm up every contender, then ``repeat`` rounds of each, the order rotated.
+
+    Returns the set-up times (s), the warm-up runs and every round's wall times (s).
+    """
     runs, setup, first = {}, {}, {}
     for name in names:
         t0 = time.perf_counter()
@@ -226,30 +249,30 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
             runs[name]()
             walls[name].append(time.perf_counter() - t0)
         say(f"round {k + 1}/{repeat}: " + ", ".join(f"{n} {walls[n][-1]:.3f} s" for n in names))
+    return setup, first, walls
 
-    report: dict[str, Any] = {
-        "schema": SCHEMA,
-        "created": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
-        "machine": _machine(),
-        "work": {"trajectory": "spiral", "preset": project.PRESET, "scenario": project.SCENARIO,
-                 "stop_time": stop_time, "step": STEP, "n_steps": n_steps,
-                 "fuzzy_evaluations_per_step": fuzzy_costs.EVALUATIONS_PER_STEP},
-        "repeat": repeat,
-        "engine": engine,
-        "rmse_tolerance_m": RMSE_TOLERANCE,
-    }
-    reference = mine[0]  # the RMSE every other contender must reproduce
+
+def _entries(report: dict[str, Any], mine: tuple[str, ...], peers: tuple[str, ...],
+             setup: dict[str, float], first: dict[str, Any], stats: dict[str, dict[str, Any]]
+             ) -> None:
+    """The report's entry of each contender: times, RMSE, the check against the reference."""
+    reference = mine[0]
     for name in mine:
         entry = {"description": contender_module(name).DESCRIPTION, "setup_s": setup[name],
-                 **_stats(walls[name], n_steps), "rmse": rmse(first[name])}
+                 **stats[name], "rmse": rmse(first[name])}
         if name != reference:
             entry.update(_check_rmse(first[name], first[reference]))
         report[name] = entry
     report["peers"] = {}
     for name in peers:
         report["peers"][name] = {"description": contender_module(name).DESCRIPTION,
-                                 "setup_s": setup[name], **_stats(walls[name], n_steps),
+                                 "setup_s": setup[name], **stats[name],
                                  **_check_rmse(first[name], first[reference])}
+
+
+def _ratios(report: dict[str, Any], mine: tuple[str, ...], peers: tuple[str, ...],
+            walls: dict[str, list[float]]) -> None:
+    """``ratios`` (against ``project``) and ``ratios_compiled``: medians of the rounds' pairs."""
     for own, key in (("project", "ratios"), ("compiled", "ratios_compiled")):
         if own not in mine:
             continue
@@ -257,6 +280,12 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
         pairs = {n: [p / q for p, q in zip(walls[n], walls[own])] for n in others}
         report[key] = {n: statistics.median(v) for n, v in pairs.items()}
         report[key + "_all"] = pairs
+
+
+def _engine_figures(report: dict[str, Any], mine: tuple[str, ...], stop_time: float,
+                    repeat: int, many_runs: int, say) -> None:
+    """The project's time split; the compiled engine's start-up and ``simulate_many``."""
+    from benchmarks import compiled, project
     if "project" in mine:
         report["project"]["split"] = project.split(stop_time, report["project"]["wall_s"],
                                                    repeat, STEP)
@@ -267,21 +296,29 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
         report["compiled"]["many"] = compiled.many(stop_time, many_runs, STEP)
         say(f"simulate_many: {many_runs} summary runs in "
             f"{report['compiled']['many']['wall_s']:.2f} s")
-    report["fuzzy"] = fuzzy_costs.measure(n_steps)
-    report["fuzzy"]["table_build"] = fuzzy_costs.table_build(repeat=min(repeat, 3))
-    say("fuzzy evaluators and table build measured")
+
+
+def _memory_figures(report: dict[str, Any], mine: tuple[str, ...], names: tuple[str, ...],
+                    stop_time: float, say) -> None:
+    """Peak memory, each in a fresh interpreter: every contender's, the compiled summary runs'."""
+    from benchmarks import memory
     for name in names:
         entry = report[name] if name in mine else report["peers"][name]
         entry.update(memory.measure(name, stop_time, STEP))
         say(f"{name}: peak memory {entry['peak_rss_mb']:.1f} MB")
     if "compiled" in mine:
+        long_stop = max(LONG_STOP_TIME, 10 * stop_time)
         report["compiled"]["summary_memory"] = {
             "short": {"stop_time": stop_time,
                       **memory.measure("compiled", stop_time, STEP, "summary")},
-            "long": {"stop_time": max(LONG_STOP_TIME, 10 * stop_time),
-                     **memory.measure("compiled", max(LONG_STOP_TIME, 10 * stop_time), STEP,
-                                      "summary")}}
+            "long": {"stop_time": long_stop,
+                     **memory.measure("compiled", long_stop, STEP, "summary")}}
         say("summary-run memory measured")
+
+
+def _ensemble_and_tuning(report: dict[str, Any], ensemble_runs: int, tune_trials: int,
+                         stop_time: float, say) -> None:
+    """The ensembles' and the tuning's figures, each unless its count is 0."""
     if ensemble_runs:
         from benchmarks import ensemble
         report["ensemble"] = ensemble.measure(ensemble_runs, stop_time)
@@ -291,10 +328,6 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
         from benchmarks import tuning
         report["tune"] = tuning.measure(tune_trials, stop_time)
         say(f"tune: {tune_trials} trials of each of {', '.join(tuning.STRUCTURES)}")
-    report["targets"] = _targets(report)
-    checked = list(report["peers"].values()) + [report[n] for n in mine if n != reference]
-    report["complete"] = all(p["rmse_matches"] for p in checked)
-    return report
 
 
 def _f(v: float, digits: int = 3) -> str:
@@ -417,119 +450,3 @@ def _tail_lines(report: dict[str, Any], w: dict[str, Any]) -> list[str]:
                          f"{max(e['rmse_diff'].values()):.3g} m (> {RMSE_TOLERANCE:g} m)"
                          + (f"; {e['problem']}" if "problem" in e else ""))
     return lines
-
-
-# ------------------------------------------------------------------ command line
-
-def configure(parser: argparse.ArgumentParser) -> None:
-    parser.description = ("Time the paper's 30 s run: the project against a plain NumPy "
-                          "loop and python-control, side by side (benchmarks/README.md).")
-    parser.add_argument("--out", type=Path, default=None, metavar="FILE",
-                        help=f"JSON report (default: results/{COMMAND}-<timestamp>.json); an "
-                             "existing file is refused unless --force")
-    parser.add_argument("--force", action="store_true",
-                        help="replace an existing report of this command")
-    parser.add_argument("--repeat", type=int, default=5, metavar="N",
-                        help="timed rounds after the warm-up (default 5)")
-    parser.add_argument("--stop-time", type=float, default=30.0, metavar="S",
-                        help="horizon of the work in s (default 30, the paper's run)")
-    parser.add_argument("--peers", default=",".join(PEERS), metavar="LIST",
-                        help=f"comma-separated peers to run (default {','.join(PEERS)})")
-    parser.add_argument("--engine", choices=tuple(ENGINES), default="auto",
-                        help="the project's engines to time: python, compiled, or auto (both)")
-    parser.add_argument("--ensemble-runs", type=int, default=ENSEMBLE_RUNS, metavar="N",
-                        help=f"runs of the ensembles' figures (default {ENSEMBLE_RUNS}; 0: none)")
-    parser.add_argument("--tune-trials", type=int, default=TUNE_TRIALS, metavar="N",
-                        help=f"trials of each structure of the tuning's figures (default "
-                             f"{TUNE_TRIALS}; 0: none)")
-
-
-def _check_out(path: Path, force: bool) -> None:
-    if path.is_dir():
-        raise ValueError(f"--out {path} is a folder; give a file name")
-    if not path.exists():
-        return
-    if not force:
-        raise ValueError(f"--out {path} exists; use --force to replace it")
-    try:
-        schema = json.loads(path.read_text(encoding="utf-8")).get("schema")
-    except (OSError, ValueError, AttributeError):
-        schema = None
-    if schema != SCHEMA:
-        raise ValueError(f"--out {path} exists and is not a report of quadcosim bench "
-                         f"(no \"schema\": \"{SCHEMA}\"); refusing to replace it even with --force")
-
-
-def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
-    from cosim.commands.inputs import creatable
-    from cosim.checks import ConfigError, check_distinct
-    from cosim.results import default_out
-
-    if args.repeat < 1:
-        raise ValueError(f"--repeat must be >= 1, got {args.repeat}")
-    if args.repeat > MAX_REPEAT:
-        raise ValueError(f"--repeat must be at most {MAX_REPEAT} (every round runs every "
-                         f"contender once), got {args.repeat}")
-    if not (math.isfinite(args.stop_time) and args.stop_time >= STEP):
-        raise ValueError(f"--stop-time must be a finite number >= {STEP:g} s, got {args.stop_time}")
-    if args.stop_time > MAX_STOP_TIME:
-        raise ValueError(f"--stop-time must be at most {MAX_STOP_TIME:g} s (python_control "
-                         f"takes about 1.3 s of wall time per simulated second), "
-                         f"got {args.stop_time}")
-    if abs(args.stop_time / STEP - round(args.stop_time / STEP)) > 1e-9 * args.stop_time / STEP:
-        raise ValueError(f"--stop-time must be a whole number of {STEP:g} s steps, "
-                         f"got {args.stop_time}")
-    if not 0 <= args.ensemble_runs <= MAX_ENSEMBLE_RUNS:
-        raise ValueError(f"--ensemble-runs must be within 0 .. {MAX_ENSEMBLE_RUNS}, "
-                         f"got {args.ensemble_runs}")
-    if not 0 <= args.tune_trials <= MAX_TUNE_TRIALS:
-        raise ValueError(f"--tune-trials must be within 0 .. {MAX_TUNE_TRIALS}, "
-                         f"got {args.tune_trials}")
-    peers = tuple(p.strip() for p in args.peers.split(",") if p.strip())
-    unknown = [p for p in peers if p not in PEERS]
-    if unknown:
-        raise ValueError(f"--peers must name peers among {', '.join(PEERS)}, "
-                         f"got {args.peers!r}")
-    try:
-        check_distinct("--peers", list(peers))
-        if args.force and args.out is None:
-            raise ConfigError("--force", True, f"has no effect without --out (the default "
-                                               f"results/{COMMAND}-<timestamp>.json is always new)")
-        out = args.out if args.out is not None else default_out(COMMAND, ".json")
-        creatable("--out", out, Path(out))
-    except ConfigError as exc:
-        raise ValueError(str(exc)) from None
-    _check_out(out, args.force)
-    return out, peers
-
-
-def main(args: argparse.Namespace) -> int:
-    from cosim.results import write_json
-    from fmu import BuildError, build_fmu
-    try:
-        out, peers = _parse(args)
-    except ValueError as exc:
-        print(f"quadcosim {COMMAND}: error: {exc}", file=sys.stderr)
-        return 2
-    try:
-        build_fmu()
-    except BuildError as exc:
-        print(f"quadcosim {COMMAND}: cannot build the FMU: {' '.join(str(exc).split())}",
-              file=sys.stderr)
-        return 1
-    from cosim.commands import interrupt
-    interrupt.stage("measuring (the report is written at the end)")
-    report = measure(args.stop_time, args.repeat, peers,
-                     progress=lambda line: print(line, file=sys.stderr, flush=True),
-                     engine=args.engine, ensemble_runs=args.ensemble_runs,
-                     tune_trials=args.tune_trials)
-    print(render(report))
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        write_json(out, report)
-    except OSError as exc:  # the path was checked first; the disk may still fill up
-        print(f"quadcosim {COMMAND}: error: cannot write the report {out}: {exc.strerror} "
-              "(the table above has its figures)", file=sys.stderr)
-        return 1
-    print(f"\nreport: {out}")
-    return 0 if report["complete"] else 1

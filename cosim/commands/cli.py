@@ -6,9 +6,9 @@ and returns the exit status). This file only dispatches, importing a module
 when its command is used so that ``quadcosim build-fmu`` does not pay for
 matplotlib.
 
-``bench`` runs the benchmark suite, which lives with the benchmarks in the
-source checkout (``benchmarks/``, beside this package), not in the installed
-packages.
+``bench`` (:mod:`cosim.commands.bench`) runs the benchmark suite, which
+lives with the benchmarks in the source checkout (``benchmarks/``, beside
+this package), not in the installed packages.
 
 The exit statuses are the same for every command: a bad input a command
 raises (``ConfigError``, ``OutputError``: one line naming the value) is 2,
@@ -22,7 +22,6 @@ import importlib
 import os
 import signal
 import sys
-from pathlib import Path
 
 # The project's linear algebra is on small matrices (4 x 4 to 28 x 28), where
 # OpenBLAS's threads cost far more than they give: a 4 x 4 matrix exponential
@@ -39,19 +38,8 @@ COMMANDS = {
     "linearize": ("cosim.commands.linearize", "linearisation and stability report"),
     "ensemble": ("cosim.commands.ensemble", "many runs over sampled configurations, on Dask"),
     "tune": ("cosim.commands.tune", "tune the structures on equal terms (optuna, Dask)"),
-    "bench": ("benchmarks.suite", "time the project against the peers (source checkout)"),
+    "bench": ("cosim.commands.bench", "time the project against the peers (source checkout)"),
 }
-
-
-def _import(module_name: str):
-    if module_name.startswith("benchmarks."):
-        root = Path(__file__).resolve().parents[2]
-        if not (root / "benchmarks" / "suite.py").is_file():
-            raise SystemExit(f"quadcosim: the benchmark suite is part of the source checkout "
-                             f"(benchmarks/suite.py beside cosim/); it is not under {root}")
-        if str(root) not in sys.path:
-            sys.path.insert(0, str(root))
-    return importlib.import_module(module_name)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -73,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     known = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
     if known and known[0] in modules:
         module_name, sub_parser = modules[known[0]]
-        module = _import(module_name)
+        module = importlib.import_module(module_name)
         module.configure(sub_parser)
         sub_parser.set_defaults(_main=module.main)
     args = parser.parse_args(argv)

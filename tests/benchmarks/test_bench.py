@@ -4,12 +4,14 @@ No timing is asserted: the figures are the benchmark's output, not a test.
 """
 import json
 import statistics
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from benchmarks import suite
-from cosim.commands import cli
+from cosim.commands import bench, cli
 
 STOP = 0.2  # s: 200 steps
 REPEAT = 2
@@ -146,6 +148,20 @@ def test_an_existing_file_is_kept(tmp_path, capsys):
     assert out.read_text() == '{"mine": 1}\n'
     assert cli.main(["bench", "--out", str(tmp_path)]) == 2
     assert "is a folder" in capsys.readouterr().err
+
+
+def test_bench_outside_a_source_checkout_is_one_line(monkeypatch):
+    monkeypatch.setattr(bench, "__file__", "/nowhere/cosim/commands/bench.py")
+    with pytest.raises(SystemExit, match="the benchmark suite is part of the source checkout"):
+        cli.main(["bench", "--help"])
+
+
+def test_bench_puts_the_checkout_on_the_path(monkeypatch):
+    root = str(Path(bench.__file__).resolve().parents[2])
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p != root])
+    bench._checkout()
+    assert sys.path[0] == root
+    assert str(Path(suite.__file__).resolve().parents[1]) == root  # the checkout's suite
 
 
 def test_without_scikit_fuzzy_its_figures_are_none(monkeypatch):

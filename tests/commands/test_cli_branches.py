@@ -4,8 +4,6 @@
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -101,15 +99,3 @@ def test_json_of_numpy_values_and_paths(tmp_path):
 def test_figures_of_a_scenario_without_runs(tmp_path):
     assert run_figures({"ideal": {}}, tmp_path) == {} and not any(tmp_path.iterdir())
 
-
-def test_bench_outside_a_source_checkout_is_one_line(monkeypatch):
-    monkeypatch.setattr(cli, "__file__", "/nowhere/cosim/commands/cli.py")
-    with pytest.raises(SystemExit, match="the benchmark suite is part of the source checkout"):
-        cli._import("benchmarks.suite")
-
-
-def test_bench_puts_the_checkout_on_the_path(monkeypatch):
-    root = str(Path(cli.__file__).resolve().parents[2])
-    monkeypatch.setattr(sys, "path", [p for p in sys.path if p != root])
-    assert cli._import("benchmarks.suite").__name__ == "benchmarks.suite"
-    assert sys.path[0] == root

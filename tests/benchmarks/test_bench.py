@@ -150,6 +150,47 @@ def test_an_existing_file_is_kept(tmp_path, capsys):
     assert "is a folder" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("text", ["not json\n", "[1, 2]\n"])
+def test_an_existing_file_that_is_not_a_json_object_is_kept(text, tmp_path, capsys):
+    out = tmp_path / "notes.json"
+    out.write_text(text)
+    assert cli.main(["bench", "--out", str(out), "--force"]) == 2
+    assert "not a report of quadcosim bench" in capsys.readouterr().err
+    assert out.read_text() == text
+
+
+def test_an_fmu_that_cannot_be_built_is_one_line_and_status_1(tmp_path, capsys, monkeypatch):
+    import fmu
+
+    def fail():
+        raise fmu.BuildError("cc: error:\n   no such file")
+
+    monkeypatch.setattr(fmu, "build_fmu", fail)
+    assert cli.main(["bench", "--out", str(tmp_path / "r.json")]) == 1
+    assert capsys.readouterr().err == ("quadcosim bench: cannot build the FMU: "
+                                       "cc: error: no such file\n")
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_a_report_that_cannot_be_written_keeps_the_table(tmp_path, capsys, monkeypatch):
+    import fmu
+    from cosim import results
+
+    def full(path, data):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(fmu, "build_fmu", lambda: None)
+    monkeypatch.setattr(suite, "measure", lambda *a, **k: {"complete": True})
+    monkeypatch.setattr(suite, "render", lambda report: "the table")
+    monkeypatch.setattr(results, "write_json", full)
+    assert cli.main(["bench", "--out", str(tmp_path / "r.json")]) == 1
+    captured = capsys.readouterr()
+    assert captured.out == "the table\n"
+    assert captured.err.endswith(f"quadcosim bench: error: cannot write the report "
+                                 f"{tmp_path / 'r.json'}: No space left on device "
+                                 f"(the table above has its figures)\n")
+
+
 def test_bench_outside_a_source_checkout_is_one_line(monkeypatch):
     monkeypatch.setattr(bench, "__file__", "/nowhere/cosim/commands/bench.py")
     with pytest.raises(SystemExit, match="the benchmark suite is part of the source checkout"):

@@ -33,8 +33,8 @@ _BEING_SPLIT = {
 }
 
 
-def _module_name(path: Path, root: Path = ROOT) -> str:
-    parts = list(path.relative_to(root).with_suffix("").parts)
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts.pop()
     return ".".join(parts)
@@ -250,8 +250,8 @@ def test_a_cycle_through_importlib_is_found(tmp_path):
     pkg = tmp_path / "pkg"
     pkg.mkdir()
     (pkg / "a.py").write_text("from pkg import b\n")
-    (pkg / "b.py").write_text('import importlib\n\n_WHERE = {"x": "a"}\n\n\n'
-                              'def load(n):\n    return importlib.import_module(f"pkg.{_WHERE[n]}")\n')
+    (pkg / "b.py").write_text('import importlib\n\n_WHERE = {"x": "a"}\n\n\ndef load(n):\n'
+                              '    return importlib.import_module(f"pkg.{_WHERE[n]}")\n')
     (pkg / "c.py").write_text('CODE = """\nfrom pkg.d import y\n"""\n')
     (pkg / "d.py").write_text('import importlib\n\nimportlib.import_module("pkg.c")\n')
     known = {"pkg.a", "pkg.b", "pkg.c", "pkg.d"}

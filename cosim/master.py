@@ -30,8 +30,8 @@ from typing import Any, Callable
 from .diagram import Diagram, _split
 from .recorder import Recorder, SimulationResult
 
-__all__ = ["DiagramError", "execution_order", "CompiledDiagram", "run_diagram", "error_record",
-           "tty_progress"]
+__all__ = ["DiagramError", "execution_order", "Schedule", "LoopGenerator", "run_diagram",
+           "error_record", "tty_progress"]
 
 
 class DiagramError(ValueError):
@@ -115,8 +115,8 @@ def _find_cycle(nodes: list[str], deps: dict[str, dict[str, list[str]]]) -> list
     return [deps[b][a][0] for a, b in zip(cyc, cyc[1:])]
 
 
-class CompiledDiagram:
-    """A diagram with its execution order, value slots and the slots of each block's inputs."""
+class Schedule:
+    """A diagram's schedule: its execution order, value slots and the slots of each block's inputs."""
 
     def __init__(self, d: Diagram):
         self.diagram = d
@@ -143,8 +143,114 @@ class CompiledDiagram:
         self.lead_columns = [slot[_split(ref)] for ref in sorted(d.lead)]
 
 
-def _generate_loop(cd: CompiledDiagram, order: list[str], plant: str | None,
-                   checked: bool = False):
+class LoopGenerator:
+    """What the generated loops of both engines share (after brian2's
+    ``codegen/generators/base.py``): the value slot ``j`` is the local
+    variable ``v{j}``, the steps ``k0 .. k1-1`` run in ``for k in range(k0,
+    k1)`` at the time ``t = t0 + k * h``, each block is one line in execution
+    order (under ``if k % rate == 0:`` if it runs every ``rate``-th step), then
+    the row, then the plant's step (``if k < last:``).
+
+    A target says only what differs: ``begin`` (the signature and the slots'
+    reading; returns the indentation depth of the step loop), ``begin_step``,
+    ``call`` (a block's line), ``record`` (the row), ``plant_step`` and
+    ``end`` (the slots' writing back). ``blocks`` maps the line number of a
+    block's call to the block's name.
+    """
+
+    def __init__(self, schedule: Schedule):
+        self.schedule = schedule
+        self.plant = schedule.diagram.plant
+        self.order = [b for b in schedule.order if b != self.plant]
+        self.slots = list(range(1, schedule.n_values))
+        self.lines: list[str] = []
+        self.blocks: dict[int, str] = {}
+
+    @staticmethod
+    def variables(slots) -> str:
+        """``v1, v4, v5``: the variables of ``slots``."""
+        return ", ".join(f"v{j}" for j in slots)
+
+    @staticmethod
+    def arguments(slots) -> str:
+        """``, v1, v4``: the variables of ``slots`` as arguments after the time."""
+        return "".join(f", v{j}" for j in slots)
+
+    def emit(self, depth: int, line: str) -> None:
+        self.lines.append("    " * depth + line)
+
+    def source(self) -> str:
+        """The loop's source."""
+        depth = self.begin()
+        self.emit(depth, "for k in range(k0, k1):")
+        self.begin_step(depth + 1)
+        self.emit(depth + 1, "t = t0 + k * h")
+        rates = self.schedule.diagram.rates
+        for i, name in enumerate(self.order):
+            rate = rates.get(name, 1)
+            self.block(depth + 1, i, name, None if rate == 1 else f"k % {rate} == 0")
+        self.record(depth + 1)
+        if self.plant is not None:
+            self.plant_step(depth + 1)
+        self.end()
+        return "\n".join(self.lines) + "\n"
+
+    def block(self, depth: int, i: int, name: str, condition: str | None) -> None:
+        """The line of the i-th block ``name`` (under ``if condition:``)."""
+        if condition is not None:
+            self.emit(depth, f"if {condition}:")
+            depth += 1
+        a, z = self.schedule.slices[name]
+        self.emit(depth, self.call(i, name, self.schedule.input_slots[name], range(a, z)))
+        self.blocks[len(self.lines)] = name
+
+    def begin_step(self, depth: int) -> None:
+        """What a step does first (nothing here)."""
+
+
+class PythonLoop(LoopGenerator):
+    """The Python master's loop: the blocks' ``step`` as globals ``f<i>``, the
+    row packed into the recorder's array, the step index and the rows written
+    attached to an exception; ``checked``: every block's number of outputs
+    verified."""
+
+    def __init__(self, schedule: Schedule, checked: bool = False):
+        super().__init__(schedule)
+        self.checked = checked
+        self.env: dict[str, Any] = {"_check": _check_outputs}
+
+    def begin(self) -> int:
+        self.emit(0, "def loop(values, k0, k1, t0, h, last, pack, mem, row_bytes):")
+        self.emit(1, f"[_{self.arguments(self.slots)}] = values")
+        self.emit(1, "done = k0")
+        self.emit(1, "k = k0")
+        self.emit(1, "try:")
+        return 2
+
+    def call(self, i: int, name: str, inputs: list[int], outputs: range) -> str:
+        self.env[f"f{i}"] = self.schedule.diagram.blocks[name].step
+        args, outs = self.arguments(inputs), self.variables(outputs)
+        if self.checked:
+            self.env[f"n{i}"] = name
+            return f"o = f{i}(t{args}); _check(n{i}, o, {len(outputs)}); [{outs}] = o"
+        return f"[{outs}] = f{i}(t{args})"
+
+    def record(self, depth: int) -> None:
+        self.emit(depth, f"pack(mem, k * row_bytes, t{self.arguments(self.slots)})")
+        self.emit(depth, "done = k + 1")
+
+    def plant_step(self, depth: int) -> None:
+        self.block(depth, len(self.order), self.plant, "k < last")
+
+    def end(self) -> None:
+        self.emit(1, "except Exception as exc:")
+        self.emit(2, "exc._cosim_k = k")
+        self.emit(2, "exc._cosim_rows = done")
+        self.emit(2, "raise")
+        self.emit(1, f"values[1:] = [{self.variables(self.slots)}]")
+
+
+def _generate_loop(schedule: Schedule, checked: bool = False):
     """Compile the schedule into one Python function (no per-step dispatch).
 
     The generated function runs steps ``k0 .. k1-1``. In it every value slot
@@ -158,48 +264,12 @@ def _generate_loop(cd: CompiledDiagram, order: list[str], plant: str | None,
     runs); later, a wrong number fails the unpacking, and ``loop.blocks``
     (line number -> block name) lets :func:`_unpack_error` name the block.
     """
-    d = cd.diagram
-    env: dict[str, Any] = {"_check": _check_outputs}
-    slots = "".join(f", v{i}" for i in range(1, cd.n_values))
-    src = ["def loop(values, k0, k1, t0, h, last, pack, mem, row_bytes):",
-           f"    [_{slots}] = values",
-           "    done = k0",
-           "    k = k0",
-           "    try:",
-           "        for k in range(k0, k1):",
-           "            t = t0 + k * h"]
-    blocks: dict[int, str] = {}
-
-    def add(name: str, i: int, prefix: str = "") -> None:
-        env[f"f{i}"] = d.blocks[name].step
-        a, z = cd.slices[name]
-        args = "".join(f", v{j}" for j in cd.input_slots[name])
-        outs = ", ".join(f"v{j}" for j in range(a, z))
-        if checked:
-            env[f"n{i}"] = name
-            line = f"o = f{i}(t{args}); _check(n{i}, o, {z - a}); [{outs}] = o"
-        else:
-            line = f"[{outs}] = f{i}(t{args})"
-        src.append(f"            {prefix}{line}")
-        blocks[len(src)] = name
-
-    for i, name in enumerate(order):
-        rate = d.rates.get(name, 1)
-        add(name, i, "" if rate == 1 else f"if k % {rate} == 0: ")
-    src.append(f"            pack(mem, k * row_bytes, t{slots})")
-    src.append("            done = k + 1")
-    if plant is not None:
-        add(plant, len(order), "if k < last: ")
-    src += ["    except Exception as exc:",
-            "        exc._cosim_k = k",
-            "        exc._cosim_rows = done",
-            "        raise",
-            f"    values[1:] = [{slots[2:]}]"]
-    code = "\n".join(src)
-    exec(compile(code, "<cosim master loop>", "exec"), env)
-    loop = env["loop"]
+    gen = PythonLoop(schedule, checked)
+    code = gen.source()
+    exec(compile(code, "<cosim master loop>", "exec"), gen.env)
+    loop = gen.env["loop"]
     loop.source = code
-    loop.blocks = blocks
+    loop.blocks = gen.blocks
     return loop
 
 
@@ -245,26 +315,16 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
     if not (stop_time > start_time):
         raise ValueError(f"stop_time {stop_time!r} must be after start_time {start_time!r}")
     n_steps = int(round((stop_time - start_time) / step))
-    cd = CompiledDiagram(d)
-    rec = Recorder(cd.names[1:], n_steps + 1)
-    # Rows are written with struct.pack_into on a byte view of the
-    # preallocated array: no array or list is created per step.
-    pack = struct.Struct(f"{cd.n_values}d").pack_into
-    mem = memoryview(rec.buf).cast("B")
-    row_bytes = 8 * cd.n_values
-    values = [0.0] * cd.n_values
-
-    plant_name = d.plant
+    schedule = Schedule(d)
+    rec = Recorder(schedule.names[1:], n_steps + 1)
+    values = [0.0] * schedule.n_values
     for b in d.blocks.values():
         b.reset()
-    plant = d.blocks[plant_name] if plant_name is not None else None
-    order = [b for b in cd.order if b != plant_name]
-    loop = _generate_loop(cd, order, plant_name)
-    first = _generate_loop(cd, order, plant_name, checked=True)
+    plant = d.blocks[d.plant] if d.plant is not None else None
+    loop = _generate_loop(schedule)
+    first = _generate_loop(schedule, checked=True)
+    at = _Position(start_time)
     started = False
-    rows = 0
-    k = 0
-    t = start_time
     error = None
     wall0 = _time.perf_counter()
     try:
@@ -273,47 +333,79 @@ def run_diagram(d: Diagram, start_time: float, stop_time: float, step: float,
             if start is not None:
                 start(start_time, stop_time, step)
                 started = True
-            pa, pz = cd.slices[plant_name]
             init = getattr(plant, "initial_outputs", None)
             if init is not None:
+                pa, pz = schedule.slices[d.plant]
                 values[pa:pz] = init()
-        bounds = [(0, 1)] + [(k0, min(k0 + chunk, n_steps + 1))
-                             for k0 in range(1, n_steps + 1, chunk)]
-        for k0, k1 in bounds:
-            run = first if k0 == 0 else loop
-            try:
-                run(values, k0, k1, start_time, step, n_steps, pack, mem, row_bytes)
-            except Exception as exc:
-                k = getattr(exc, "_cosim_k", k0)
-                rows = getattr(exc, "_cosim_rows", k0)
-                t = start_time + k * step
-                wrong = _unpack_error(exc, run)
-                if wrong is not None:
-                    raise wrong from exc
-                raise
-            rows = k1
-            k = k1 - 1
-            if progress is not None and (k1 % chunk == 1 or k1 == n_steps + 1):
-                progress(k, n_steps)
+        _run_steps((first, loop), values, rec, start_time, step, n_steps, chunk, progress, at)
     except Exception as exc:  # noqa: BLE001 - any block failure ends the run as partial
-        error = error_record(exc, t, k)
+        error = error_record(exc, at.t, at.k)
     finally:
         if started:
-            finish = getattr(plant, "finish", None)
-            if finish is not None:
-                try:
-                    finish()
-                except Exception as exc:  # noqa: BLE001
-                    if error is None:
-                        error = {"time": float(t), "step": int(k), "type": type(exc).__name__,
-                                 "message": f"while terminating the plant: {exc}"}
+            error = _finish_plant(plant, error, at.t, at.k)
     wall = _time.perf_counter() - wall0
     info = dict(meta or {})
     info.update({"start_time": start_time, "stop_time": stop_time, "step": step,
-                 "n_steps": n_steps, "rows": rows, "wall_time": wall,
-                 "order": list(cd.order)})
-    return rec.result(rows, cd.lead_columns, status="complete" if error is None else "partial",
-                      error=error, meta=info)
+                 "n_steps": n_steps, "rows": at.rows, "wall_time": wall,
+                 "order": list(schedule.order)})
+    return rec.result(at.rows, schedule.lead_columns,
+                      status="complete" if error is None else "partial", error=error, meta=info)
+
+
+class _Position:
+    """Where a run is: the last step ``k`` run, the rows recorded, and the
+    time ``t`` (s) of the step that failed (the start until one does)."""
+
+    def __init__(self, t: float):
+        self.k = 0
+        self.rows = 0
+        self.t = t
+
+
+def _run_steps(loops, values: list[float], rec: Recorder, start_time: float, step: float,
+               n_steps: int, chunk: int, progress: Callable[[int, int], None] | None,
+               at: _Position) -> None:
+    """Run the steps 0 .. n_steps: step 0 alone with the first of ``loops``
+    (checked), the others in chunks of ``chunk`` with the second, recording
+    every row; ``at`` follows the run (a failure raises)."""
+    first, loop = loops
+    # Rows are written with struct.pack_into on a byte view of the
+    # preallocated array: no array or list is created per step.
+    n_values = len(values)
+    pack = struct.Struct(f"{n_values}d").pack_into
+    mem = memoryview(rec.buf).cast("B")
+    row_bytes = 8 * n_values
+    bounds = [(0, 1)] + [(k0, min(k0 + chunk, n_steps + 1))
+                         for k0 in range(1, n_steps + 1, chunk)]
+    for k0, k1 in bounds:
+        run = first if k0 == 0 else loop
+        try:
+            run(values, k0, k1, start_time, step, n_steps, pack, mem, row_bytes)
+        except Exception as exc:
+            at.k = getattr(exc, "_cosim_k", k0)
+            at.rows = getattr(exc, "_cosim_rows", k0)
+            at.t = start_time + at.k * step
+            wrong = _unpack_error(exc, run)
+            if wrong is not None:
+                raise wrong from exc
+            raise
+        at.rows = k1
+        at.k = k1 - 1
+        if progress is not None and (k1 % chunk == 1 or k1 == n_steps + 1):
+            progress(at.k, n_steps)
+
+
+def _finish_plant(plant, error: dict[str, Any] | None, t: float, k: int) -> dict[str, Any] | None:
+    """Terminate a started plant; the run's error, or the termination's if it had none."""
+    finish = getattr(plant, "finish", None)
+    if finish is not None:
+        try:
+            finish()
+        except Exception as exc:  # noqa: BLE001
+            if error is None:
+                error = {"time": float(t), "step": int(k), "type": type(exc).__name__,
+                         "message": f"while terminating the plant: {exc}"}
+    return error
 
 
 def error_record(exc: BaseException, t: float, k: int) -> dict[str, Any]:

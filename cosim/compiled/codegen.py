@@ -1,7 +1,9 @@
 """The compiled loop of a block diagram, generated as Python source for numba.
 
 :func:`loop_source` writes one function from the schedule that
-:class:`cosim.master.CompiledDiagram` derives: the same execution order and
+:class:`cosim.master.Schedule` derives (with :class:`NumbaLoop`, the
+compiled target of :class:`cosim.master.LoopGenerator`, which the Python
+master's loop shares): the same execution order and
 the same value slots as the Python master, every slot a local variable, one
 line per block (its law, compiled by numba, on its constants and state), the
 recorded row, the per-run accumulators of ``cosim.metrics``, and the plant's
@@ -17,7 +19,7 @@ buf, acc, info, plant, c0, s0, c1, s1, ...)`` runs the steps ``k0 .. k1-1``:
 * ``values``: the slots (read on entry, written back on exit, so that held
   outputs of multirate blocks carry over between calls); ``buf``: the rows
   (row ``k // every`` at every ``every``-th step; ``every = 0``: none);
-  ``acc``: the accumulators (:data:`ACC`); ``info``: ``[step, failed FMI
+  ``acc``: the accumulators (:data:`cosim.metrics.ACCUMULATORS`); ``info``: ``[step, failed FMI
   call (0: none, 1 SetReal, 2 DoStep, 3 GetReal), its status, rows written]``;
 * ``plant``: ``(set, doStep, get, instance, value references in, inputs
   buffer, value references out, outputs buffer, doStep's outputs buffer)``
@@ -40,20 +42,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..metrics import DIVERGENCE_SIGNALS
+from ..master import LoopGenerator, Schedule
+from ..metrics import accumulator_statements
 from .laws import law_digest
 
-__all__ = ["ACC", "loop_source", "load_loop", "cache_dir"]
-
-#: Layout of the accumulator array (cosim.metrics' figures, summed step by step).
-ACC = {name: i for i, name in enumerate(
-    ["rows"]
-    + [f"sum_e2_{a}" for a in "xyz"] + [f"max_e_{a}" for a in "xyz"]
-    + [f"sum_applied2_U{i}" for i in range(1, 5)] + ["intervals"]
-    + [f"sum_dcmd_U{i}" for i in range(1, 5)] + [f"last_cmd_U{i}" for i in range(1, 5)]
-    + ["saturated", "guarded", "div_step", "div_signal", "div_value", "max_position_error"]
-    + [f"last_applied_U{i}" for i in range(1, 5)])}
-
+__all__ = ["NumbaLoop", "loop_source", "load_loop", "cache_dir"]
 
 def cache_dir() -> Path:
     """Folder of the generated loops and numba's cache of them:
@@ -68,158 +61,105 @@ def cache_dir() -> Path:
     return Path.home() / ".cache" / "quadcosim" / "compiled"
 
 
-def _row(slots: list[int]) -> str:
-    return ", ".join(f"v{j}" for j in slots)
+class NumbaLoop(LoopGenerator):
+    """The compiled loop (the module docstring's signature): block ``i``'s
+    law ``law<i>`` on its constants ``c<i>`` and state ``s<i>``, the row into
+    ``buf``, the accumulators of :mod:`cosim.metrics`, the plant's three FMI
+    calls with their statuses checked."""
 
+    def __init__(self, schedule: Schedule, fmi_version: int = 2):
+        super().__init__(schedule)
+        self.fmi_version = fmi_version
+        self.lead = set(schedule.lead_columns)
+        self.variable = {name: f"v{j}" for j, name in enumerate(schedule.names) if j > 0}
 
-def loop_source(cd, laws: list[tuple[str, Any]], plant_slots: tuple[list[int], list[int]] | None,
-                rates: dict[str, int], columns: dict[str, int], fmi_version: int = 2) -> str:
-    """The loop's source.
+    def begin(self) -> int:
+        args = "".join(f", c{i}, s{i}" for i in range(len(self.order)))
+        self.emit(0, "def loop(k0, k1, t0, h, last, every, do_acc, values, buf, acc, info, "
+                     f"plant{args}):")
+        self._copy(1, "values[{}]", "v{}", reverse=True)
+        if self.plant is not None:
+            self.emit(1, "set_real, do_step, get_real, comp, vr_in, u, vr_out, y, step_out = plant")
+            for name in ("step_out", "vr_in", "u", "vr_out", "y"):
+                self.emit(1, f"{name}_p = {name}.ctypes.data")
+        self.emit(1, "nrow = info[3]")  # rows written so far; the next at step nrow * every
+        self.emit(1, "next_k = nrow * every if every > 0 else -1")
+        return 1
 
-    Parameters
-    ----------
-    cd : cosim.master.CompiledDiagram
-        Order, slots, inputs of every block.
-    laws : (block name, law function) in execution order, the plant excluded.
-    plant_slots : (input slots, output slots) of the plant, or None.
-    rates : block name -> period in communication steps.
-    columns : recorded column name -> slot (for the accumulators).
-    fmi_version : the plant's FMI version, 2 or 3 (its calls).
-    """
-    lead = set(cd.lead_columns)
-    body: list[str] = []
-    emit = body.append
-    args = "".join(f", c{i}, s{i}" for i in range(len(laws)))
-    n = cd.n_values
-    emit(f"def loop(k0, k1, t0, h, last, every, do_acc, values, buf, acc, info, plant{args}):")
-    slots = list(range(1, n))
-    if slots:
-        emit(f"    {_row(slots)}{',' if len(slots) == 1 else ''} = "
-             + ", ".join(f"values[{j}]" for j in slots))
-    if plant_slots is not None:
-        emit("    set_real, do_step, get_real, comp, vr_in, u, vr_out, y, step_out = plant")
-        emit("    step_out_p = step_out.ctypes.data")
-        emit("    vr_in_p = vr_in.ctypes.data")
-        emit("    u_p = u.ctypes.data")
-        emit("    vr_out_p = vr_out.ctypes.data")
-        emit("    y_p = y.ctypes.data")
-    emit("    nrow = info[3]")  # rows written so far; the next at step nrow * every
-    emit("    next_k = nrow * every if every > 0 else -1")
-    emit("    for k in range(k0, k1):")
-    emit("        info[0] = k")
-    emit("        t = t0 + k * h")
-    for i, (name, _) in enumerate(laws):
-        a, z = cd.slices[name]
-        outs = _row(list(range(a, z)))
-        outs = f"({outs},)" if z - a == 1 else (outs or "_")
-        ins = "".join(f", v{j}" for j in cd.input_slots[name])
-        line = f"{outs} = law{i}(c{i}, s{i}, t{ins})"
-        r = rates.get(name, 1)
-        if r == 1:
-            emit(f"        {line}")
-        else:
-            emit(f"        if k % {r} == 0:")
-            emit(f"            {line}")
-    # the row: every slot but the lead columns (written after the plant's step)
-    emit("        row = -1")
-    emit("        if k == next_k:")
-    emit("            row = nrow")
-    emit("            buf[row, 0] = t")
-    for j in slots:
-        if j not in lead:
-            emit(f"            buf[row, {j}] = v{j}")
-    emit("            nrow += 1")
-    emit("            next_k += every")
-    emit("            info[3] = nrow")
-    _accumulate(emit, columns)
-    if plant_slots is not None:
-        ins, outs = plant_slots
-        emit("        if k < last:")
+    def begin_step(self, depth: int) -> None:
+        self.emit(depth, "info[0] = k")
+
+    def call(self, i: int, name: str, inputs: list[int], outputs: range) -> str:
+        outs = self.variables(outputs)
+        outs = f"({outs},)" if len(outputs) == 1 else (outs or "_")
+        return f"{outs} = law{i}(c{i}, s{i}, t{self.arguments(inputs)})"
+
+    def record(self, depth: int) -> None:
+        """The row (every slot but the lead columns, written after the plant's
+        step), and what it adds to the figures."""
+        self.emit(depth, "row = -1")
+        self.emit(depth, "if k == next_k:")
+        self.emit(depth + 1, "row = nrow")
+        self.emit(depth + 1, "buf[row, 0] = t")
+        for j in self.slots:
+            if j not in self.lead:
+                self.emit(depth + 1, f"buf[row, {j}] = v{j}")
+        for line in ("nrow += 1", "next_k += every", "info[3] = nrow"):
+            self.emit(depth + 1, line)
+        self._accumulate(depth, "row")
+
+    def plant_step(self, depth: int) -> None:
+        """The plant's inputs, its three FMI calls (a failed one stores the slots
+        and returns the step), its outputs, the lead columns, the interval's figures."""
+        a, z = self.schedule.slices[self.plant]
+        ins, outs = self.schedule.input_slots[self.plant], range(a, z)
+        self.emit(depth, "if k < last:")
+        depth += 1
         for m, j in enumerate(ins):
-            emit(f"            u[{m}] = v{j}")
-        v = f"fmi{fmi_version}"
-        step_call = ("fmi2_do_step(do_step, comp, t, h)" if fmi_version == 2 else
+            self.emit(depth, f"u[{m}] = v{j}")
+        v = f"fmi{self.fmi_version}"
+        step_call = ("fmi2_do_step(do_step, comp, t, h)" if self.fmi_version == 2 else
                      "fmi3_do_step(do_step, comp, t, h, step_out_p)")
         for code, call in ((1, f"{v}_array_call(set_real, comp, vr_in_p, {len(ins)}, u_p)"),
                            (2, step_call),
                            (3, f"{v}_array_call(get_real, comp, vr_out_p, {len(outs)}, y_p)")):
-            emit(f"            st = {call}")
-            emit("            if st > 1:")
-            emit(f"                info[1] = {code}")
-            emit("                info[2] = st")
-            _store(emit, slots, "                ")
-            emit("                return k")
+            self.emit(depth, f"st = {call}")
+            self.emit(depth, "if st > 1:")
+            self.emit(depth + 1, f"info[1] = {code}")
+            self.emit(depth + 1, "info[2] = st")
+            self._copy(depth + 1, "values[{}]", "v{}")
+            self.emit(depth + 1, "return k")
         for m, j in enumerate(outs):
-            emit(f"            v{j} = y[{m}]")
-        if lead:
-            emit("            if row >= 0:")
-            for j in sorted(lead):
-                emit(f"                buf[row, {j}] = v{j}")
-        _accumulate_applied(emit, columns)
-    _store(emit, slots, "    ")
-    emit("    return k1")
-    return "\n".join(body) + "\n"
+            self.emit(depth, f"v{j} = y[{m}]")
+        if self.lead:
+            self.emit(depth, "if row >= 0:")
+            for j in sorted(self.lead):
+                self.emit(depth + 1, f"buf[row, {j}] = v{j}")
+        self._accumulate(depth, "interval")
+
+    def end(self) -> None:
+        self._copy(1, "values[{}]", "v{}")
+        self.emit(1, "return k1")
+
+    def _copy(self, depth: int, to: str, of: str, reverse: bool = False) -> None:
+        """``values[1], values[2] = v1, v2`` (``reverse``: the other way) for every slot."""
+        if self.slots:
+            left, right = (of, to) if reverse else (to, of)
+            comma = "," if len(self.slots) == 1 else ""
+            self.emit(depth, ", ".join(left.format(j) for j in self.slots) + f"{comma} = "
+                      + ", ".join(right.format(j) for j in self.slots) + ("" if reverse else comma))
+
+    def _accumulate(self, depth: int, per: str) -> None:
+        """What one row or interval adds to the figures (when ``do_acc``)."""
+        self.emit(depth, "if do_acc:")
+        for line in accumulator_statements(per, self.variable):
+            self.emit(depth + 1, line)
 
 
-def _store(emit, slots: list[int], indent: str) -> None:
-    if slots:
-        emit(f"{indent}" + ", ".join(f"values[{j}]" for j in slots) + " = " + _row(slots)
-             + ("," if len(slots) == 1 else ""))
-
-
-def _accumulate(emit, col: dict[str, int]) -> None:
-    """The figures of cosim.metrics that one row contributes (when do_acc)."""
-    lines: list[str] = ["acc[0] += 1.0"]
-    for i, a in enumerate("xyz"):
-        if a in col and f"{a}_ref" in col:
-            lines += [f"e = v{col[f'{a}_ref']} - v{col[a]}",
-                      f"acc[{ACC['sum_e2_' + a]}] += e * e",
-                      f"if abs(e) > acc[{ACC['max_e_' + a]}]:",
-                      f"    acc[{ACC['max_e_' + a]}] = abs(e)"]
-    checks = []
-    for code, sig in enumerate(DIVERGENCE_SIGNALS):
-        if sig in ("phi", "theta"):
-            if sig in col:
-                checks.append((code, f"abs(v{col[sig]})", ">= TILT_LIMIT"))
-        elif sig in col and f"{sig}_ref" in col:
-            checks.append((code, f"abs(v{col[sig + '_ref']} - v{col[sig]})",
-                           f"> acc[{ACC['max_position_error']}]"))
-    if checks:  # the first signal over its bound, in DIVERGENCE_SIGNALS' order
-        lines.append(f"if acc[{ACC['div_step']}] < 0.0:")
-        pad = "    "
-        for code, expr, test in checks:
-            lines += [f"{pad}d = {expr}",
-                      f"{pad}if d {test}:",
-                      f"{pad}    acc[{ACC['div_step']}] = k",
-                      f"{pad}    acc[{ACC['div_signal']}] = {code}",
-                      f"{pad}    acc[{ACC['div_value']}] = d",
-                      f"{pad}else:"]
-            pad += "    "
-        lines.pop()  # no else after the last check
-    for i in range(1, 5):
-        c = col.get(f"U{i}_cmd")
-        if c is not None:
-            lines += ["if k > 0:",
-                      f"    acc[{ACC[f'sum_dcmd_U{i}']}] += abs(v{c} - acc[{ACC[f'last_cmd_U{i}']}])",
-                      f"acc[{ACC[f'last_cmd_U{i}']}] = v{c}"]
-    for name in ("saturated", "guarded"):
-        if name in col:
-            lines += [f"if v{col[name]} > 0.5:", f"    acc[{ACC[name]}] += 1.0"]
-    emit("        if do_acc:")
-    for line in lines:
-        emit(f"            {line}")
-
-
-def _accumulate_applied(emit, col: dict[str, int]) -> None:
-    lines = [f"acc[{ACC['intervals']}] += 1.0"]
-    for i in range(1, 5):
-        c = col.get(f"U{i}_applied")
-        if c is not None:
-            lines += [f"acc[{ACC[f'sum_applied2_U{i}']}] += v{c} * v{c}",
-                      f"acc[{ACC[f'last_applied_U{i}']}] = v{c}"]
-    emit("            if do_acc:")
-    for line in lines:
-        emit(f"                {line}")
+def loop_source(schedule: Schedule, fmi_version: int = 2) -> str:
+    """The compiled loop's source (:class:`NumbaLoop`) for ``schedule``, whose
+    plant has the FMI version ``fmi_version`` (2 or 3: its calls)."""
+    return NumbaLoop(schedule, fmi_version).source()
 
 
 _HEADER = '''"""Generated by cosim.compiled.codegen for one block diagram; do not edit.
@@ -227,13 +167,9 @@ _HEADER = '''"""Generated by cosim.compiled.codegen for one block diagram; do no
 Key {key}. The laws are set as globals law0, law1, ... by the engine
 before the first call (cosim.compiled.engine).
 """
-import math
-
 from numba import njit
 
 from cosim.compiled.fmi import fmi2_array_call, fmi2_do_step, fmi3_array_call, fmi3_do_step
-
-TILT_LIMIT = math.pi / 2
 
 '''
 

@@ -25,11 +25,11 @@ import numpy as np
 from controllers.block import NonFiniteInput
 
 from ..diagram import Diagram
-from ..master import CompiledDiagram, DiagramError, error_record
-from ..metrics import AXES, DIVERGENCE_SIGNALS, INPUTS, divergence_message
+from ..master import DiagramError, Schedule, error_record
+from ..metrics import drop_last_interval, new_accumulators, summary_of_accumulators
 from ..plant import FMUError, FMUPlant
 from ..recorder import SimulationResult
-from .codegen import ACC, load_loop, loop_source
+from .codegen import load_loop, loop_source
 from .laws import has_compiled_form, numba_constants, numba_state
 
 __all__ = ["missing_compiled_forms", "run_compiled", "RECORD_MODES"]
@@ -68,18 +68,14 @@ def _plan(d: Diagram) -> _Plan:
     key = _structure(d)
     plan = _PLANS.get(key)
     if plan is None:
-        cd = CompiledDiagram(d)
-        order = [b for b in cd.order if b != d.plant]
+        schedule = Schedule(d)
+        order = [b for b in schedule.order if b != d.plant]
         laws = [(name, d.blocks[name].law) for name in order]
-        plant_slots = None
-        if d.plant is not None:
-            pa, pz = cd.slices[d.plant]
-            plant_slots = (cd.input_slots[d.plant], list(range(pa, pz)))
-        columns = {name: i for i, name in enumerate(cd.names) if i > 0}
+        columns = {name: i for i, name in enumerate(schedule.names) if i > 0}
         version = _fmi_version(d.blocks[d.plant]) if d.plant is not None else None
-        loop = load_loop(loop_source(cd, laws, plant_slots, d.rates, columns, version or 2), laws)
-        plan = _PLANS[key] = _Plan(list(cd.names), dict(cd.slices), list(cd.lead_columns),
-                                   order, columns, loop)
+        loop = load_loop(loop_source(schedule, version or 2), laws)
+        plan = _PLANS[key] = _Plan(list(schedule.names), dict(schedule.slices),
+                                   list(schedule.lead_columns), order, columns, loop)
     return plan
 
 
@@ -117,6 +113,51 @@ def run_compiled(d: Diagram, start_time: float, stop_time: float, step: float, *
         when ``record="summary"`` or ``record_every > 1`` (None otherwise:
         :meth:`SimulationResult.metrics` computes them from the rows).
     """
+    _check_run(d, record, record_every)
+    n_steps = int(round((stop_time - start_time) / step))
+    plan = _plan(d)
+    every = record_every if record == "full" else 0
+    run = _Run(plan, n_steps, every, max_position_error)
+    for b in d.blocks.values():
+        b.reset()
+    blocks = [d.blocks[name] for name in plan.order]
+    states = [numba_state(b) for b in blocks]
+    laws = [a for b, s in zip(blocks, states) for a in (numba_constants(b), s)]
+    plant = d.blocks[d.plant] if d.plant is not None else None
+    started = False
+    wall0 = _time.perf_counter()
+    if plant is not None:
+        started = run.start_plant(plant, plan.slices[d.plant], start_time, stop_time, step)
+    try:
+        if run.error is None:
+            run.steps(plant, laws, start_time, step, progress, chunk)
+    except NonFiniteInput as exc:
+        k = int(run.info[0])
+        run.error = error_record(exc, start_time + k * step, k)
+        run.drop_last_interval(k)
+    finally:
+        for b, s in zip(blocks, states):
+            b.state[:] = s.tolist()
+        if started:
+            run.finish_plant(plant, start_time, step)
+    wall = _time.perf_counter() - wall0
+    rows = int(run.info[3])
+    info_meta = dict(meta or {})
+    info_meta.update({"start_time": start_time, "stop_time": stop_time, "step": step,
+                      "n_steps": n_steps, "rows": rows, "wall_time": wall,
+                      "order": plan.order + ([d.plant] if d.plant else []),
+                      "record": record, "record_every": record_every,
+                      "max_position_error": max_position_error})
+    result = SimulationResult(names=list(plan.names), data=run.buf[:rows],
+                              status="complete" if run.error is None else "partial",
+                              error=run.error, meta=info_meta)
+    if run.do_acc:
+        result.summary = summary_of_accumulators(run.acc, plan.columns, start_time, step)
+    return result
+
+
+def _check_run(d: Diagram, record: str, record_every: int) -> None:
+    """Refuse a diagram the compiled engine cannot run, or a bad recording."""
     missing = missing_compiled_forms(d)
     if missing:
         raise DiagramError("the compiled engine cannot run block" + "s" * (len(missing) > 1)
@@ -127,133 +168,81 @@ def run_compiled(d: Diagram, start_time: float, stop_time: float, step: float, *
         raise ValueError(f"record must be one of {RECORD_MODES}, got {record!r}")
     if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 1:
         raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
-    n_steps = int(round((stop_time - start_time) / step))
-    plan = _plan(d)
-    loop, order, columns, n_values = plan.loop, plan.order, plan.columns, len(plan.names)
-    plant_name = d.plant
-    plant = d.blocks[plant_name] if plant_name is not None else None
-    if plant is not None:
-        pa, pz = plan.slices[plant_name]
 
-    every = record_every if record == "full" else 0
-    do_acc = every != 1
-    n_rows = n_steps // every + 1 if every else 0
-    buf = np.empty((n_rows, n_values))  # every row is written whole, but
-    buf[:, plan.lead_columns] = np.nan  # the applied inputs after a step that did not run
-    acc = np.zeros(len(ACC))
-    acc[ACC["div_step"]] = -1.0
-    acc[ACC["max_position_error"]] = max_position_error
-    info = np.zeros(4, dtype=np.int64)
-    values = np.zeros(n_values)
-    for b in d.blocks.values():
-        b.reset()
-    blocks = [d.blocks[name] for name in order]
-    args = []
-    states = []
-    for b in blocks:
-        states.append(numba_state(b))
-        args += [numba_constants(b), states[-1]]
 
-    error = None
-    started = False
-    calls = (0,)
-    wall0 = _time.perf_counter()
-    if plant is not None:
+class _Run:
+    """The arrays one compiled run fills and its error: ``values`` (the
+    slots), ``buf`` (the rows kept: every ``every``-th, none for 0), ``acc``
+    (the accumulators of :mod:`cosim.metrics`, when ``do_acc``), ``info``
+    (the loop's step, failed FMI call, its status, rows written)."""
+
+    def __init__(self, plan: _Plan, n_steps: int, every: int, max_position_error: float):
+        self.plan = plan
+        self.every = every
+        self.do_acc = every != 1
+        n_rows = n_steps // every + 1 if every else 0
+        self.n_steps = n_steps
+        self.buf = np.empty((n_rows, len(plan.names)))  # every row is written whole, but
+        self.buf[:, plan.lead_columns] = np.nan  # the applied inputs after a step that did not run
+        self.acc = new_accumulators(max_position_error)
+        self.info = np.zeros(4, dtype=np.int64)
+        self.values = np.zeros(len(plan.names))
+        self.calls: tuple = (0,)
+        self.error: dict[str, Any] | None = None
+
+    def start_plant(self, plant, outputs: tuple[int, int], start_time: float,
+                    stop_time: float, step: float) -> bool:
+        """Start the FMU and take its initial outputs and C calls; whether it
+        started (refused at start: an error and no row)."""
+        started = False
         try:
             plant.start(start_time, stop_time, step)
             started = True
-            values[pa:pz] = plant.initial_outputs()
-            calls = plant.compiled_calls()
-        except FMUError as exc:  # refused at start: a partial result with no row
-            error = error_record(exc, start_time, 0)
-    try:
+            self.values[outputs[0]:outputs[1]] = plant.initial_outputs()
+            self.calls = plant.compiled_calls()
+        except FMUError as exc:
+            self.error = error_record(exc, start_time, 0)
+        return started
+
+    def steps(self, plant, laws: list, start_time: float, step: float,
+              progress: Callable[[int, int], None] | None, chunk: int) -> None:
+        """Run the loop over every step (in chunks of ``chunk`` with a
+        ``progress`` callback); a failed FMI call becomes the error."""
+        n_steps = self.n_steps
         bounds = ([(0, n_steps + 1)] if progress is None else
                   [(k0, min(k0 + chunk, n_steps + 1)) for k0 in range(0, n_steps + 1, chunk)])
-        for k0, k1 in bounds if error is None else ():
-            stopped = loop(k0, k1, start_time, step, n_steps, every, do_acc, values, buf, acc,
-                           info, calls, *args)
+        for k0, k1 in bounds:
+            stopped = self.plan.loop(k0, k1, start_time, step, n_steps, self.every, self.do_acc,
+                                     self.values, self.buf, self.acc, self.info, self.calls,
+                                     *laws)
             if stopped < k1:  # an FMI call failed
-                k = int(info[0])
+                k = int(self.info[0])
                 t = start_time + k * step
                 fmi = plant.fmi
-                function = (fmi.SET, fmi.STEP, fmi.GET)[int(info[1]) - 1]
-                error = error_record(FMUError(function, int(info[2]), t, list(plant.messages)),
-                                     t, k)
-                break
+                function = (fmi.SET, fmi.STEP, fmi.GET)[int(self.info[1]) - 1]
+                self.error = error_record(FMUError(function, int(self.info[2]), t,
+                                                   list(plant.messages)), t, k)
+                return
             if progress is not None:
                 progress(k1 - 1, n_steps)
-    except NonFiniteInput as exc:
-        k = int(info[0])
-        error = error_record(exc, start_time + k * step, k)
-        _drop_last_interval(k, every, buf, acc, plan.lead_columns, do_acc, columns)
-    finally:
-        for b, s in zip(blocks, states):
-            b.state[:] = s.tolist()
-        if started:
-            try:
-                plant.finish()
-            except Exception as exc:  # noqa: BLE001
-                if error is None:
-                    k = int(info[0])
-                    error = error_record(exc, start_time + k * step, k)
-                    error["message"] = f"while terminating the plant: {exc}"
-    wall = _time.perf_counter() - wall0
-    rows = int(info[3])
-    info_meta = dict(meta or {})
-    info_meta.update({"start_time": start_time, "stop_time": stop_time, "step": step,
-                      "n_steps": n_steps, "rows": rows, "wall_time": wall,
-                      "order": order + ([plant_name] if plant_name else []),
-                      "record": record, "record_every": record_every,
-                      "max_position_error": max_position_error})
-    result = SimulationResult(names=list(plan.names), data=buf[:rows],
-                              status="complete" if error is None else "partial", error=error,
-                              meta=info_meta)
-    if do_acc:
-        result.summary = _summary(acc, columns, start_time, step)
-    return result
 
+    def drop_last_interval(self, k: int) -> None:
+        """After a block failed at step k: the Python master's recorder leaves the
+        applied inputs of the last recorded row (step k - 1) unknown (NaN); do the
+        same here, in the rows and in the accumulated figures."""
+        if k < 1:
+            return
+        if self.every and (k - 1) % self.every == 0:
+            self.buf[(k - 1) // self.every, self.plan.lead_columns] = np.nan
+        if self.do_acc:
+            drop_last_interval(self.acc, self.plan.columns)
 
-def _drop_last_interval(k: int, every: int, buf, acc, lead: list[int], do_acc: bool,
-                        columns: dict[str, int]) -> None:
-    """After a block failed at step k: the Python master's recorder leaves the
-    applied inputs of the last recorded row (step k - 1) unknown (NaN); do the
-    same here, in the rows and in the accumulated figures."""
-    if k < 1:
-        return
-    if every and (k - 1) % every == 0:
-        buf[(k - 1) // every, lead] = np.nan
-    if do_acc:
-        acc[ACC["intervals"]] -= 1.0
-        for u in INPUTS:
-            if f"{u}_applied" in columns:
-                last = acc[ACC[f"last_applied_{u}"]]
-                acc[ACC[f"sum_applied2_{u}"]] -= last * last
-
-
-def _summary(acc: np.ndarray, columns: dict[str, int], t0: float, h: float) -> dict[str, Any]:
-    """The figures of cosim.metrics from the accumulators."""
-    nan = math.nan
-    rows = int(acc[ACC["rows"]])
-    out: dict[str, Any] = {"rows": rows}
-    has = columns.__contains__
-    out["rmse"] = {a: math.sqrt(acc[ACC[f"sum_e2_{a}"]] / rows)
-                   if rows and has(a) and has(f"{a}_ref") else nan for a in AXES}
-    out["max_abs_error"] = {a: float(acc[ACC[f"max_e_{a}"]])
-                            if rows and has(a) and has(f"{a}_ref") else nan for a in AXES}
-    n = acc[ACC["intervals"]]
-    out["rms_applied"] = {u: math.sqrt(acc[ACC[f"sum_applied2_{u}"]] / n)
-                          if n > 0 and has(f"{u}_applied") else nan for u in INPUTS}
-    duration = (t0 + (rows - 1) * h) - (t0 + 0 * h) if rows > 1 else 0.0
-    out["chattering"] = {u: float(acc[ACC[f"sum_dcmd_{u}"]]) / duration
-                         if duration > 0 and has(f"{u}_cmd") else nan for u in INPUTS}
-    out["saturated_steps"] = int(acc[ACC["saturated"]])
-    out["guarded_steps"] = int(acc[ACC["guarded"]])
-    k = int(acc[ACC["div_step"]])
-    if k >= 0:
-        t = t0 + k * h
-        what = divergence_message(DIVERGENCE_SIGNALS[int(acc[ACC["div_signal"]])],
-                                  float(acc[ACC["div_value"]]), float(acc[ACC["max_position_error"]]))
-        out["divergence"] = {"time": t, "message": f"diverged at t = {t:.6g} s: {what}"}
-    else:
-        out["divergence"] = None
-    return out
+    def finish_plant(self, plant, start_time: float, step: float) -> None:
+        """Terminate the FMU; its error if the run had none."""
+        try:
+            plant.finish()
+        except Exception as exc:  # noqa: BLE001
+            if self.error is None:
+                k = int(self.info[0])
+                self.error = error_record(exc, start_time + k * step, k)
+                self.error["message"] = f"while terminating the plant: {exc}"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cosim.diagram import Diagram
-from cosim.master import CompiledDiagram, DiagramError, execution_order, run_diagram
+from cosim.master import DiagramError, Schedule, execution_order, run_diagram
 
 
 class Source:
@@ -228,10 +228,10 @@ def test_recorder_last_lead_row_is_nan_and_rmse_unaffected():
     assert math.isnan(one.result(1, [1])["U1_applied"][0])
 
 
-def test_compiled_slices_are_contiguous():
-    cd = CompiledDiagram(loop())
-    assert cd.names[0] == "time"
-    assert sorted(cd.slices.values()) == [(1, 2), (2, 3), (3, 4), (4, 5)]
+def test_schedule_slices_are_contiguous():
+    schedule = Schedule(loop())
+    assert schedule.names[0] == "time"
+    assert sorted(schedule.slices.values()) == [(1, 2), (2, 3), (3, 4), (4, 5)]
 
 
 def test_wrong_number_of_outputs_is_named():

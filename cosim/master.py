@@ -16,7 +16,10 @@ followed by one ``struct.pack_into`` of all slots into the recorder's
 preallocated array and the plant's step. The loop creates no lists or arrays
 of its own (the tuples returned by the blocks are the block protocol's);
 there is no per-step dispatch over a schedule list. Between chunks of steps
-the slots live in one flat Python list, ``values``.
+the slots live in one flat Python list, ``values``. :class:`PythonLoop`
+writes that function; its base :class:`LoopGenerator` (slot names, the step
+loop, one line per block at its rate, then the row and the plant's step) is
+shared with the compiled engine's loop (``cosim.compiled.codegen``).
 """
 from __future__ import annotations
 
@@ -25,7 +28,6 @@ import struct
 import sys
 import time as _time
 from typing import Any, Callable
-
 
 from .diagram import Diagram, _split
 from .recorder import Recorder, SimulationResult

@@ -178,10 +178,10 @@ class _Run:
 
     def __init__(self, plan: _Plan, n_steps: int, every: int, max_position_error: float):
         self.plan = plan
+        self.n_steps = n_steps
         self.every = every
         self.do_acc = every != 1
         n_rows = n_steps // every + 1 if every else 0
-        self.n_steps = n_steps
         self.buf = np.empty((n_rows, len(plan.names)))  # every row is written whole, but
         self.buf[:, plan.lead_columns] = np.nan  # the applied inputs after a step that did not run
         self.acc = new_accumulators(max_position_error)

@@ -79,6 +79,18 @@ def test_a_diagram_without_a_plant_runs_alike_in_both_engines():
     assert d.blocks["src"].state == [sum(k * 1e-3 for k in range(11))]  # copied back
 
 
+def test_the_figures_of_signals_a_diagram_does_not_record_are_nan_or_zero_in_both_forms():
+    rows = run_compiled(no_plant_diagram(), 0.0, 0.01, 1e-3)
+    summ = run_compiled(no_plant_diagram(), 0.0, 0.01, 1e-3, record="summary")
+    for figures in (summarize(rows), summ.summary):
+        assert figures["rows"] == 11 and figures["divergence"] is None
+        assert all(math.isnan(figures[key][c]) for key in ("rmse", "max_abs_error")
+                   for c in "xyz")
+        assert all(math.isnan(figures[key][f"U{i}"]) for key in ("rms_applied", "chattering")
+                   for i in range(1, 5))
+        assert figures["saturated_steps"] == figures["guarded_steps"] == 0
+
+
 def test_bad_recording_and_a_block_without_compiled_form_are_refused():
     d = no_plant_diagram()
     with pytest.raises(ValueError, match="record must be one of .*'rows'"):

@@ -33,12 +33,13 @@ from typing import Any
 
 import numpy as np
 
-from .linear_loops import (INNER_LOOPS, ControllerLinearization, LinearLoop,
-                           adaptive_altitude_loop, block_jacobian, damping,
-                           describing_function_check, full_inner_loop, generalized_B,
-                           generalized_plant, hover_references, inner_loop, linearize_controllers,
-                           margins, position_loop, smc_sat_loop, thrust_limit_loop)
 from ..signals import STATES
+from .adaptive_loop import adaptive_altitude_loop
+from .describing_functions import describing_function_check, smc_sat_loop, thrust_limit_loop
+from .linear_controllers import (ControllerLinearization, block_jacobian, hover_references,
+                                 linearize_controllers)
+from .linear_loops import (INNER_LOOPS, LinearLoop, damping, full_inner_loop, generalized_B,
+                           generalized_plant, inner_loop, margins, position_loop)
 from .linear_plant import (GENERALIZED, INPUTS, OUTPUTS, ModelExchangePlant, OperatingPoint,
                            PlantLinearization, analytic_jacobian, hover_point,
                            lagged, reference_jacobian)

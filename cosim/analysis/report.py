@@ -112,7 +112,7 @@ def make_figures(report: dict, out: Path) -> list[str]:
     sats = report["saturation"]
     fig, axes = plt.subplots(1, len(sats), figsize=(3.2 * len(sats), 3.4))
     for ax, (name, rep) in zip(np.atleast_1d(axes), sats.items()):
-        from .linear_loops import frequency_response
+        from .describing_functions import frequency_response
         H = rep["_H"]
         w = np.geomspace(1e-3, 1e4, 3000)
         Hw = frequency_response(H, 1j * w)

@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim.analysis.linear_loops import (adaptive_altitude_loop, adaptive_law_matrices,
-                                         linearize_controllers)
+from cosim.analysis.adaptive_loop import adaptive_altitude_loop, adaptive_law_matrices
+from cosim.analysis.linear_controllers import linearize_controllers
 from cosim.analysis.linear_plant import ModelExchangePlant, hover_point
 from cosim.analysis.linearize import controller_blocks_for, loaded_parameters
 from cosim.config import default_config
@@ -63,7 +63,7 @@ def test_the_margins_equal_the_loop_transfer_derived_by_hand(hover, data, wa, za
     L = np.polyval(num, 1j * w) / (1j * w) ** 3
     cross = np.argmin(np.abs(np.abs(L) - 1.0))
     phase_margin = 180.0 + np.degrees(np.angle(L[cross]))
-    from cosim.analysis.linearize import margins
+    from cosim.analysis.linear_loops import margins
     m = margins(loop.loop_transfer())
     assert m["gain_crossover_rad_s"] == pytest.approx(w[cross], rel=1e-4)
     assert m["phase_deg"] == pytest.approx(phase_margin, abs=1e-2)

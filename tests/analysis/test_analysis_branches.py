@@ -9,7 +9,9 @@ import control
 import numpy as np
 import pytest
 
-from cosim.analysis.linear_loops import LinearLoop, block_jacobian, frequency_response
+from cosim.analysis.describing_functions import frequency_response
+from cosim.analysis.linear_controllers import block_jacobian
+from cosim.analysis.linear_loops import LinearLoop
 from cosim.analysis.linear_plant import (ModelExchangePlant, analytic_linearization, hover_point,
                                          linearize_plant)
 from cosim.analysis.linearize import operating_point_from_run

@@ -1,5 +1,5 @@
-"""Tests of the linearisation report (cosim/analysis/: linear_plant.py, linear_loops.py,
-linearize.py, report.py): the FMU's Jacobians against eq. (4), the SMC's design
+"""Tests of the linearisation report (cosim/analysis/: linear_plant.py,
+linear_controllers.py, linear_loops.py, describing_functions.py, linearize.py, report.py): the FMU's Jacobians against eq. (4), the SMC's design
 poles, sampling limits against closed-form results and a real co-simulation,
 describing functions, the gain map, the CLI and the JSON structure."""
 from __future__ import annotations
@@ -14,9 +14,9 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from cosim.config import config_from_dict, default_config
-from cosim.analysis.linear_loops import (INNER_LOOPS, SatLoop, block_jacobian, derivative_filter,
-                                describing_function_check, inner_loop, linearize_controllers,
-                                position_loop)
+from cosim.analysis.describing_functions import SatLoop, describing_function_check
+from cosim.analysis.linear_controllers import block_jacobian, linearize_controllers
+from cosim.analysis.linear_loops import INNER_LOOPS, derivative_filter, inner_loop, position_loop
 from cosim.analysis.linear_plant import GENERALIZED, INPUTS, ModelExchangePlant, OUTPUTS, OperatingPoint, analytic_jacobian, hover_point, hover_rotor_speed, mixer_jacobian
 from cosim.signals import STATES
 from cosim.analysis.linearize import (SCHEMA, analyse, controller_blocks_for,
@@ -242,7 +242,7 @@ def test_describing_function_finds_python_controls_documented_limit_cycle():
 
 def test_sat_split_comes_from_the_block(hover_lin, default_blocks):
     """k_sat of the roll loop is -K_phi (the K sat(s) term of eq. 11)."""
-    from cosim.analysis.linear_loops import smc_sat_loop
+    from cosim.analysis.describing_functions import smc_sat_loop
     ctrl = linearize_controllers(default_blocks, hover_lin.point)
     loop = inner_loop("roll", hover_lin, ctrl)
     sl = smc_sat_loop(loop, default_blocks, hover_lin.point, ctrl.refs, "s_phi")
@@ -412,7 +412,8 @@ def test_sampled_model_reproduces_the_master_schedule():
     does not. Position loop of `fixed_mid` (fixed gains), hover, yaw 0,
     T = 50 ms, all states starting at 0.01."""
     from controllers.reference_derivatives import discretize
-    from cosim.analysis.linear_loops import HORIZONTAL_STATES, IDX, reference_attitude_rows
+    from cosim.analysis.linear_controllers import IDX
+    from cosim.analysis.linear_loops import HORIZONTAL_STATES, reference_attitude_rows
     from cosim.simulation import simulate
     from fmu import build_fmu
     T, n = 0.05, 60

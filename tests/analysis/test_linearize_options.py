@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim.analysis.linear_loops import (INNER_LOOPS, generalized_plant, inner_loop,
-                                         linearize_controllers)
+from cosim.analysis.linear_controllers import linearize_controllers
+from cosim.analysis.linear_loops import INNER_LOOPS, generalized_plant, inner_loop
 from cosim.analysis.linear_plant import LAGS, ModelExchangePlant, analytic_jacobian, hover_point, reference_jacobian
 from cosim.signals import STATES
 from cosim.analysis.linearize import analyse, controller_blocks_for, operating_point_from_run

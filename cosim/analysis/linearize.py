@@ -28,6 +28,7 @@ command ``quadcosim linearize`` is :mod:`cosim.commands.linearize`.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -314,104 +315,137 @@ def allocation_deviation(plant: PlantLinearization, ctrl: ControllerLinearizatio
     return float(np.max(np.abs(M @ ctrl.J_alloc - np.eye(4))))
 
 
-def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
-            refs: dict | None = None, grid_n: int = 11, extended_n: int = 31,
-            compute_sampling: bool = True, scenario: str = "ideal") -> dict:
-    """Run the whole analysis; returns the report (JSON-able except the keys
-    starting with ``_``, which hold the python-control objects for plots).
-    ``scenario``: whose plant (``[plant]`` and the scenario's own FMU
-    parameters, ``cosim.config.plant_parameters``)."""
-    import control
-    from ..config import check_scenario, default_config, plant_parameters
+@dataclass
+class _Setting:
+    """What the steps of :func:`analyse` share: the configuration, the fuzzy
+    preset's blocks, the plant and controllers linearised at the point, and
+    the master's sampling (communication step in s, controller period in
+    steps, extra input delay in steps)."""
 
-    cfg = default_config() if cfg is None else cfg
-    check_scenario(scenario)
-    step = float(cfg.step)
-    period = int(cfg["simulation"]["controller_period"])
-    extra_delay = MASTER_EXTRA_DELAY
-    blocks = controller_blocks_for(cfg, "fuzzy")
-    plant_cfg = plant_parameters(cfg, scenario)
+    cfg: Any
+    blocks: dict
+    plant: PlantLinearization
+    ctrl: ControllerLinearization
+    point: OperatingPoint
+    step: float
+    period: int
+    extra_delay: int
+
+    @property
+    def refs(self) -> dict:
+        return self.ctrl.refs
+
+    @property
+    def sample_step(self) -> float:
+        """The controllers' sample period (s)."""
+        return self.step * self.period
+
+
+def _linearized_plant(cfg, fmu_path, plant_cfg: dict, point: OperatingPoint | None):
+    """The FMU's parameters, the operating point (default: hover at the
+    trajectory's yaw), the plant linearised there, and whether the FMU
+    provides directional derivatives."""
     with ModelExchangePlant(fmu_path, parameters=plant_cfg) as mp:
         params = dict(mp.parameters)
         if point is None:
             point = hover_point(params, psi=trajectory_yaw(cfg))
         plant = mp.linearize(point)
+    return params, point, plant, bool(mp.directional_derivatives)
+
+
+def _operating_point_section(st: _Setting) -> dict:
+    return {**st.point.as_dict(), "U_commanded": dict(zip(GENERALIZED, map(float, st.ctrl.U0))),
+            "references": {k: float(v) for k, v in st.refs.items()},
+            "state_derivative_residual": float(np.max(np.abs(st.plant.x_dot)))}
+
+
+def _plant_section(st: _Setting, params: dict, plant_cfg: dict, directional: bool) -> dict:
+    """The ``plant`` entry: A, B, C, D, B_U and their checks against finite
+    differences, the independent model and the allocation."""
+    plant, ctrl = st.plant, st.ctrl
     A_an, B_an = reference_check(plant, plant_cfg)
-    ctrl = linearize_controllers(blocks, point, refs)
-    refs = ctrl.refs
-    B_U = generalized_B(plant, ctrl)
-    report: dict[str, Any] = {
-        "schema": SCHEMA,
-        "config": cfg.source,
-        "scenario": scenario,
-        "operating_point": {**point.as_dict(), "U_commanded": dict(zip(GENERALIZED, map(float, ctrl.U0))),
-                            "references": {k: float(v) for k, v in refs.items()},
-                            "state_derivative_residual": float(np.max(np.abs(plant.x_dot)))},
-        "plant": {
-            "states": list(plant.states), "inputs": list(INPUTS), "outputs": list(OUTPUTS),
-            "loop_states": list(generalized_plant(plant, ctrl).states),
-            "generalized_inputs": list(GENERALIZED),
-            "A": _mat(plant.A), "B": _mat(plant.B), "C": _mat(plant.C), "D": _mat(plant.D),
-            "B_U": _mat(B_U),
-            "parameters": params,
-            "checks": {
-                "directional_derivatives": bool(mp.directional_derivatives),
-                "max_rel_deviation_finite_differences": plant.max_fd_deviation,
-                "max_abs_deviation_analytic_A": float(np.max(np.abs(plant.A - A_an))),
-                "max_abs_deviation_analytic_B": float(np.max(np.abs(plant.B - B_an))),
-                "max_abs_deviation_B_U_vs_dU": allocation_deviation(plant, ctrl),
-            },
-            "_ss": plant.ss(), "_ss_U": plant.ss_generalized(ctrl.J_alloc),
+    return {
+        "states": list(plant.states), "inputs": list(INPUTS), "outputs": list(OUTPUTS),
+        "loop_states": list(generalized_plant(plant, ctrl).states),
+        "generalized_inputs": list(GENERALIZED),
+        "A": _mat(plant.A), "B": _mat(plant.B), "C": _mat(plant.C), "D": _mat(plant.D),
+        "B_U": _mat(generalized_B(plant, ctrl)),
+        "parameters": params,
+        "checks": {
+            "directional_derivatives": directional,
+            "max_rel_deviation_finite_differences": plant.max_fd_deviation,
+            "max_abs_deviation_analytic_A": float(np.max(np.abs(plant.A - A_an))),
+            "max_abs_deviation_analytic_B": float(np.max(np.abs(plant.B - B_an))),
+            "max_abs_deviation_B_U_vs_dU": allocation_deviation(plant, ctrl),
         },
-        "controller": {
-            "blocks": {n: type(b).__name__ for n, b in blocks.items()},
-            "K_U": _mat(ctrl.K_U), "K_ref": _mat(ctrl.K_ref), "J_alloc": _mat(ctrl.J_alloc),
-            "U0": [float(v) for v in ctrl.U0],
-            "gains": {
-                "attitude": {k: float(getattr(blocks["attitude_smc"], k)) for k in
-                             ("c_phi", "c_theta", "c_psi", "K_phi", "K_theta", "K_psi")},
-                "thrust": {k: float(getattr(blocks["thrust_hsmc"], k)) for k in
-                           ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max")},
-                "omega_f": float(blocks["reference_derivatives"].omega_f),
-            },
-        },
-        "inner_loops": {},
-        "sampling": {"communication_step_s": step, "controller_period_steps": period,
-                     "extra_delay_steps": extra_delay,
-                     "model": "x[k+1] = Ad x[k] + Bd u[k], u[k] = K x[k] (ZOH; the command "
-                              "computed from the outputs at t_k is applied over [t_k, t_k+1] "
-                              "and first seen at t_k+1)"},
-        "saturation": {},
-        "outer_loop": {},
+        "_ss": plant.ss(), "_ss_U": plant.ss_generalized(ctrl.J_alloc),
     }
+
+
+def _controller_section(st: _Setting) -> dict:
+    blocks, ctrl = st.blocks, st.ctrl
+    return {
+        "blocks": {n: type(b).__name__ for n, b in blocks.items()},
+        "K_U": _mat(ctrl.K_U), "K_ref": _mat(ctrl.K_ref), "J_alloc": _mat(ctrl.J_alloc),
+        "U0": [float(v) for v in ctrl.U0],
+        "gains": {
+            "attitude": {k: float(getattr(blocks["attitude_smc"], k)) for k in
+                         ("c_phi", "c_theta", "c_psi", "K_phi", "K_theta", "K_psi")},
+            "thrust": {k: float(getattr(blocks["thrust_hsmc"], k)) for k in
+                       ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max")},
+            "omega_f": float(blocks["reference_derivatives"].omega_f),
+        },
+    }
+
+
+def _sampling_model(st: _Setting) -> dict:
+    return {"communication_step_s": st.step, "controller_period_steps": st.period,
+            "extra_delay_steps": st.extra_delay,
+            "model": "x[k+1] = Ad x[k] + Bd u[k], u[k] = K x[k] (ZOH; the command "
+                     "computed from the outputs at t_k is applied over [t_k, t_k+1] "
+                     "and first seen at t_k+1)"}
+
+
+def _saturation_entries(st: _Setting, name: str, loop: LinearLoop) -> dict:
+    """The describing-function checks of one inner loop: its sat(s), and for
+    the altitude loop the U1 limit too."""
+    T, delay = st.sample_step, st.extra_delay
+    sl = smc_sat_loop(loop, st.blocks, st.point, st.refs, INNER_LOOPS[name][2])
+    out = {name: {"k_sat": float(sl.k[0, 0]),
+                  "continuous": describing_function_check(sl),
+                  "discrete": describing_function_check(sl, T, delay),
+                  "_H": sl.H()}}
+    if name == "altitude":
+        tl = thrust_limit_loop(loop, st.blocks, st.point, st.refs)
+        out["altitude_U1_limit"] = {"continuous": describing_function_check(tl),
+                                    "discrete": describing_function_check(tl, T, delay),
+                                    "_H": tl.H()}
+    return out
+
+
+def _inner_loops(st: _Setting, report: dict, compute_sampling: bool) -> dict:
+    """The four inner loops into ``report``'s ``inner_loops``, ``sampling``
+    and ``saturation``; returns the loops by name."""
     loops = {}
     for name in LOOPS:
-        loop = inner_loop(name, plant, ctrl)
+        loop = inner_loop(name, st.plant, st.ctrl)
         loops[name] = loop
-        rep = _loop_report(loop, step, period, extra_delay, _design_poles(name, blocks))
+        rep = _loop_report(loop, st.step, st.period, st.extra_delay,
+                           _design_poles(name, st.blocks))
         rep["_L"] = loop.loop_transfer()
-        rep["_Ld"] = loop.discrete_loop_transfer(step * period, extra_delay)
+        rep["_Ld"] = loop.discrete_loop_transfer(st.sample_step, st.extra_delay)
         report["inner_loops"][name] = rep
         if compute_sampling:
-            report["sampling"][name] = _sampling(loop, step, period, extra_delay)
-        # describing functions
-        s_name = INNER_LOOPS[name][2]
-        sl = smc_sat_loop(loop, blocks, point, refs, s_name)
-        report["saturation"][name] = {
-            "k_sat": float(sl.k[0, 0]),
-            "continuous": describing_function_check(sl),
-            "discrete": describing_function_check(sl, step * period, extra_delay),
-            "_H": sl.H(),
-        }
-        if name == "altitude":
-            tl = thrust_limit_loop(loop, blocks, point, refs)
-            report["saturation"]["altitude_U1_limit"] = {
-                "continuous": describing_function_check(tl),
-                "discrete": describing_function_check(tl, step * period, extra_delay),
-                "_H": tl.H(),
-            }
-    # control.describing_function_response as an independent check (continuous)
-    for name, rep in report["saturation"].items():
+            report["sampling"][name] = _sampling(loop, st.step, st.period, st.extra_delay)
+        report["saturation"].update(_saturation_entries(st, name, loop))
+    return loops
+
+
+def _python_control_check(saturation: dict) -> None:
+    """``control.describing_function_response`` as an independent check of
+    each continuous describing-function entry (its intersections)."""
+    import control
+    for rep in saturation.values():
         H = rep["_H"]
         lim = rep["continuous"]["limit"]
         amps = np.geomspace(lim * 1.0001, lim * 1e3, 60)
@@ -420,72 +454,124 @@ def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
             omega=np.geomspace(1e-3, 1e4, 2000), refine=False)
         rep["continuous"]["python_control_intersections"] = [
             [float(a), float(w)] for a, w in (resp.intersections or [])]
-    law = controller_blocks_for(cfg, ADAPTIVE_PRESET)["thrust_hsmc"]
-    loop = adaptive_altitude_loop(plant, ctrl, law, point, name=ADAPTIVE_LOOP)
-    loops[ADAPTIVE_LOOP] = loop
-    report["inner_loops"][ADAPTIVE_LOOP] = _adaptive_report(loop, law, step, period, extra_delay)
+
+
+def _adaptive_loop(st: _Setting, report: dict, compute_sampling: bool) -> LinearLoop:
+    """The altitude loop under :data:`ADAPTIVE_PRESET`'s thrust law into
+    ``report``'s ``inner_loops`` and ``sampling``; returns the loop."""
+    law = controller_blocks_for(st.cfg, ADAPTIVE_PRESET)["thrust_hsmc"]
+    loop = adaptive_altitude_loop(st.plant, st.ctrl, law, st.point, name=ADAPTIVE_LOOP)
+    report["inner_loops"][ADAPTIVE_LOOP] = _adaptive_report(loop, law, st.step, st.period,
+                                                            st.extra_delay)
     if compute_sampling:
-        report["sampling"][ADAPTIVE_LOOP] = _sampling(loop, step, period, extra_delay)
-    full = full_inner_loop(plant, ctrl)
-    report["inner_loops_full"] = {"poles": _pairs(full.poles()),
-                                  "note": "all 12 states, attitude references held: x and y "
-                                          "(and their rates) are free integrators"}
-    # Outer loop
+        report["sampling"][ADAPTIVE_LOOP] = _sampling(loop, st.step, st.period, st.extra_delay)
+    return loop
+
+
+def _outer_loop(st: _Setting, grid_n: int, extended_n: int, compute_sampling: bool) -> dict:
+    """The ``outer_loop`` entry: the frozen-gain grids over the fuzzy range
+    and the extended range, and the presets' own points (``_loop`` each)."""
+    blocks = st.blocks
+    ra = blocks["reference_attitude"]
     omega_f = float(blocks["reference_derivatives"].omega_f)
-    kp_grid = np.linspace(*KP_RANGE, grid_n)
-    kd_grid = np.linspace(*KD_RANGE, grid_n)
-    outer = report["outer_loop"]
-    outer["model"] = ("x-y position loop at the operating point: ReferenceAttitude with frozen "
-                      "gains (both axes), ReferenceDerivatives filter (continuous model), "
-                      "attitude SMC, plant x-y-roll-pitch sub-block; fuzzy preset's "
-                      f"derivative form ({blocks['reference_attitude'].derivative}) and yaw "
-                      f"rotation ({blocks['reference_attitude'].rotate_by_yaw})")
-    outer["grid"] = outer_grid(plant, ctrl, blocks["reference_attitude"], omega_f, point,
-                               kp_grid, kd_grid, step_limits=compute_sampling, period=period,
-                               extra_delay=extra_delay)
-    outer["extended_grid"] = outer_grid(plant, ctrl, blocks["reference_attitude"], omega_f,
-                                        point, np.linspace(0.0, 2.0, extended_n),
+    outer = {"model": ("x-y position loop at the operating point: ReferenceAttitude with frozen "
+                       "gains (both axes), ReferenceDerivatives filter (continuous model), "
+                       "attitude SMC, plant x-y-roll-pitch sub-block; fuzzy preset's "
+                       f"derivative form ({ra.derivative}) and yaw rotation ({ra.rotate_by_yaw})")}
+    outer["grid"] = outer_grid(st.plant, st.ctrl, ra, omega_f, st.point,
+                               np.linspace(*KP_RANGE, grid_n), np.linspace(*KD_RANGE, grid_n),
+                               step_limits=compute_sampling, period=st.period,
+                               extra_delay=st.extra_delay)
+    outer["extended_grid"] = outer_grid(st.plant, st.ctrl, ra, omega_f, st.point,
+                                        np.linspace(0.0, 2.0, extended_n),
                                         np.linspace(0.0, 1.2, extended_n))
-    points = {}
-    for preset in ("fuzzy", "pd", "fixed_mid"):
-        b = blocks if preset == "fuzzy" else controller_blocks_for(cfg, preset)
-        pr = _position_point(preset, plant, ctrl, b, point, refs, step, period, extra_delay)
-        points[preset] = pr
-    outer["points"] = points
-    # The whole closed loop: all twelve states, every controller, the filter.
-    fz = points["fuzzy"]
-    whole = position_loop(plant, ctrl, blocks["reference_attitude"], omega_f, fz["kp"], fz["kd"],
-                          point, name="closed_loop", full=True)
+    outer["points"] = {
+        preset: _position_point(preset, st.plant, st.ctrl,
+                                blocks if preset == "fuzzy" else controller_blocks_for(st.cfg, preset),
+                                st.point, st.refs, st.step, st.period, st.extra_delay)
+        for preset in ("fuzzy", "pd", "fixed_mid")}
+    return outer
+
+
+def _closed_loop(st: _Setting, fuzzy: dict, compute_sampling: bool) -> dict:
+    """The ``closed_loop`` entry: all twelve states, every controller, the
+    filter, the fuzzy gains frozen at the point (``fuzzy``: its position point)."""
+    blocks = st.blocks
+    omega_f = float(blocks["reference_derivatives"].omega_f)
+    whole = position_loop(st.plant, st.ctrl, blocks["reference_attitude"], omega_f, fuzzy["kp"],
+                          fuzzy["kd"], st.point, name="closed_loop", full=True)
     wp = whole.poles()
-    report["closed_loop"] = {
-        "preset": "fuzzy", "kp": fz["kp"], "kd": fz["kd"],
+    out = {
+        "preset": "fuzzy", "kp": fuzzy["kp"], "kd": fuzzy["kd"],
         "note": "all 12 states and the 4 filter states under every controller block, fuzzy "
                 "gains frozen at the operating point",
         "poles": _pairs(wp), "max_real_pole": float(np.max(wp.real)),
         "min_damping": float(min(-q.real / abs(q) for q in wp if abs(q) > 0)),
     }
     if compute_sampling:
-        Tw = whole.max_stable_step(extra_delay)
-        report["closed_loop"]["max_stable_step_s"] = Tw / period
-        report["closed_loop"]["spectral_radius_at_step"] = whole.spectral_radius(step * period,
-                                                                                 extra_delay)
-    for preset, pr in points.items():
+        out["max_stable_step_s"] = whole.max_stable_step(st.extra_delay) / st.period
+        out["spectral_radius_at_step"] = whole.spectral_radius(st.sample_step, st.extra_delay)
+    return out
+
+
+def _sampling_summary(sampling: dict, outer: dict) -> None:
+    """The position loops' step limits, the limiting loop over every loop,
+    and the smallest limit over the fuzzy gain range, into ``sampling``."""
+    points = outer["points"]
+    for preset in ("fuzzy", "pd"):
+        sampling[f"position_{preset}"] = {
+            "max_stable_step_s": points[preset]["max_stable_step_s"],
+            "max_stable_controller_period_s": points[preset]["max_stable_controller_period_s"],
+            "spectral_radius_at_step": points[preset]["discrete_spectral_radius"],
+        }
+    finite = {k: v["max_stable_step_s"] for k, v in sampling.items()
+              if isinstance(v, dict) and "max_stable_step_s" in v}
+    limiting = min(finite, key=finite.get)
+    sampling["limiting_loop"] = limiting
+    sampling["limiting_step_s"] = finite[limiting]
+    sm = outer["grid"]["smallest_max_stable_step"]
+    sampling["fuzzy_gain_range"] = {
+        "max_stable_step_s": sm["step_s"], "at_kp": sm["kp"], "at_kd": sm["kd"],
+        "note": "smallest step limit of the position loop over the frozen-gain grid"}
+
+
+def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
+            refs: dict | None = None, grid_n: int = 11, extended_n: int = 31,
+            compute_sampling: bool = True, scenario: str = "ideal") -> dict:
+    """Run the whole analysis; returns the report (JSON-able except the keys
+    starting with ``_``, which hold the python-control objects for plots).
+    ``scenario``: whose plant (``[plant]`` and the scenario's own FMU
+    parameters, ``cosim.config.plant_parameters``)."""
+    from ..config import check_scenario, default_config, plant_parameters
+
+    cfg = default_config() if cfg is None else cfg
+    check_scenario(scenario)
+    blocks = controller_blocks_for(cfg, "fuzzy")
+    plant_cfg = plant_parameters(cfg, scenario)
+    params, point, plant, directional = _linearized_plant(cfg, fmu_path, plant_cfg, point)
+    ctrl = linearize_controllers(blocks, point, refs)
+    st = _Setting(cfg=cfg, blocks=blocks, plant=plant, ctrl=ctrl, point=point,
+                  step=float(cfg.step), period=int(cfg["simulation"]["controller_period"]),
+                  extra_delay=MASTER_EXTRA_DELAY)
+    report: dict[str, Any] = {
+        "schema": SCHEMA, "config": cfg.source, "scenario": scenario,
+        "operating_point": _operating_point_section(st),
+        "plant": _plant_section(st, params, plant_cfg, directional),
+        "controller": _controller_section(st),
+        "inner_loops": {}, "sampling": _sampling_model(st), "saturation": {}, "outer_loop": {},
+    }
+    loops = _inner_loops(st, report, compute_sampling)
+    _python_control_check(report["saturation"])
+    loops[ADAPTIVE_LOOP] = _adaptive_loop(st, report, compute_sampling)
+    full = full_inner_loop(plant, ctrl)
+    report["inner_loops_full"] = {"poles": _pairs(full.poles()),
+                                  "note": "all 12 states, attitude references held: x and y "
+                                          "(and their rates) are free integrators"}
+    outer = report["outer_loop"] = _outer_loop(st, grid_n, extended_n, compute_sampling)
+    report["closed_loop"] = _closed_loop(st, outer["points"]["fuzzy"], compute_sampling)
+    for preset, pr in outer["points"].items():
         loops[f"position_{preset}"] = pr["_loop"]
     report["_loops"] = loops
     if compute_sampling:
-        for preset in ("fuzzy", "pd"):
-            report["sampling"][f"position_{preset}"] = {
-                "max_stable_step_s": points[preset]["max_stable_step_s"],
-                "max_stable_controller_period_s": points[preset]["max_stable_controller_period_s"],
-                "spectral_radius_at_step": points[preset]["discrete_spectral_radius"],
-            }
-        finite = {k: v["max_stable_step_s"] for k, v in report["sampling"].items()
-                  if isinstance(v, dict) and "max_stable_step_s" in v}
-        limiting = min(finite, key=finite.get)
-        report["sampling"]["limiting_loop"] = limiting
-        report["sampling"]["limiting_step_s"] = finite[limiting]
-        sm = outer["grid"]["smallest_max_stable_step"]
-        report["sampling"]["fuzzy_gain_range"] = {
-            "max_stable_step_s": sm["step_s"], "at_kp": sm["kp"], "at_kd": sm["kd"],
-            "note": "smallest step limit of the position loop over the frozen-gain grid"}
+        _sampling_summary(report["sampling"], outer)
     return report

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..results import save_figure
 from ..signals import STATES
+from .describing_functions import frequency_response
 from .linear_plant import GENERALIZED
 from .linearize import ADAPTIVE_LOOP, KD_RANGE, KP_RANGE, LOOPS, SCHEMA, analyse
 
@@ -50,13 +51,26 @@ def pole_str(pair) -> str:
 
 
 def make_figures(report: dict, out: Path) -> list[str]:
+    """Write the report's figures into ``out``; returns their file names."""
     import matplotlib
     matplotlib.use("Agg")
-    import control
-    import matplotlib.pyplot as plt
 
-    names = []
-    # 1. inner-loop pole map
+    names = [_inner_poles_figure(report, out)]
+    names += _bode_figures(report, out)
+    names.append(_sampling_figure(report, out))
+    names.append(_describing_functions_figure(report, out))
+    outer = report["outer_loop"]
+    for key, fname, title in (("grid", "outer_heatmap.png", "fuzzy gain range"),
+                              ("extended_grid", "outer_heatmap_extended.png", "extended range")):
+        names.append(_heatmap_figure(outer, key, out / fname, title))
+    if "max_stable_step_s" in outer["grid"]:
+        names.append(_step_limit_figure(outer["grid"], out))
+    return names
+
+
+def _inner_poles_figure(report: dict, out: Path) -> str:
+    """The inner loops' closed-loop poles (``inner_poles.png``)."""
+    import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, rep in report["inner_loops"].items():
         p = np.array(rep["poles"])
@@ -70,8 +84,14 @@ def make_figures(report: dict, out: Path) -> list[str]:
     fig.tight_layout()
     save_figure(fig, out / "inner_poles.png", dpi=120)
     plt.close(fig)
-    names.append("inner_poles.png")
-    # 2. Bode plots of the loop transfer functions
+    return "inner_poles.png"
+
+
+def _bode_figures(report: dict, out: Path) -> list[str]:
+    """Bode plots of each inner loop's transfer, continuous and sampled (``bode_<loop>.png``)."""
+    import control
+    import matplotlib.pyplot as plt
+    names = []
     for name, rep in report["inner_loops"].items():
         fig = plt.figure(figsize=(7, 5))
         T = rep["discrete"]["sample_step_s"]
@@ -82,7 +102,12 @@ def make_figures(report: dict, out: Path) -> list[str]:
         save_figure(fig, out / f"bode_{name}.png", dpi=110)
         plt.close("all")
         names.append(f"bode_{name}.png")
-    # 3. spectral radius vs step
+    return names
+
+
+def _sampling_figure(report: dict, out: Path) -> str:
+    """The sampled loops' spectral radius against the sample period (``sampling.png``)."""
+    import matplotlib.pyplot as plt
     sampling = report["sampling"]
     fig, ax = plt.subplots(figsize=(7, 4))
     Ts = np.geomspace(1e-4, 3.0, 160)
@@ -107,12 +132,15 @@ def make_figures(report: dict, out: Path) -> list[str]:
     fig.tight_layout()
     save_figure(fig, out / "sampling.png", dpi=120)
     plt.close(fig)
-    names.append("sampling.png")
-    # 4. describing functions: Nyquist of H vs the -1/N locus
+    return "sampling.png"
+
+
+def _describing_functions_figure(report: dict, out: Path) -> str:
+    """Nyquist of each saturation's H against the -1/N locus (``describing_functions.png``)."""
+    import matplotlib.pyplot as plt
     sats = report["saturation"]
     fig, axes = plt.subplots(1, len(sats), figsize=(3.2 * len(sats), 3.4))
     for ax, (name, rep) in zip(np.atleast_1d(axes), sats.items()):
-        from .describing_functions import frequency_response
         H = rep["_H"]
         w = np.geomspace(1e-3, 1e4, 3000)
         Hw = frequency_response(H, 1j * w)
@@ -134,119 +162,154 @@ def make_figures(report: dict, out: Path) -> list[str]:
     fig.tight_layout()
     save_figure(fig, out / "describing_functions.png", dpi=110)
     plt.close(fig)
-    names.append("describing_functions.png")
-    # 5. heat maps
-    outer = report["outer_loop"]
-    for key, fname, title in (("grid", "outer_heatmap.png", "fuzzy gain range"),
-                              ("extended_grid", "outer_heatmap_extended.png", "extended range")):
-        g = outer[key]
-        kp, kd = np.array(g["kp"]), np.array(g["kd"])
-        M = np.array(g["max_real_pole"])
-        fig, ax = plt.subplots(figsize=(6.4, 4.6))
-        if M.max() < 0 and key == "grid":
-            im = ax.pcolormesh(kp, kd, M, shading="nearest", cmap="viridis")
-        else:
-            vmax = max(abs(M.min()), abs(M.max()), 1e-3)
-            im = ax.pcolormesh(kp, kd, M, shading="nearest", cmap="RdYlGn_r",
-                               vmin=-vmax, vmax=vmax)
-        fig.colorbar(im, ax=ax, label="max Re(pole) (1/s)")
-        if M.min() < 0 < M.max():
-            cs = ax.contour(kp, kd, M, levels=[0.0], colors="k", linewidths=2)
-            ax.clabel(cs, fmt="stable boundary", fontsize=7)
-        if key == "extended_grid":
-            from matplotlib.patches import Rectangle
-            ax.add_patch(Rectangle((KP_RANGE[0], KD_RANGE[0]), KP_RANGE[1] - KP_RANGE[0],
-                                   KD_RANGE[1] - KD_RANGE[0], fill=False, ec="b", lw=1.5,
-                                   label="fuzzy range"))
-        elif len(kp) <= 11 and len(kd) <= 11:
-            for i, kdv in enumerate(kd):
-                for j, kpv in enumerate(kp):
-                    ax.text(kpv, kdv, f"{M[i, j]:.2f}", ha="center", va="center", fontsize=5,
-                            color="w")
-        outside = []
-        for pname, mk in (("fuzzy", "o"), ("fixed_mid", "s"), ("pd", "^")):
-            pt = outer["points"][pname]
-            inside = (kp[0] - 1e-9 <= pt["kp"] <= kp[-1] + 1e-9
-                      and kd[0] - 1e-9 <= pt["kd"] <= kd[-1] + 1e-9)
-            form = "" if (pt["derivative"], pt["rotate_by_yaw"]) == (
-                outer["points"]["fuzzy"]["derivative"], outer["points"]["fuzzy"]["rotate_by_yaw"]) \
-                else f", own loop: {pt['derivative']}, yaw rotation {pt['rotate_by_yaw']}"
-            if inside:
-                ax.plot(pt["kp"], pt["kd"], mk, color="k", mfc="w", ms=8,
-                        label=f"{pname} (max Re {pt['max_real_pole']:.3g}{form})")
-            else:
-                outside.append(f"{pname} ({pt['kp']:.3g}, {pt['kd']:.3g}): max Re "
-                               f"{pt['max_real_pole']:.3g}")
-        if outside:
-            ax.text(0.01, 0.01, "outside the map: " + "; ".join(outside), transform=ax.transAxes,
-                    fontsize=6, va="bottom", bbox={"fc": "w", "alpha": 0.8})
-        ax.set_xlabel("Kp")
-        ax.set_ylabel("Kd")
-        state = "all stable" if g["all_stable"] else "stable where max Re < 0"
-        ax.set_title(f"Position loop, frozen gains, {title}: {state}", fontsize=9)
-        ax.legend(fontsize=7, loc="upper right")
-        fig.tight_layout()
-        save_figure(fig, out / fname, dpi=120)
-        plt.close(fig)
-        names.append(fname)
-    g = outer["grid"]
-    if "max_stable_step_s" in g:
-        kp, kd = np.array(g["kp"]), np.array(g["kd"])
-        M = np.array(g["max_stable_step_s"], float)
-        fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    return "describing_functions.png"
+
+
+def _heatmap_figure(outer: dict, key: str, path: Path, title: str) -> str:
+    """The position loop's least stable pole over one frozen-gain grid
+    (``outer_loop[key]``), with the presets' points (``outer_heatmap*.png``)."""
+    import matplotlib.pyplot as plt
+    g = outer[key]
+    kp, kd = np.array(g["kp"]), np.array(g["kd"])
+    M = np.array(g["max_real_pole"])
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    if M.max() < 0 and key == "grid":
         im = ax.pcolormesh(kp, kd, M, shading="nearest", cmap="viridis")
-        fig.colorbar(im, ax=ax, label="max stable communication step (s)")
-        sm = g["smallest_max_stable_step"]
-        ax.plot(sm["kp"], sm["kd"], "x", color="r", ms=10, mew=2,
-                label=f"smallest: {sm['step_s']:.4g} s")
-        ax.set_xlabel("Kp")
-        ax.set_ylabel("Kd")
-        ax.set_title("Position loop: sampling limit over the fuzzy gain range", fontsize=9)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        save_figure(fig, out / "outer_step_limit.png", dpi=120)
-        plt.close(fig)
-        names.append("outer_step_limit.png")
-    return names
+    else:
+        vmax = max(abs(M.min()), abs(M.max()), 1e-3)
+        im = ax.pcolormesh(kp, kd, M, shading="nearest", cmap="RdYlGn_r",
+                           vmin=-vmax, vmax=vmax)
+    fig.colorbar(im, ax=ax, label="max Re(pole) (1/s)")
+    if M.min() < 0 < M.max():
+        cs = ax.contour(kp, kd, M, levels=[0.0], colors="k", linewidths=2)
+        ax.clabel(cs, fmt="stable boundary", fontsize=7)
+    if key == "extended_grid":
+        from matplotlib.patches import Rectangle
+        ax.add_patch(Rectangle((KP_RANGE[0], KD_RANGE[0]), KP_RANGE[1] - KP_RANGE[0],
+                               KD_RANGE[1] - KD_RANGE[0], fill=False, ec="b", lw=1.5,
+                               label="fuzzy range"))
+    elif len(kp) <= 11 and len(kd) <= 11:
+        for i, kdv in enumerate(kd):
+            for j, kpv in enumerate(kp):
+                ax.text(kpv, kdv, f"{M[i, j]:.2f}", ha="center", va="center", fontsize=5,
+                        color="w")
+    _mark_points(ax, outer["points"], kp, kd)
+    ax.set_xlabel("Kp")
+    ax.set_ylabel("Kd")
+    state = "all stable" if g["all_stable"] else "stable where max Re < 0"
+    ax.set_title(f"Position loop, frozen gains, {title}: {state}", fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    save_figure(fig, path, dpi=120)
+    plt.close(fig)
+    return path.name
+
+
+def _mark_points(ax, points: dict, kp: np.ndarray, kd: np.ndarray) -> None:
+    """The presets' frozen gains on a heat map; those outside it in a note."""
+    outside = []
+    for pname, mk in (("fuzzy", "o"), ("fixed_mid", "s"), ("pd", "^")):
+        pt = points[pname]
+        inside = (kp[0] - 1e-9 <= pt["kp"] <= kp[-1] + 1e-9
+                  and kd[0] - 1e-9 <= pt["kd"] <= kd[-1] + 1e-9)
+        form = "" if (pt["derivative"], pt["rotate_by_yaw"]) == (
+            points["fuzzy"]["derivative"], points["fuzzy"]["rotate_by_yaw"]) \
+            else f", own loop: {pt['derivative']}, yaw rotation {pt['rotate_by_yaw']}"
+        if inside:
+            ax.plot(pt["kp"], pt["kd"], mk, color="k", mfc="w", ms=8,
+                    label=f"{pname} (max Re {pt['max_real_pole']:.3g}{form})")
+        else:
+            outside.append(f"{pname} ({pt['kp']:.3g}, {pt['kd']:.3g}): max Re "
+                           f"{pt['max_real_pole']:.3g}")
+    if outside:
+        ax.text(0.01, 0.01, "outside the map: " + "; ".join(outside), transform=ax.transAxes,
+                fontsize=6, va="bottom", bbox={"fc": "w", "alpha": 0.8})
+
+
+def _step_limit_figure(g: dict, out: Path) -> str:
+    """The position loop's largest stable step over the fuzzy gain grid ``g``
+    (``outer_step_limit.png``)."""
+    import matplotlib.pyplot as plt
+    kp, kd = np.array(g["kp"]), np.array(g["kd"])
+    M = np.array(g["max_stable_step_s"], float)
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    im = ax.pcolormesh(kp, kd, M, shading="nearest", cmap="viridis")
+    fig.colorbar(im, ax=ax, label="max stable communication step (s)")
+    sm = g["smallest_max_stable_step"]
+    ax.plot(sm["kp"], sm["kd"], "x", color="r", ms=10, mew=2,
+            label=f"smallest: {sm['step_s']:.4g} s")
+    ax.set_xlabel("Kp")
+    ax.set_ylabel("Kd")
+    ax.set_title("Position loop: sampling limit over the fuzzy gain range", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_figure(fig, out / "outer_step_limit.png", dpi=120)
+    plt.close(fig)
+    return "outer_step_limit.png"
 
 
 def render_markdown(report: dict, figures: list[str]) -> str:
-    op = report["operating_point"]
-    pl = report["plant"]
+    """``linearization.md``: the report's sections, then the ``figures``."""
     lines = ["# Linearisation report", ""]
-    opts = {k: pl["parameters"][k] for k in ("tau_motor", "newton_euler", "Jr")
+    lines += _scenario_lines(report)
+    lines += _plant_lines(report)
+    lines += _inner_loop_lines(report)
+    lines += _sampling_lines(report)
+    lines += _saturation_lines(report)
+    lines += _outer_loop_lines(report)
+    lines += ["", "## Figures", ""]
+    for f in figures:
+        lines += [f"![{f}]({f})", ""]
+    return "\n".join(lines) + "\n"
+
+
+def _plant_options(pl: dict) -> dict:
+    """The plant options among the FMU parameters of the report's ``plant``."""
+    return {k: pl["parameters"][k] for k in ("tau_motor", "newton_euler", "Jr")
             if k in pl["parameters"]}
+
+
+def _scenario_lines(report: dict) -> list[str]:
+    """The scenario's plant, the configuration and the operating point."""
+    op = report["operating_point"]
+    opts = _plant_options(report["plant"])
     plant = ("the paper's plant (eq. 4, no rotor lag)" if not opts.get("tau_motor")
              and not opts.get("newton_euler") else
              f"tau_motor = {opts.get('tau_motor', 0.0):g} s, "
              + ("Newton-Euler rigid body" if opts.get("newton_euler") else "eq. (4)")
              + (f" (Jr = {opts['Jr']:g} kg·m²)" if opts.get("newton_euler") else ""))
-    lines += [f"Scenario `{report.get('scenario', 'ideal')}`: {plant}.", ""]
-    lines += [f"Configuration: `{report['config'] or 'defaults'}`. Operating point: "
-              f"**{op['label']}**; rotor speeds "
-              + ", ".join(f"{v:.6g}" for k, v in op["inputs"].items() if k.startswith("Omega"))
-              + " rad/s; commanded U = "
-              + ", ".join(f"{k} = {v:.6g}" for k, v in op["U_commanded"].items())
-              + f"; max |x'| at the point = {op['state_derivative_residual']:.3g}.", ""]
+    return [f"Scenario `{report.get('scenario', 'ideal')}`: {plant}.", "",
+            f"Configuration: `{report['config'] or 'defaults'}`. Operating point: "
+            f"**{op['label']}**; rotor speeds "
+            + ", ".join(f"{v:.6g}" for k, v in op["inputs"].items() if k.startswith("Omega"))
+            + " rad/s; commanded U = "
+            + ", ".join(f"{k} = {v:.6g}" for k, v in op["U_commanded"].items())
+            + f"; max |x'| at the point = {op['state_derivative_residual']:.3g}.", ""]
+
+
+def _plant_lines(report: dict) -> list[str]:
+    """Section "Plant (from the FMU)": the checks, the non-zero entries of A and B_U."""
+    pl = report["plant"]
+    opts = _plant_options(pl)
     ck = pl["checks"]
     lag = len(pl["states"]) > len(STATES)
     reference = ("the analytic Jacobian of eq. (4)" if not lag and not opts.get("newton_euler")
                  else "the complex-step Jacobian of an independent model of the rotor lag and "
                       "Newton-Euler dynamics")
-    lines += ["## Plant (from the FMU)", "",
-              "A and B from the FMU's directional derivatives (`fmi2GetDirectionalDerivative` "
-              "or `fmi3GetDirectionalDerivative`) through fmpy's ModelExchange interface; checked "
-              f"against central finite differences and {reference}. States: "
-              + ", ".join(pl["states"]) + "."
-              + (" The loops below see the rotor lags as the applied U they give ("
-                 + ", ".join(pl["loop_states"][len(STATES):]) + ")." if lag else ""), "",
-              "| check | value |", "|---|---|",
-              f"| directional derivatives provided | {ck['directional_derivatives']} |",
-              f"| max relative deviation, finite differences | {ck['max_rel_deviation_finite_differences']:.3g} |",
-              f"| max deviation from analytic A | {ck['max_abs_deviation_analytic_A']:.3g} |",
-              f"| max deviation from analytic B | {ck['max_abs_deviation_analytic_B']:.3g} |",
-              f"| max deviation B_Omega·J_alloc vs B_dU | {ck['max_abs_deviation_B_U_vs_dU']:.3g} |",
-              ""]
+    lines = ["## Plant (from the FMU)", "",
+             "A and B from the FMU's directional derivatives (`fmi2GetDirectionalDerivative` "
+             "or `fmi3GetDirectionalDerivative`) through fmpy's ModelExchange interface; checked "
+             f"against central finite differences and {reference}. States: "
+             + ", ".join(pl["states"]) + "."
+             + (" The loops below see the rotor lags as the applied U they give ("
+                + ", ".join(pl["loop_states"][len(STATES):]) + ")." if lag else ""), "",
+             "| check | value |", "|---|---|",
+             f"| directional derivatives provided | {ck['directional_derivatives']} |",
+             f"| max relative deviation, finite differences | {ck['max_rel_deviation_finite_differences']:.3g} |",
+             f"| max deviation from analytic A | {ck['max_abs_deviation_analytic_A']:.3g} |",
+             f"| max deviation from analytic B | {ck['max_abs_deviation_analytic_B']:.3g} |",
+             f"| max deviation B_Omega·J_alloc vs B_dU | {ck['max_abs_deviation_B_U_vs_dU']:.3g} |",
+             ""]
     nz = [(pl["states"][i], pl["states"][j], v) for i, row in enumerate(pl["A"])
           for j, v in enumerate(row) if abs(v) > 0]
     lines += ["Non-zero entries of A (d row / d column):", "",
@@ -256,9 +319,14 @@ def render_markdown(report: dict, figures: list[str]) -> str:
               "| row | input | value |", "|---|---|---|"]
     lines += [f"| {pl['states'][i]}' | {GENERALIZED[j]} | {v:.6g} |"
               for i, row in enumerate(pl["B_U"]) for j, v in enumerate(row) if abs(v) > 1e-12]
-    lines += ["", "## Inner loops (continuous, linear region |s| < 1)", "",
-              "| loop | poles | design poles | ωn (rad/s) | ζ | gain margin | phase margin (deg) | crossover (rad/s) |",
-              "|---|---|---|---|---|---|---|---|"]
+    return lines
+
+
+def _inner_loop_lines(report: dict) -> list[str]:
+    """Section "Inner loops": poles, damping and margins, and the adaptive loop's note."""
+    lines = ["", "## Inner loops (continuous, linear region |s| < 1)", "",
+             "| loop | poles | design poles | ωn (rad/s) | ζ | gain margin | phase margin (deg) | crossover (rad/s) |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, rep in report["inner_loops"].items():
         m = rep["margins"]
         lines.append(
@@ -279,13 +347,19 @@ def render_markdown(report: dict, figures: list[str]) -> str:
                   f"{law['omega_a']:g} rad/s, ζ_a = {law['zeta_a']:g}. Its gain margin is a "
                   f"lower one ({_fmt(ad['margins']['gain_by_scaling']['lower'])}: the loop "
                   "needs that much of its gain), as for any loop with integral action.", ""]
+    return lines
+
+
+def _sampling_lines(report: dict) -> list[str]:
+    """Section "Sampling": each loop's step limit, the limiting loop, the
+    whole closed loop and the fuzzy gain range."""
     s = report["sampling"]
     T = s["communication_step_s"] * s["controller_period_steps"]
-    lines += ["## Sampling", "",
-              f"Model: {s['model']}. Communication step {s['communication_step_s']:g} s, "
-              f"controllers every {s['controller_period_steps']} step(s).", "",
-              "| loop | max stable communication step (s) | spectral radius at the configured step | "
-              "discrete gain margin (loop-gain scaling) | discrete phase margin (deg) |", "|---|---|---|---|---|"]
+    lines = ["## Sampling", "",
+             f"Model: {s['model']}. Communication step {s['communication_step_s']:g} s, "
+             f"controllers every {s['controller_period_steps']} step(s).", "",
+             "| loop | max stable communication step (s) | spectral radius at the configured step | "
+             "discrete gain margin (loop-gain scaling) | discrete phase margin (deg) |", "|---|---|---|---|---|"]
     for name, v in s.items():
         if not isinstance(v, dict):
             continue
@@ -309,25 +383,35 @@ def render_markdown(report: dict, figures: list[str]) -> str:
         lines += ["", f"Over the fuzzy gain range (frozen gains, grid below) the position loop needs a "
                       f"step below **{fr['max_stable_step_s']:.4g} s** (smallest at Kp = {fr['at_kp']:.3g}, "
                       f"Kd = {fr['at_kd']:.3g})."]
-    lines += ["", "## Saturation (describing functions)", "",
-              "| nonlinearity | loop | limit | continuous: limit cycle? | sampled: limit cycle? | min distance of H to the −1/N locus |",
-              "|---|---|---|---|---|---|"]
+    return lines
+
+
+def _saturation_lines(report: dict) -> list[str]:
+    """Section "Saturation (describing functions)"."""
+    lines = ["", "## Saturation (describing functions)", "",
+             "| nonlinearity | loop | limit | continuous: limit cycle? | sampled: limit cycle? | min distance of H to the −1/N locus |",
+             "|---|---|---|---|---|---|"]
     for name, rep in report["saturation"].items():
         c, d = rep["continuous"], rep["discrete"]
         lines.append(f"| {c['nonlinearity']} | {name} | {_fmt(c['limit'])} | "
                      f"{'yes' if c['limit_cycle_predicted'] else 'no'} | "
                      f"{'yes' if d['limit_cycle_predicted'] else 'no'} | {_fmt(c['min_distance_to_locus'])} |")
+    return lines
+
+
+def _outer_loop_lines(report: dict) -> list[str]:
+    """Section "Outer loop across the fuzzy gain range": the grid and the presets' points."""
     o = report["outer_loop"]
     g = o["grid"]
-    lines += ["", "## Outer loop across the fuzzy gain range", "", o["model"] + ".", "",
-              f"Grid {len(g['kp'])}×{len(g['kd'])} over Kp ∈ [{g['kp'][0]:g}, {g['kp'][-1]:g}], "
-              f"Kd ∈ [{g['kd'][0]:g}, {g['kd'][-1]:g}]: "
-              f"{'**stable everywhere**' if g['all_stable'] else '**not stable everywhere**'}; "
-              f"least stable pole {g['worst_max_real_pole']:.4g} 1/s, smallest damping "
-              f"{g['worst_min_damping']:.4g}.", "",
-              "Max real pole (1/s), rows Kd, columns Kp:", "",
-              "| Kd \\ Kp | " + " | ".join(f"{v:.3g}" for v in g["kp"]) + " |",
-              "|---|" + "---|" * len(g["kp"])]
+    lines = ["", "## Outer loop across the fuzzy gain range", "", o["model"] + ".", "",
+             f"Grid {len(g['kp'])}×{len(g['kd'])} over Kp ∈ [{g['kp'][0]:g}, {g['kp'][-1]:g}], "
+             f"Kd ∈ [{g['kd'][0]:g}, {g['kd'][-1]:g}]: "
+             f"{'**stable everywhere**' if g['all_stable'] else '**not stable everywhere**'}; "
+             f"least stable pole {g['worst_max_real_pole']:.4g} 1/s, smallest damping "
+             f"{g['worst_min_damping']:.4g}.", "",
+             "Max real pole (1/s), rows Kd, columns Kp:", "",
+             "| Kd \\ Kp | " + " | ".join(f"{v:.3g}" for v in g["kp"]) + " |",
+             "|---|" + "---|" * len(g["kp"])]
     for kd, row in zip(g["kd"], g["max_real_pole"]):
         lines.append(f"| {kd:.3g} | " + " | ".join(f"{v:.3f}" for v in row) + " |")
     lines += ["", "| point | kp | kd | derivative | yaw rotation | max Re (1/s) | min ζ | max stable step (s) |",
@@ -336,10 +420,7 @@ def render_markdown(report: dict, figures: list[str]) -> str:
         lines.append(f"| {name} | {p['kp']:.4g} | {p['kd']:.4g} | {p['derivative']} | "
                      f"{p['rotate_by_yaw']} | {p['max_real_pole']:.4g} | {p['min_damping']:.4g} | "
                      f"{_fmt(p['max_stable_step_s'], 6)} |")
-    lines += ["", "## Figures", ""]
-    for f in figures:
-        lines += [f"![{f}]({f})", ""]
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def write_report(report: dict, out: Path) -> list[str]:

@@ -50,6 +50,10 @@ HORIZONTAL_STATES = ("x", "y", "phi", "theta", "vx", "vy", "phi_dot", "theta_dot
 HORIZONTAL_INPUTS = ("U2", "U3")
 
 
+# --------------------------------------------------------------------------
+# The plant the loops see: driven by the commanded U1..U4
+# --------------------------------------------------------------------------
+
 def generalized_B(plant: PlantLinearization, ctrl: ControllerLinearization) -> np.ndarray:
     """B with respect to the commanded U1..U4: B_Omega · dOmega/dU."""
     return plant.B[:, :4] @ ctrl.J_alloc

@@ -60,7 +60,7 @@ def main(args: argparse.Namespace) -> int:
             summary["error"] = result.error
         write_json(out.tmp / "summary.json", summary)
         if not args.no_plots and len(result.data) > 1:
-            from .plots import run_figures
+            from ..experiment.figures import run_figures
             run_figures({args.scenario: {args.preset: result}}, out.tmp)
     r = result.rmse()
     print(f"{label}: RMSE x = {r['x']:.4f} m, y = {r['y']:.4f} m, z = {r['z']:.4f} m "

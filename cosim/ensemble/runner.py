@@ -181,19 +181,8 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
         ``summary.json``) and ``path`` (the output folder, or None).
     """
     t_start = time.perf_counter()
-    if isinstance(spec, (str, Path)):
-        spec = load_spec(spec, key="spec")
-    elif isinstance(spec, dict):
-        spec = spec_from_dict(spec)
-    if spec is None and not resume:
-        raise ValueError("give a spec, or resume=True with out")
-    store = None
-    if isinstance(out, Store):  # opened and checked by the caller (the command)
-        store = out
-    elif out is not None:
-        store, spec, fmu_path = open_store(spec, out, force, resume, fmu_path)
-    elif resume:
-        raise ValueError("resume=True needs out (the folder of the ensemble)")
+    spec = _spec_of(spec, resume)
+    store, spec, fmu_path = _store_of(spec, out, force, resume, fmu_path)
     if fmu_path is None:
         from fmu import build_fmu
         fmu_path = build_fmu()
@@ -204,55 +193,98 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
         return _read_finished(spec, store)
     blob = fmu_path.read_bytes()
     digest = hashlib.sha256(blob).hexdigest()
-    done: set[int] = set()
+    done = _begin(store, spec, digest, plan, force, resume, fmu_path)
     chunks: dict[int, Any] = {}
-    if store is not None:
-        if resume:
-            done = store.done(plan)
-        else:
-            store.start(_state(spec, digest, plan, force), fmu_path)
-        store.left = store.work
     sizes = [b - a for _, _, a, b in plan]
     total = sum(sizes)
     runs_done = sum(sizes[i] for i in done)
     if progress is not None:
         progress(runs_done, total, time.perf_counter() - t_start)
+
+    def keep(i: int, table) -> None:
+        """A finished chunk's rows: into the store (or memory), and the progress."""
+        nonlocal runs_done
+        if store is not None:
+            store.write_chunk(i, table)
+        else:
+            chunks[i] = table
+        runs_done += sizes[i]
+        if progress is not None:
+            progress(runs_done, total, time.perf_counter() - t_start)
+
     todo = [i for i in range(len(plan)) if i not in done]
     if todo:
         context = contextlib.nullcontext(client) if client is not None else \
             dask_client(scheduler, workers)
         with context as c:
-            from distributed import as_completed
-            tag = spec.fingerprint()[:12]
-            fmu_data = c.submit(_fmu_data, blob, key=f"quadcosim-fmu-{digest[:16]}", pure=False)
-            base = spec.base.data
-            futures = {}
-            for i in todo:
-                scenario, preset, a, b = plan[i]
-                samples = [(k, spec.samples[k]) for k in range(a, b)]
-                f = c.submit(run_chunk, fmu_data, digest, base, preset, scenario, samples,
-                             engine, key=f"quadcosim-{tag}-chunk-{i:05d}", pure=False)
-                futures[f] = i
-            try:
-                for f in as_completed(list(futures)):
-                    i = futures[f]
-                    rows = _rows(f, plan[i], spec)
-                    table = table_of(rows, types)
-                    if store is not None:
-                        store.write_chunk(i, table)
-                    else:
-                        chunks[i] = table
-                    runs_done += sizes[i]
-                    if progress is not None:
-                        progress(runs_done, total, time.perf_counter() - t_start)
-                    f.release()
-            finally:
-                c.cancel(list(futures))
-                fmu_data.release()
+            _run_chunks(c, spec, plan, todo, blob, digest, engine, types, keep)
     if store is None:
         import pyarrow as pa
         return _result(spec, pa.concat_tables([chunks[i] for i in range(len(plan))]), t_start)
     return _finish(spec, store, len(plan), t_start, figures)
+
+
+def _spec_of(spec: EnsembleSpec | str | Path | dict | None, resume: bool) -> EnsembleSpec | None:
+    """The spec of a spec file or a dict of tables; None only to resume."""
+    if isinstance(spec, (str, Path)):
+        spec = load_spec(spec, key="spec")
+    elif isinstance(spec, dict):
+        spec = spec_from_dict(spec)
+    if spec is None and not resume:
+        raise ValueError("give a spec, or resume=True with out")
+    return spec
+
+
+def _store_of(spec: EnsembleSpec | None, out: str | Path | Store | None, force: bool, resume: bool,
+              fmu_path: str | Path | None) -> tuple[Store | None, EnsembleSpec, Path | None]:
+    """The store of ``out`` (None: in memory), the spec and the FMU to run."""
+    if isinstance(out, Store):  # opened and checked by the caller (the command)
+        return out, spec, fmu_path
+    if out is not None:
+        return open_store(spec, out, force, resume, fmu_path)
+    if resume:
+        raise ValueError("resume=True needs out (the folder of the ensemble)")
+    return None, spec, fmu_path
+
+
+def _begin(store: Store | None, spec: EnsembleSpec, digest: str, plan: list, force: bool,
+           resume: bool, fmu_path: Path) -> set[int]:
+    """Start the store (or find the chunks a resumed one has): the chunks done."""
+    if store is None:
+        return set()
+    if resume:
+        done = store.done(plan)
+    else:
+        done = set()
+        store.start(_state(spec, digest, plan, force), fmu_path)
+    store.left = store.work
+    return done
+
+
+def _run_chunks(c, spec: EnsembleSpec, plan: list, todo: list[int], blob: bytes, digest: str,
+                engine: str, types: dict, keep: Callable[[int, Any], None]) -> None:
+    """Submit the chunks ``todo`` to the client ``c`` and hand each finished
+    one's table to ``keep(i, table)``, as they finish; the chunks not
+    finished are cancelled on the way out."""
+    from distributed import as_completed
+    tag = spec.fingerprint()[:12]
+    fmu_data = c.submit(_fmu_data, blob, key=f"quadcosim-fmu-{digest[:16]}", pure=False)
+    base = spec.base.data
+    futures = {}
+    for i in todo:
+        scenario, preset, a, b = plan[i]
+        samples = [(k, spec.samples[k]) for k in range(a, b)]
+        f = c.submit(run_chunk, fmu_data, digest, base, preset, scenario, samples,
+                     engine, key=f"quadcosim-{tag}-chunk-{i:05d}", pure=False)
+        futures[f] = i
+    try:
+        for f in as_completed(list(futures)):
+            i = futures[f]
+            keep(i, table_of(_rows(f, plan[i], spec), types))
+            f.release()
+    finally:
+        c.cancel(list(futures))
+        fmu_data.release()
 
 
 def _rows(future, task: tuple[str, str, int, int], spec: EnsembleSpec) -> list[dict[str, Any]]:

@@ -41,7 +41,8 @@ and strings; NaN where a figure is undefined):
     values finite and the baseline's value is not 0.
     And the claim: ``claim_share``, ``claim_ci`` ([lo, hi], Wilson score
     interval at the same confidence), ``claim_held``, ``claim_samples``
-    (see :func:`claim_holds` for the rule on incomplete runs).
+    (:func:`cosim.experiment.claim.claim_holds`, the paper's claim per sample,
+    and its rule on incomplete runs).
 ``sobol[scenario][preset][metric][key]`` (``sampling == "sobol"`` only)
     ``S1``, ``S1_conf``, ``ST``, ``ST_conf`` (SALib, the half-widths of the
     confidence intervals); NaN with a ``note`` saying why when the metric
@@ -57,9 +58,11 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 from scipy import stats as _st
 
-__all__ = ["METRICS", "PAIRED_METRICS", "MAIN_METRICS", "STATUSES", "CLAIM_XY", "CLAIM_Z",
-           "N_RESAMPLES", "BOOTSTRAP_METHOD", "BCA_MAX_VALUES", "unit_problem", "ensemble_statistics",
-           "format_statistics", "check_table", "wilson_interval", "claim_holds", "restore_nan"]
+from ..experiment.claim import CLAIM_XY, CLAIM_Z, claim_holds
+
+__all__ = ["METRICS", "PAIRED_METRICS", "MAIN_METRICS", "STATUSES", "N_RESAMPLES",
+           "BOOTSTRAP_METHOD", "BCA_MAX_VALUES", "unit_problem", "ensemble_statistics",
+           "format_statistics", "check_table", "wilson_interval", "restore_nan"]
 
 METRICS = ("rmse_x", "rmse_y", "rmse_z", "max_err_x", "max_err_y", "max_err_z",
            "rms_U1", "rms_U2", "rms_U3", "rms_U4",
@@ -72,8 +75,6 @@ PAIRED_METRICS = ("rmse_x", "rmse_y", "rmse_z", "max_err_x", "max_err_y", "max_e
 MAIN_METRICS = ("rmse_x", "rmse_y", "rmse_z", "chattering_U1")
 STATUSES = ("complete", "diverged", "failed")
 SAMPLINGS = ("random", "lhs", "sobol", "grid")
-CLAIM_XY = 40.0  # %: the paper's claim: x and y RMSE at least 40 % lower than pd's
-CLAIM_Z = 10.0   # %: and z RMSE not more than 10 % worse
 #: bootstrap resamples of a mean's CI: with BCa, 1000 complete runs take
 #: about 25 ms per metric
 N_RESAMPLES = 2000
@@ -211,28 +212,6 @@ def wilson_interval(held: int, n: int, confidence: float = 0.95) -> tuple[float,
     lo = 0.0 if held == 0 else max(0.0, centre - half)
     hi = 1.0 if held == n else min(1.0, centre + half)
     return lo, hi
-
-
-def claim_holds(base_complete: bool, preset_complete: bool,
-                improvement: Mapping[str, float]) -> bool:
-    """Does the paper's claim hold for one sample?
-
-    Both runs complete: the x and y RMSE improvements over the baseline
-    (%, 100 (base - preset) / base) are at least :data:`CLAIM_XY` and the
-    z RMSE's at least ``-CLAIM_Z``; an improvement that cannot be computed
-    (NaN: a metric not measured, or the baseline's RMSE 0) does not hold.
-    The preset's run not complete: not held. The baseline's run not
-    complete but the preset's is: held (the preset tracked where the
-    baseline did not). The thresholds are met to within 1e-9 percentage
-    points (the rounding of the ratio: 0.6 of pd's RMSE is 40 % better).
-    """
-    if not preset_complete:
-        return False
-    if not base_complete:
-        return True
-    tol = 1e-9
-    return bool(improvement["rmse_x"] >= CLAIM_XY - tol and improvement["rmse_y"] >= CLAIM_XY - tol
-                and improvement["rmse_z"] >= -CLAIM_Z - tol)
 
 
 def _wilcoxon_p(d: np.ndarray) -> float:

@@ -429,7 +429,7 @@ def test_compare_without_pd_says_undetermined_and_why(world, capsys):
 
 
 def test_claim_without_fuzzy_or_pd_is_undetermined():
-    from cosim.commands.compare import claim, claim_verdict
+    from cosim.experiment.claim import claim, claim_verdict
     rm = {"x": 0.1, "y": 0.1, "z": 0.1}
     c = claim({"ideal": {"fixed_mid": rm, "pd_error_rate": rm}})
     assert c["holds"] is None

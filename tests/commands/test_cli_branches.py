@@ -12,8 +12,9 @@ import pytest
 
 from cosim import default_config
 from cosim.commands import cli
-from cosim.commands.compare import claim, run_comparison
-from cosim.commands.plots import compare_figures, fig_gains, run_figures
+from cosim.experiment.claim import claim
+from cosim.experiment.comparison import run_comparison
+from cosim.experiment.figures import compare_figures, fig_gains, run_figures
 from cosim.results import OutputDir, OutputError, write_json
 
 

@@ -4,7 +4,7 @@ import json
 import pytest
 
 from cosim.commands import cli
-from cosim.commands.compare import PAPER, claim, claim_verdict, format_table, improvement
+from cosim.experiment.report import format_table
 
 
 def compare_short(tmp, scenarios: list[str]):
@@ -92,93 +92,16 @@ def test_compare_writes_and_links_the_linearization_report(compared):
     assert set(lin["inner_loops"]) >= {"roll", "pitch", "yaw", "altitude"}
 
 
-def test_improvement_and_claim_logic():
-    assert improvement(1.0, 0.4) == pytest.approx(60.0)
-    ok = {"pd": {"x": 1.0, "y": 1.0, "z": 0.1}, "fuzzy": {"x": 0.5, "y": 0.6, "z": 0.109}}
-    assert claim({"ideal": ok})["holds"]
-    worse_z = {"pd": ok["pd"], "fuzzy": {"x": 0.5, "y": 0.5, "z": 0.111}}
-    assert not claim({"ideal": ok, "disturbed": worse_z})["holds"]
-    weak_y = {"pd": ok["pd"], "fuzzy": {"x": 0.5, "y": 0.61, "z": 0.1}}
-    assert not claim({"ideal": weak_y})["holds"]
-    assert not claim({})["holds"]
 
 
-def test_claim_is_undetermined_when_a_run_did_not_complete():
-    """A partial (shorter window) or diverged run's RMSE must not decide the claim."""
-    ok = {"pd": {"x": 1.0, "y": 1.0, "z": 0.1}, "fuzzy": {"x": 0.5, "y": 0.5, "z": 0.1}}
-    rm = {"ideal": ok, "disturbed": ok}
-    done = {"ideal": {"fuzzy": "complete", "pd": "complete"},
-            "disturbed": {"fuzzy": "complete", "pd": "complete"}}
-    assert claim(rm, done)["holds"] is True
-    for bad in ("partial", "diverged"):
-        st = {**done, "disturbed": {"fuzzy": "complete", "pd": bad}}
-        c = claim(rm, st)
-        assert c["holds"] is None
-        assert c["scenarios"]["ideal"]["holds"] is True
-        assert c["scenarios"]["disturbed"]["holds"] is None
-        assert "pd/disturbed" in c["scenarios"]["disturbed"]["reason"]
-        assert claim_verdict(c) == "UNDETERMINED (run pd/disturbed did not complete)"
-    # a scenario that was decided and fails makes the claim fail, whatever the others
-    worse = {"pd": ok["pd"], "fuzzy": {"x": 0.9, "y": 0.5, "z": 0.1}}
-    st = {**done, "disturbed": {"fuzzy": "partial", "pd": "complete"}}
-    c = claim({"ideal": worse, "disturbed": ok}, st)
-    assert c["holds"] is False and claim_verdict(c) == "DOES NOT HOLD"
 
 
-def _fake_result(err, status="complete", rows=11):
-    """A SimulationResult whose tracking error is ``err`` on every axis and row."""
-    import numpy as np
-    from cosim.recorder import SimulationResult
-    names = ["time", "x", "y", "z", "x_ref", "y_ref", "z_ref"]
-    data = np.zeros((rows, len(names)))
-    data[:, 0] = np.linspace(0.0, 1.0, rows)
-    data[:, 4:] = err
-    return SimulationResult(names=names, data=data, status=status,
-                            error=None if status == "complete" else {"time": 0.5, "message": "x"})
 
 
-def test_summary_and_table_of_a_partial_run_say_undetermined(tmp_path):
-    from cosim import default_config
-    from cosim.commands.compare import comparison_summary, write_report
-    cfg = default_config().replace(compare__presets=["fuzzy", "pd"])
-    results = {"ideal": {"fuzzy": _fake_result(0.1), "pd": _fake_result(1.0)},
-               "disturbed": {"fuzzy": _fake_result(0.1), "pd": _fake_result(1.0, "partial", 3)}}
-    s = comparison_summary(cfg, results, "Quadcopter.fmu")
-    assert s["claim"]["holds"] is None
-    assert s["claim"]["scenarios"]["ideal"]["holds"] is True
-    assert s["claim"]["reason"] == "run pd/disturbed did not complete"
-    assert format_table(s).splitlines()[-1].endswith(
-        ": UNDETERMINED (run pd/disturbed did not complete)")
-    write_report(tmp_path / "report.md", s)
-    assert "**undetermined (run pd/disturbed did not complete)**" in (tmp_path / "report.md").read_text()
-    results["disturbed"]["pd"] = _fake_result(1.0)
-    assert comparison_summary(cfg, results, "Quadcopter.fmu")["claim"]["holds"] is True
 
 
-def test_summary_and_report_show_a_diverged_run(tmp_path):
-    from cosim import default_config
-    from cosim.commands.compare import comparison_summary, write_report
-    cfg = default_config().replace(compare__presets=["fuzzy", "pd"], compare__scenarios=["disturbed"])
-    pd_run = _fake_result(1.0, "diverged")
-    pd_run.error = {"time": 3.8, "message": "diverged at t = 3.8 s: |phi| = 1.6 rad >= pi/2"}
-    s = comparison_summary(cfg, {"disturbed": {"fuzzy": _fake_result(0.1), "pd": pd_run}}, "Q.fmu")
-    assert s["status"] == "diverged"
-    assert s["results"]["disturbed"]["pd"]["status"] == "diverged"
-    assert s["results"]["disturbed"]["pd"]["error"]["time"] == 3.8
-    assert s["claim"]["holds"] is None
-    assert "disturbed  pd" in format_table(s) and "(diverged)" in format_table(s)
-    write_report(tmp_path / "report.md", s)
-    text = (tmp_path / "report.md").read_text()
-    assert "| disturbed | `pd` (diverged) |" in text
-    assert "`pd/disturbed` diverged (diverged at t = 3.8 s: |phi| = 1.6 rad >= pi/2)" in text
 
 
-def test_paper_improvements_match_its_text():
-    # "50.66 % ... 46.3 % ... 9.49 %" (Section 4.1)
-    p = PAPER["ideal"]
-    assert improvement(p["pd"]["x"], p["fuzzy"]["x"]) == pytest.approx(50.66, abs=0.01)
-    assert improvement(p["pd"]["y"], p["fuzzy"]["y"]) == pytest.approx(46.3, abs=0.05)
-    assert improvement(p["pd"]["z"], p["fuzzy"]["z"]) == pytest.approx(9.49, abs=0.01)
 
 
 def test_format_table_prints_paper_side_by_side(compared):

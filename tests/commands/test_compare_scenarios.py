@@ -9,7 +9,7 @@ import json
 import pytest
 
 from cosim.commands import cli
-from cosim.commands.compare import claim
+from cosim.experiment.claim import claim
 from tests.commands.test_compare import compare_short
 
 
@@ -56,7 +56,7 @@ def test_summary_and_report_describe_the_new_scenario(compared):
 def test_the_claim_is_decided_on_the_paper_scenarios_alone():
     """A new scenario where fuzzy does worse than pd leaves the paper's claim
     as the paper's scenarios decide it (the comparison summary passes it only those)."""
-    from cosim.commands.compare import PAPER
+    from cosim.experiment.comparison import PAPER
     rm = {"ideal": {"fuzzy": {"x": 0.1, "y": 0.1, "z": 0.1}, "pd": {"x": 1.0, "y": 1.0, "z": 0.1}},
           "realistic": {"fuzzy": {"x": 2.0, "y": 2.0, "z": 0.1},
                         "pd": {"x": 1.0, "y": 1.0, "z": 0.1}}}

@@ -14,6 +14,6 @@ def fmu_path():
 def paper_runs(fmu_path):
     """The full 30 s runs of ``quadcosim compare``'s main table with the
     defaults (every preset in ideal and disturbed), once."""
-    from cosim.commands.compare import run_comparison
+    from cosim.experiment.comparison import run_comparison
     return run_comparison(default_config().replace(compare__scenarios=["ideal", "disturbed"],
                                                    compare__robustness=[]), fmu_path, jobs=2)

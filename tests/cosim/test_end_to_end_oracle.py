@@ -23,7 +23,8 @@ import pytest
 
 from benchmarks.peers import numpy_loop
 from cosim import default_config
-from cosim.commands.compare import claim, run_comparison
+from cosim.experiment.claim import claim
+from cosim.experiment.comparison import run_comparison
 
 ROOT = Path(__file__).resolve().parents[2]
 PRESETS = ("fuzzy", "pd", "pd_error_rate", "fixed_mid", "fuzzy_velocity")

@@ -117,7 +117,7 @@ def test_communication_step_1ms_vs_10ms_changes_every_rmse_by_less_than_1_percen
 def test_paper_claim_holds_on_the_full_30s_spiral(paper_runs):
     """fuzzy lowers the x and y RMSE by >= 40 % against pd in both scenarios,
     and z is not worse by more than 10 % (the full 30 s runs at 1 ms)."""
-    from cosim.commands.compare import claim
+    from cosim.experiment.claim import claim
     rm = {s: {p: paper_runs[s][p].rmse() for p in ("fuzzy", "pd")} for s in ("ideal", "disturbed")}
     st = {s: {p: paper_runs[s][p].status for p in ("fuzzy", "pd")} for s in ("ideal", "disturbed")}
     c = claim(rm, st)
@@ -293,7 +293,7 @@ def test_disturbance_is_deterministic_and_bounded():
 
 
 def test_fmu_refusing_a_parameter_at_start_gives_an_empty_partial_result(fmu_path, short, tmp_path):
-    from cosim.commands.plots import run_figures
+    from cosim.experiment.figures import run_figures
     from cosim.results import run_summary, write_csv, write_json
     cfg = short.replace()
     cfg.data["plant"]["h_internal"] = -1.0  # bypass validation: the FMU itself refuses it

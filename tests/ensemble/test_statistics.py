@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 from scipy import stats as st
 
-from cosim.ensemble.statistics import (CLAIM_XY, CLAIM_Z, METRICS, PAIRED_METRICS,
-                                       claim_holds, ensemble_statistics, format_statistics,
-                                       restore_nan, unit_problem, wilson_interval)
+from cosim.ensemble.statistics import (METRICS, PAIRED_METRICS, ensemble_statistics,
+                                       format_statistics, restore_nan, unit_problem,
+                                       wilson_interval)
+from cosim.experiment.claim import CLAIM_XY, CLAIM_Z, claim_holds
 from cosim.results import write_json
 
 

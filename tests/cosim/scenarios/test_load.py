@@ -200,7 +200,8 @@ def test_the_readme_shows_these_runs_in_its_robustness_table(runs):
     as ``quadcosim compare`` prints them, from the runs above."""
     from pathlib import Path
 
-    from cosim.commands.compare import _robustness_rows, robustness_summary
+    from cosim.experiment.comparison import robustness_summary
+    from cosim.experiment.report import _robustness_rows
     readme = (Path(__file__).resolve().parents[3] / "README.md").read_text()
     cfg = default_config()
     by = {s: {p: runs[p, s] for p in ("fuzzy", "pd", "fuzzy_adaptive", "pd_adaptive")}
@@ -214,7 +215,7 @@ def test_altitude_figures_of_a_known_error_profile():
     """e_z = z_ref - z built by hand: after the change at 1 s it leaves the
     5 cm band and is back at 1.5 s; after 2 s it never leaves it; after 2.5 s
     it leaves and stays out to the end."""
-    from cosim.commands.compare import _robustness_rows
+    from cosim.experiment.report import _robustness_rows
     from cosim.recorder import SimulationResult
     t = np.round(np.arange(0.0, 3.0 + 1e-9, 0.01), 10)
     e = np.full(t.size, 0.01)

@@ -1,0 +1,226 @@
+"""The paper's comparison: its Tables 4 and 5, the runs of every preset in
+every scenario, the summary of ``summary.json`` and its robustness rows.
+
+:func:`run_comparison` runs ``[compare] presets`` in the scenarios of
+``[compare] scenarios`` and ``[compare] robustness`` (in parallel worker
+processes); :func:`comparison_summary` is ``summary.json`` of the main
+scenarios (the RMSE next to the paper's, the claim, :mod:`.claim`) and
+:func:`robustness_summary` its ``robustness``, the altitude figures of every
+preset under an unknown load.
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from ..config import Config
+from ..results import csv_name, run_summary, versions, write_csv
+from .claim import claim, improvement
+
+__all__ = ["PAPER", "DESCRIPTIONS", "run_comparison", "all_scenarios", "default_jobs",
+           "overall_status", "comparison_summary", "load_changes", "robustness_summary",
+           "option_scenarios"]
+
+# The paper's Tables 4 (ideal) and 5 (disturbed), RMSE in metres.
+PAPER = {
+    "ideal": {"pd": {"x": 0.7147, "y": 0.6936, "z": 0.0453},
+              "fuzzy": {"x": 0.3527, "y": 0.3724, "z": 0.0410}},
+    "disturbed": {"pd": {"x": 0.6722, "y": 0.8239, "z": 0.0460},
+                  "fuzzy": {"x": 0.3557, "y": 0.3656, "z": 0.0410}},
+}
+
+DESCRIPTIONS = {
+    "fuzzy": "Fuzzy-PD-SMC-HSMC (eq. 5 error-rate derivative, yaw rotation eq. 6)",
+    "pd": "PD-SMC-HSMC as [3] published it (kp 0.1, kd 0.15, derivative on velocity, world frame)",
+    "pd_error_rate": "ablation: the baseline gains with the derivative on the error rate",
+    "fixed_mid": "ablation: fixed Kp 1.05, Kd 0.55 with the fuzzy preset's derivative form",
+    "fuzzy_velocity": "ablation: the fuzzy scheduler with the derivative on the velocity",
+    "fuzzy_adaptive": "NOT FROM THE PAPER: fuzzy's position loop with the adaptive thrust law "
+                      "(HSMC with an online mass estimate)",
+    "pd_adaptive": "NOT FROM THE PAPER: pd's position loop with the adaptive thrust law",
+}
+
+
+def default_jobs() -> int:
+    """Worker processes when none are asked for: the number of CPUs, at most 4."""
+    return min(4, os.cpu_count() or 1)
+
+
+def _one(cfg: Config, preset: str, scenario: str, fmu_path: str, csv_dir: str | None,
+         engine: str = "auto"):
+    from ..simulation import simulate
+    r = simulate(cfg, preset, scenario, fmu_path=fmu_path, engine=engine)
+    if csv_dir is not None:  # written by the worker: CSV formatting is the slow part
+        r.meta["csv"] = write_csv(Path(csv_dir) / csv_name(r, f"{preset}-{scenario}"), r).name
+    return preset, scenario, r
+
+
+def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
+                   log=None, csv_dir: str | Path | None = None,
+                   engine: str = "auto",
+                   initializer: Callable[[], None] | None = None) -> dict[str, dict[str, Any]]:
+    """Run every (scenario, preset) of the configuration; ``results[scenario][preset]``.
+
+    Parameters
+    ----------
+    cfg : the configuration (``[compare]``: presets, scenarios, robustness)
+    fmu_path : the plant FMU
+    jobs : worker processes (default :func:`default_jobs`; 1 runs here)
+    log : called with one line per finished run
+    csv_dir : each run's CSV is written there by the worker that ran it (its
+        name is then in ``result.meta["csv"]``)
+    engine : as in :func:`cosim.simulate`
+    initializer : called first in each worker process (the command's signal
+        handling)
+    """
+    csv_dir = None if csv_dir is None else str(csv_dir)
+    scenarios = all_scenarios(cfg)
+    pairs = [(s, p) for s in scenarios for p in cfg["compare"]["presets"]]
+    jobs = jobs or default_jobs()
+    jobs = max(1, min(jobs, len(pairs)))
+    results: dict[str, dict[str, Any]] = {s: {} for s in scenarios}
+    t0 = time.perf_counter()
+
+    def done(i: int, preset: str, scenario: str, r) -> None:
+        results[scenario][preset] = r
+        if log is not None:
+            log(f"[{i}/{len(pairs)}] {preset}/{scenario} {r.status} "
+                f"({time.perf_counter() - t0:.1f} s)")
+
+    # Build each preset's blocks once here: the fuzzy lookup tables are cached
+    # per process, and forked workers inherit them instead of rebuilding.
+    from ..config import controller_blocks
+    for p in cfg["compare"]["presets"]:
+        controller_blocks(cfg, p)
+    if jobs == 1:
+        for i, (s, p) in enumerate(pairs, start=1):
+            done(i, *_one(cfg, p, s, str(fmu_path), csv_dir, engine))
+    else:
+        # A multiprocessing pool, which (unlike concurrent.futures) can end its
+        # workers at once when the parent is interrupted; the command's
+        # initializer has the workers ignore SIGINT themselves.
+        pool = multiprocessing.get_context().Pool(jobs, initializer=initializer)
+        try:
+            pending = [pool.apply_async(_one, (cfg, p, s, str(fmu_path), csv_dir, engine))
+                       for s, p in pairs]
+            for i, f in enumerate(pending, start=1):
+                done(i, *f.get())
+            pool.close()
+        except BaseException:
+            pool.terminate()
+            raise
+        finally:
+            pool.join()
+    # keep the configured order
+    return {s: {p: results[s][p] for p in cfg["compare"]["presets"]} for s in results}
+
+
+def all_scenarios(cfg: Config) -> list[str]:
+    """The scenarios a comparison runs: ``[compare] scenarios``, then those of
+    ``[compare] robustness`` not among them."""
+    main = list(cfg["compare"]["scenarios"])
+    return main + [s for s in cfg["compare"]["robustness"] if s not in main]
+
+
+def overall_status(results) -> str:
+    """``complete`` when every run is; else ``partial`` if one stopped early,
+    else ``diverged``."""
+    statuses = [r.status for runs in results.values() for r in runs.values()]
+    return ("complete" if all(s == "complete" for s in statuses)
+            else "partial" if "partial" in statuses else "diverged")
+
+
+def _statuses(results) -> dict[str, dict[str, str]]:
+    return {s: {p: r.status for p, r in runs.items()} for s, runs in results.items()}
+
+
+def _rmse_table(results) -> dict[str, dict[str, dict[str, float]]]:
+    return {s: {p: r.rmse() for p, r in runs.items()} for s, runs in results.items()}
+
+
+def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | None = None,
+                       figures: dict[str, str] | None = None, wall: float | None = None) -> dict:
+    """``summary.json`` of the main scenarios' ``results[scenario][preset]``:
+    each run's summary (with its CSV from ``files["scenario/preset"]``), the
+    improvement of fuzzy over pd (%), the claim, the paper's tables and our
+    ratio to them, the ``figures`` (key -> file name), ``wall`` (s)."""
+    rm = _rmse_table(results)
+    summary: dict[str, Any] = {
+        "command": "compare",
+        "status": overall_status(results),
+        "results": {},
+        "improvement_percent": {},
+        "claim": claim({s: r for s, r in rm.items() if s in PAPER}, _statuses(results)),
+        "paper": {"tables": {"ideal": "Table 4", "disturbed": "Table 5"}, "rmse": PAPER,
+                  "improvement_percent": {
+                      s: {a: improvement(PAPER[s]["pd"][a], PAPER[s]["fuzzy"][a]) for a in "xyz"}
+                      for s in PAPER}},
+        "ratio_to_paper": {},
+        "presets": {p: DESCRIPTIONS.get(p, p) for p in cfg["compare"]["presets"]},
+        "engine": sorted({r.meta.get("engine") for runs in results.values()
+                          for r in runs.values()}),
+        "fmu": str(fmu_path),
+        "wall_time": wall,
+        "versions": versions(),
+        "figures": figures or {},
+        "config": cfg.to_dict(),
+    }
+    for s, runs in results.items():
+        summary["results"][s] = {}
+        for p, r in runs.items():
+            entry = run_summary(r)
+            if files:
+                entry["csv"] = files.get(f"{s}/{p}")
+            summary["results"][s][p] = entry
+        if "fuzzy" in rm[s] and "pd" in rm[s]:
+            summary["improvement_percent"][s] = {
+                a: improvement(rm[s]["pd"][a], rm[s]["fuzzy"][a]) for a in "xyz"}
+        if s in PAPER:
+            summary["ratio_to_paper"][s] = {
+                p: {a: rm[s][p][a] / PAPER[s][p][a] for a in "xyz"}
+                for p in ("pd", "fuzzy") if p in rm[s]}
+    return summary
+
+
+# --------------------------------------------------------------------------
+# The robustness rows: every preset under an unknown load (issue 13)
+# --------------------------------------------------------------------------
+
+def load_changes(cfg: Config, scenario: str) -> list[float]:
+    """When the load changes in ``scenario`` (s): the payload schedule's
+    times in a scenario with a payload (``payload``); none otherwise
+    (``mismatch`` is off from the start)."""
+    return list(cfg["payload"]["times"]) if cfg["scenarios"][scenario]["payload"] else []
+
+
+def robustness_summary(cfg: Config, results, files: dict[str, str] | None = None) -> dict:
+    """``summary.json``'s ``robustness``: per scenario and preset the run's
+    summary and its altitude figures (:func:`cosim.metrics.altitude_figures`)."""
+    from ..metrics import altitude_figures
+    cmp_ = cfg["compare"]
+    out: dict[str, Any] = {"altitude_tolerance": cmp_["altitude_tolerance"],
+                           "settle_time": cmp_["settle_time"], "scenarios": {}}
+    for s, runs in results.items():
+        out["scenarios"][s] = {}
+        for p, r in runs.items():
+            entry = run_summary(r)
+            if files:
+                entry["csv"] = files.get(f"{s}/{p}")
+            entry["altitude"] = altitude_figures(r, cmp_["settle_time"], cmp_["altitude_tolerance"],
+                                                 load_changes(cfg, s))
+            out["scenarios"][s][p] = entry
+    return out
+
+
+def option_scenarios(cfg: Config) -> list[str]:
+    """The compared scenarios whose plant has a rotor lag or Newton-Euler dynamics."""
+    from ..config import plant_parameters
+    out = []
+    for s in all_scenarios(cfg):
+        p = plant_parameters(cfg, s)
+        if p.get("tau_motor", 0.0) > 0.0 or p.get("newton_euler", 0.0):
+            out.append(s)
+    return out

@@ -1,0 +1,104 @@
+"""The whole experiment into one folder: :func:`run_experiment`.
+
+The runs of :func:`cosim.experiment.comparison.run_comparison` (one CSV
+each), the figures (:mod:`cosim.experiment.figures`), ``summary.json`` with
+the robustness rows, the ensemble of disturbance seeds in ``seeds/``
+(:mod:`cosim.experiment.seeds`), the linearisation reports
+(:func:`cosim.analysis.report.linearization_report`) and ``report.md``
+(:mod:`cosim.experiment.report`): what ``quadcosim compare`` writes.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from ..config import Config
+from ..results import write_json
+from .comparison import (all_scenarios, comparison_summary, default_jobs, load_changes,
+                         option_scenarios, overall_status, robustness_summary, run_comparison)
+from .report import write_report
+from .seeds import FOLDER, seed_ensemble
+
+__all__ = ["run_experiment"]
+
+
+def _figures(cfg: Config, main_runs, robust_runs, out: Path) -> dict[str, str]:
+    """The figures of the main and the robustness scenarios: key -> file name."""
+    from .figures import compare_figures, robustness_figures
+    figures = compare_figures(main_runs, out)
+    figures.update(robustness_figures(
+        robust_runs, out, cfg["compare"]["altitude_tolerance"],
+        {sc: load_changes(cfg, sc) for sc in robust_runs}))
+    return figures
+
+
+def _linearization(cfg: Config, out: Path, fmu_path, summary: dict[str, Any]) -> None:
+    """The linearisation reports in ``out``, linked from ``summary``: of the
+    paper's plant, and of each compared scenario with a rotor lag or
+    Newton-Euler dynamics."""
+    from ..analysis.report import linearization_report
+    report = linearization_report(cfg, out / "linearization", fmu_path=fmu_path)
+    summary["linearization"] = str(report.relative_to(out))
+    for s in option_scenarios(cfg):  # their plant too: rotor lag, Newton-Euler
+        report = linearization_report(cfg, out / f"linearization_{s}", fmu_path=fmu_path,
+                                      scenario=s)
+        summary.setdefault("linearization_scenarios", {})[s] = str(report.relative_to(out))
+
+
+def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | None = None,
+                   engine: str = "auto", seeds: int = 0, figures: bool = True,
+                   linearize: bool = True, log: Callable[[str], None] | None = None,
+                   stage: Callable[[str], None] | None = None,
+                   initializer: Callable[[], None] | None = None) -> tuple[dict, dict[str, Any]]:
+    """Run the paper's experiment of ``cfg`` and write its files into ``out``.
+
+    Parameters
+    ----------
+    cfg : the configuration (``[compare]``: presets, scenarios, robustness)
+    fmu_path : the plant FMU
+    out : the folder to write into (it exists)
+    jobs : worker processes of the runs and of the seeds' ensemble (default
+        :func:`cosim.experiment.comparison.default_jobs`)
+    engine : as in :func:`cosim.simulate`
+    seeds : disturbance seeds of the ensemble in ``seeds/`` (0: none)
+    figures : write the figures
+    linearize : write the linearisation reports (``linearization/``)
+    log : called with one line per finished run
+    stage : called with what is being done now (for an interruption's message)
+    initializer : called first in each worker process of the runs
+
+    Returns
+    -------
+    results, summary
+        ``results[scenario][preset]`` (every run's
+        :class:`~cosim.recorder.SimulationResult`) and the content of
+        ``summary.json``.
+    """
+    stage = stage or (lambda text: None)
+    t0 = time.perf_counter()
+    stage(f"running {len(cfg['compare']['presets']) * len(all_scenarios(cfg))} runs")
+    results = run_comparison(cfg, fmu_path, jobs=jobs, log=log, csv_dir=out, engine=engine,
+                             initializer=initializer)
+    stage("writing the figures and the report")
+    wall = time.perf_counter() - t0
+    files = {f"{s}/{p}": r.meta.pop("csv") for s, runs in results.items()
+             for p, r in runs.items()}
+    main_runs = {s: results[s] for s in cfg["compare"]["scenarios"]}
+    robust_runs = {s: results[s] for s in cfg["compare"]["robustness"]}
+    figs = _figures(cfg, main_runs, robust_runs, out) if figures else {}
+    summary = comparison_summary(cfg, main_runs, fmu_path, files, figs, wall)
+    if robust_runs:
+        summary["robustness"] = robustness_summary(cfg, robust_runs, files)
+        summary["status"] = overall_status(results)
+    if seeds:
+        stage(f"running the ensemble of {seeds} disturbance seeds")
+        summary["seeds"] = seed_ensemble(cfg, seeds, fmu_path, out / FOLDER,
+                                         workers=jobs or default_jobs(), engine=engine,
+                                         figures=figures)
+    if linearize:
+        stage("writing the linearisation report")
+        _linearization(cfg, out, fmu_path, summary)
+    write_json(out / "summary.json", summary)
+    write_report(out / "report.md", summary)
+    return results, summary

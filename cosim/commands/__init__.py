@@ -2,8 +2,9 @@
 
 ``run`` (one preset in one scenario), ``compare`` (the paper's comparison,
 the main job), ``linearize`` (the linearisation report), ``fuzzy_surfaces``
-(Figs. 4-7), ``plots`` (the figures of ``run`` and ``compare``), ``common``
-(arguments and messages shared by the commands), ``inputs`` (the checks of
-every input before any work), ``interrupt`` (SIGINT and SIGTERM). ``build-fmu`` is
-:mod:`fmu.build`; ``bench`` is ``benchmarks/suite.py`` in the source checkout.
+(Figs. 4-7), ``common`` (arguments and messages shared by the commands),
+``inputs`` (the checks of every input before any work), ``interrupt``
+(SIGINT and SIGTERM). The experiment that ``compare`` runs is
+:mod:`cosim.experiment`. ``build-fmu`` is :mod:`fmu.build`; ``bench`` is
+``benchmarks/suite.py`` in the source checkout.
 """

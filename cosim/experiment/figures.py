@@ -1,4 +1,5 @@
-"""The paper's figures (and a few more) from recorded results.
+"""The paper's figures (and a few more) from recorded results: those of
+``quadcosim run`` and ``quadcosim compare``.
 
 ``results[scenario][preset]`` is a :class:`~cosim.recorder.SimulationResult`.
 Colours follow the paper: blue the reference, red Fuzzy-PD-SMC-HSMC

@@ -54,7 +54,8 @@ def _one(cfg: Config, preset: str, scenario: str, fmu_path: str, csv_dir: str | 
     from ..simulation import simulate
     r = simulate(cfg, preset, scenario, fmu_path=fmu_path, engine=engine)
     if csv_dir is not None:  # written by the worker: CSV formatting is the slow part
-        r.meta["csv"] = write_csv(Path(csv_dir) / run_file_name(r, f"{preset}-{scenario}", "csv"), r).name
+        name = run_file_name(r, f"{preset}-{scenario}", "csv")
+        r.meta["csv"] = write_csv(Path(csv_dir) / name, r).name
     return preset, scenario, r
 
 

@@ -48,7 +48,7 @@ def prepare(stop_time: float, step: float = 1e-3) -> Callable[[], dict[str, np.n
     ``stop_time`` and ``step`` (s) are validated by the configuration
     (``cosim.ConfigError`` names a bad value).
     """
-    from cosim.config import controller_blocks
+    from cosim.scenario import controller_blocks
     from fmu import build_fmu
     cfg = config(stop_time, step)
     fmu_path = build_fmu()

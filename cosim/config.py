@@ -1,364 +1,40 @@
-"""Configuration of a co-simulation: TOML file, defaults, validation.
+"""A configuration of a co-simulation: the TOML file, loaded and validated.
 
-A configuration is a TOML file whose tables are described below (and in
+A configuration is a TOML file with the tables of ``cosim.schema`` (and
 ``docs/cosim.md``). Every key has a default, and the defaults reproduce the
 paper's experiment, so an empty file (or no file) is a valid configuration.
 Validation happens once, on load: an unknown key, a value of the wrong type,
 a non-positive step, a stop time not after the start time or an unknown
 preset name raises :class:`ConfigError`, whose message names the key and the
-value. The CLI turns it into exit status 2.
-
-The tables:
-
-``[simulation]``  start_time, stop_time, step (communication step, s), seed,
-                  controller_period (controller sample period as a multiple of
-                  the communication step), max_position_error (m, the
-                  divergence bound of ``cosim.simulation.divergence``).
-``[trajectory]``  kind = spiral | figure_eight | square | hover, and one
-                  sub-table per kind with its parameters.
-``[plant]``       FMU parameter overrides by FMU variable name.
-``[controller]``  ``max_tilt``, ``signs``, and sub-tables ``model`` (the
-                  controllers' copy of the physical parameters, for model
-                  mismatch), ``attitude`` (AttitudeSMC gains), ``thrust``
-                  (ThrustHSMC gains), ``reference_derivatives`` (keyword
-                  arguments of ReferenceDerivatives), ``adaptive`` (the
-                  adaptive thrust law's own parameters, not from the paper).
-``[disturbance]`` the profile of the ``disturbed`` scenario.
-``[payload]``     the payload schedule of the ``payload`` scenario.
-``[mismatch]``    the ratios plant / controllers' model of the ``mismatch``
-                  scenario.
-``[noise]``       optional measurement noise on the states fed to the
-                  controllers.
-``[wind]``        the mean wind and Dryden turbulence of the scenarios with
-                  wind.
-``[scenarios]``   every scenario, one table each (``[scenarios.<name>]``,
-                  declared in :data:`SCENARIO_DEFAULTS`): its FMU parameter
-                  overrides (``plant``, on top of ``[plant]``) and which
-                  parts it has (``disturbance``, ``wind``, ``noise``,
-                  ``payload``, ``mismatch``), each configured by the table
-                  of that name.
-``[compare]``     presets and scenarios of ``quadcosim compare``, and its
-                  robustness table (scenarios, altitude tolerance, settle time).
-``[fuzzy]``       the fuzzy rule bases (schema of
-                  ``controllers.fuzzy.load_rule_bases``).
-``[presets]``     one table per preset (``[presets.<name>]``, declared in
-                  :data:`PRESET_DEFAULTS`), overrides for that preset only:
-                  ``kp``, ``kd`` (the fixed-gain presets), ``attitude`` and
-                  ``thrust`` (over ``[controller.attitude]`` and
-                  ``[controller.thrust]``), ``fuzzy`` (the fuzzy presets: when
-                  not empty, it replaces ``[fuzzy]``).
-
-:func:`controller_blocks` builds a preset's controller blocks from the
-``[controller]``, ``[fuzzy]`` and ``[presets.<name>]`` tables (the validation
-builds them once, so that a value the blocks refuse is reported naming its
-key; never a fuzzy lookup table); the diagram (``cosim.diagram``) uses it,
-and this module imports nothing of ``cosim``.
+value. The CLI turns it into exit status 2. The validation builds every
+preset's controller blocks once (``cosim.scenario.controller_blocks``; never
+a fuzzy lookup table), so that a value the blocks refuse is reported naming
+its key.
 """
 from __future__ import annotations
 
 import copy
 import math
-import re
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from controllers.fuzzy import load_rule_bases
-from controllers.parameters import QuadcopterParameters
-from controllers.presets import PRESETS, build_controller_blocks
+from controllers.presets import PRESETS
 
-from .checks import ConfigError, check_distinct, check_integer, read_text
+from .checks import ConfigError, check_distinct, read_text
+from .scenario import controller_blocks, disturbance_duration, noise_duration
+from .schema import (BOOLEAN, DEFAULTS, FREE_TABLES, H_INTERNAL_DEFAULT, INTEGER,
+                     LIST_OF_NUMBERS, LIST_OF_STRINGS, MAX_FREQUENCIES, MAX_FUZZY_RANGE,
+                     MAX_HELD_SAMPLES, MAX_STEPS, MAX_SUBSTEPS, NUMBER, POINTS, SCENARIOS, STRING,
+                     TIME_RESOLUTION, TRAJECTORY_KINDS, TURBULENCE, TYPES, WIND_ALTITUDES,
+                     check_preset, check_scenario, fuzzy_message)
 
-__all__ = [
-    "Config",
-    "default_config",
-    "load_config",
-    "config_from_dict",
-    "PRESET_NAMES",
-    "SCENARIOS",
-    "FMU_PARAMETERS",
-    "TRAJECTORY_KINDS",
-    "check_preset",
-    "check_scenario",
-    "controller_blocks",
-    "controller_parameters",
-    "plant_parameters",
-    "scenario_sources",
-    "PAPER_SCENARIOS",
-    "SCENARIO_DEFAULTS",
-    "PRESET_DEFAULTS",
-]
+__all__ = ["Config", "default_config", "load_config", "config_from_dict"]
 
-
-
-
-#: The presets of ``controllers.presets.PRESETS`` (docs/architecture.md).
-PRESET_NAMES = tuple(PRESETS)
-#: The parts a scenario can have; each is configured by the table of its name:
-#: ``disturbance`` (the profile on U1..U4), ``wind`` (mean wind and Dryden
-#: turbulence), ``noise`` (measurement noise; on in every scenario with
-#: ``[noise] enabled``), ``payload`` (the schedule of a load the controllers do
-#: not know of), ``mismatch`` (the controllers' model copy lighter than the plant).
-SCENARIO_PARTS = ("disturbance", "wind", "noise", "payload", "mismatch")
-#: The realistic plant's drag (N s/m, docs/fmu.md): rotor drag 8.06428e-5 N s/m per
-#: rad/s (RotorS' Iris) of four rotors at hover, 495.2 rad/s, horizontally; [3]'s
-#: vertical drag.
-REALISTIC_DRAG = {"drag_x": 0.16, "drag_y": 0.16, "drag_z": 6.354e-4}
-
-
-def _scenario(plant: dict | None = None, *parts: str) -> dict[str, Any]:
-    return {"plant": dict(plant or {}), **{p: p in parts for p in SCENARIO_PARTS}}
-
-
-#: Every scenario, declared here and nowhere else: the defaults of its
-#: ``[scenarios.<name>]`` table (docs/cosim.md, "Scenarios").
-SCENARIO_DEFAULTS: dict[str, dict[str, Any]] = {
-    # the paper's (Tables 4 and 5)
-    "ideal": _scenario(),
-    "disturbed": _scenario(None, "disturbance"),
-    # beyond the paper: an unknown load (issue 13)
-    "payload": _scenario(None, "payload"),
-    "mismatch": _scenario(None, "mismatch"),
-    # beyond the paper: the plant options and the wind (issue 14)
-    "wind": _scenario(REALISTIC_DRAG, "wind"),
-    "realistic": _scenario({"tau_motor": 0.02, "newton_euler": 1.0, **REALISTIC_DRAG},
-                           "wind", "noise"),
-}
-SCENARIOS = tuple(SCENARIO_DEFAULTS)
-#: the paper's two scenarios (Tables 4 and 5): its claim is checked on these
-PAPER_SCENARIOS = ("ideal", "disturbed")
-FMU_PARAMETERS = (
-    "m g Ix Iy Iz l Ct Cd drag_x drag_y drag_z Omega_max h_internal "
-    "x_0 y_0 z_0 phi_0 theta_0 psi_0 vx_0 vy_0 vz_0 phi_dot_0 theta_dot_0 psi_dot_0 "
-    "payload_Ix payload_Iy payload_Iz tau_motor newton_euler Jr Omega_0"
-).split()
-MODEL_PARAMETERS = "m g Ix Iy Iz l Ct Cd drag_x drag_y drag_z Omega_max".split()
-ATTITUDE_GAINS = ("c_phi", "c_theta", "c_psi", "K_phi", "K_theta", "K_psi")
-THRUST_GAINS = ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max", "denominator_min")
-DERIVATIVE_FILTER = ("omega_f",)
-ADAPTIVE_GAINS = ("omega_a", "zeta_a", "mass_min_ratio", "mass_max_ratio")
-TRAJECTORY_KINDS = ("spiral", "figure_eight", "square", "hover")
-
-
-def _preset_table(name: str) -> dict[str, Any]:
-    preset = PRESETS[name]
-    own = {"kp": preset.kp, "kd": preset.kd} if preset.gains == "fixed" else {"fuzzy": {}}
-    return {**own, "attitude": {}, "thrust": {}}
-
-
-#: The defaults of every ``[presets.<name>]`` table: a fixed-gain preset's own
-#: ``kp`` and ``kd`` (``controllers.presets.PRESETS``), a fuzzy preset's
-#: ``fuzzy`` (empty: ``[fuzzy]``), and ``attitude`` and ``thrust`` (empty: the
-#: ``[controller]`` tables).
-PRESET_DEFAULTS: dict[str, dict[str, Any]] = {name: _preset_table(name) for name in PRESETS}
-
-#: Most communication steps of a run: the recorder preallocates n_steps + 1
-#: rows of about 70 float64 signals (1e7 rows: about 5.6 GB).
-MAX_STEPS = 10_000_000
-#: Most held samples of the disturbance and measurement-noise tables, which
-#: are precomputed for the whole run: (duration + 1 s) / hold_time.
-MAX_HELD_SAMPLES = 10_000_000
-#: Most RK4 substeps of the FMU over a run, ceil(step / h_internal) per
-#: communication step (about 0.25 us each in C: 1e9 is about 4 minutes).
-MAX_SUBSTEPS = 1_000_000_000
-#: The FMU's default RK4 substep ``h_internal`` (s, fmu/src/model.c).
-H_INTERNAL_DEFAULT = 5e-4
-#: Most sinusoids of the disturbance profile (four sines each, every step).
-MAX_FREQUENCIES = 100
-#: The communication step must exceed this fraction of the largest time, so
-#: that the communication points t0 + k * step keep their precision.
-TIME_RESOLUTION = 1e-9
-#: Largest magnitude of a fuzzy universe (the paper's are within 10).
-MAX_FUZZY_RANGE = 1e6
-#: The low-altitude Dryden model's altitudes (m): 10 ft to 1000 ft.
-WIND_ALTITUDES = (3.048, 304.8)
-TURBULENCE = ("none", "light", "moderate", "severe")
 #: TOML integers are 64-bit; tomllib reads larger ones, which are refused.
 _INT64 = 2**63
-
-_NUMBER = "number"
-_INT = "integer"
-_BOOL = "boolean"
-_STR = "string"
-_LIST_NUM = "list of numbers"
-_LIST_STR = "list of strings"
-_POINTS = "list of [x, y, z] points"
-
-# Schema: table -> key -> (type, default). Sub-tables are nested dicts.
-DEFAULTS: dict[str, Any] = {
-    "simulation": {
-        "start_time": 0.0,
-        "stop_time": 30.0,
-        "step": 1e-3,
-        "seed": 0,
-        "controller_period": 1,
-        "max_position_error": 10.0,
-    },
-    "trajectory": {
-        "kind": "spiral",
-        "spiral": {
-            "radius": 1.0,
-            "period": 10.0,
-            "center": [0.0, -1.0],
-            "phase": 0.0,
-            "climb_rate": 0.5,
-            "z_start": 0.0,
-            "yaw": 0.5,
-        },
-        "figure_eight": {
-            "amplitude_x": 1.0,
-            "amplitude_y": 1.0,
-            "period": 12.0,
-            "center": [0.0, 0.0],
-            "altitude": 1.0,
-            "rise_time": 3.0,
-            "yaw": 0.0,
-        },
-        "square": {
-            "start": [0.0, 0.0, 0.0],
-            "waypoints": [[0.0, 0.0, 1.0], [2.0, 0.0, 1.0], [2.0, 2.0, 1.0], [0.0, 2.0, 1.0]],
-            "segment_time": 4.0,
-            "yaw": 0.0,
-        },
-        "hover": {
-            "position": [0.0, 0.0, 1.0],
-            "yaw": 0.0,
-        },
-    },
-    "plant": {},
-    "controller": {
-        "max_tilt": 0.0,
-        "signs": "consistent",
-        "model": {},
-        "attitude": {},
-        "thrust": {},
-        "reference_derivatives": {},
-        "adaptive": {},
-    },
-    "disturbance": {
-        "amplitude": [1.0, 1e-3, 1e-3, 5e-4],
-        "frequencies": [0.3, 0.8, 2.1],
-        "noise_fraction": 0.3,
-        "hold_time": 0.01,
-        "start_time": 0.0,
-        "seed": -1,
-    },
-    "noise": {
-        "enabled": False,
-        "std_position": 1e-3,
-        "std_angle": 1e-3,
-        "std_velocity": 1e-3,
-        "std_rate": 1e-3,
-        "hold_time": 0.01,
-        "seed": -1,
-    },
-    "payload": {
-        "times": [10.0, 20.0],
-        "masses": [0.3, 0.0],
-    },
-    "mismatch": {
-        "mass_ratio": 1.2,
-        "inertia_ratio": 1.0,
-    },
-    "compare": {
-        "presets": list(PRESET_NAMES),
-        "scenarios": ["ideal", "disturbed", "wind", "realistic"],
-        "robustness": ["payload", "mismatch"],
-        "altitude_tolerance": 0.05,
-        "settle_time": 10.0,
-    },
-    "fuzzy": {},
-    "wind": {
-        "mean": [5.0, 0.0, 0.0],
-        "turbulence": "moderate",
-        "altitude": 10.0,
-        "airspeed": 0.0,
-        "sample_time": 0.01,
-        "seed": -1,
-    },
-    "scenarios": copy.deepcopy(SCENARIO_DEFAULTS),
-    "presets": copy.deepcopy(PRESET_DEFAULTS),
-}
-
-# Types of the leaves (anything not listed: free-form table validated elsewhere).
-TYPES: dict[str, str] = {
-    "simulation.start_time": _NUMBER,
-    "simulation.stop_time": _NUMBER,
-    "simulation.step": _NUMBER,
-    "simulation.seed": _INT,
-    "simulation.controller_period": _INT,
-    "simulation.max_position_error": _NUMBER,
-    "trajectory.kind": _STR,
-    "trajectory.spiral.radius": _NUMBER,
-    "trajectory.spiral.period": _NUMBER,
-    "trajectory.spiral.center": _LIST_NUM,
-    "trajectory.spiral.phase": _NUMBER,
-    "trajectory.spiral.climb_rate": _NUMBER,
-    "trajectory.spiral.z_start": _NUMBER,
-    "trajectory.spiral.yaw": _NUMBER,
-    "trajectory.figure_eight.amplitude_x": _NUMBER,
-    "trajectory.figure_eight.amplitude_y": _NUMBER,
-    "trajectory.figure_eight.period": _NUMBER,
-    "trajectory.figure_eight.center": _LIST_NUM,
-    "trajectory.figure_eight.altitude": _NUMBER,
-    "trajectory.figure_eight.rise_time": _NUMBER,
-    "trajectory.figure_eight.yaw": _NUMBER,
-    "trajectory.square.start": _LIST_NUM,
-    "trajectory.square.waypoints": _POINTS,
-    "trajectory.square.segment_time": _NUMBER,
-    "trajectory.square.yaw": _NUMBER,
-    "trajectory.hover.position": _LIST_NUM,
-    "trajectory.hover.yaw": _NUMBER,
-    "controller.max_tilt": _NUMBER,
-    "controller.signs": _STR,
-    "disturbance.amplitude": _LIST_NUM,
-    "disturbance.frequencies": _LIST_NUM,
-    "disturbance.noise_fraction": _NUMBER,
-    "disturbance.hold_time": _NUMBER,
-    "disturbance.start_time": _NUMBER,
-    "disturbance.seed": _INT,
-    "noise.enabled": _BOOL,
-    "noise.std_position": _NUMBER,
-    "noise.std_angle": _NUMBER,
-    "noise.std_velocity": _NUMBER,
-    "noise.std_rate": _NUMBER,
-    "noise.hold_time": _NUMBER,
-    "noise.seed": _INT,
-    "compare.presets": _LIST_STR,
-    "compare.scenarios": _LIST_STR,
-    "payload.times": _LIST_NUM,
-    "payload.masses": _LIST_NUM,
-    "mismatch.mass_ratio": _NUMBER,
-    "mismatch.inertia_ratio": _NUMBER,
-    "compare.robustness": _LIST_STR,
-    "compare.altitude_tolerance": _NUMBER,
-    "compare.settle_time": _NUMBER,
-    "wind.mean": _LIST_NUM,
-    "wind.turbulence": _STR,
-    "wind.altitude": _NUMBER,
-    "wind.airspeed": _NUMBER,
-    "wind.sample_time": _NUMBER,
-    "wind.seed": _INT,
-    **{f"scenarios.{name}.{part}": _BOOL for name in SCENARIOS for part in SCENARIO_PARTS},
-    **{f"presets.{name}.{gain}": _NUMBER for name, table in PRESET_DEFAULTS.items()
-       for gain in ("kp", "kd") if gain in table},
-}
-# Free-form tables: key -> allowed names (None: any name, checked by its user).
-FREE_TABLES: dict[str, tuple[str, ...] | None] = {
-    "plant": tuple(FMU_PARAMETERS),
-    "controller.model": tuple(MODEL_PARAMETERS),
-    "controller.attitude": ATTITUDE_GAINS,
-    "controller.thrust": THRUST_GAINS,
-    "controller.reference_derivatives": DERIVATIVE_FILTER,
-    "controller.adaptive": ADAPTIVE_GAINS,
-    "fuzzy": None,
-    **{f"scenarios.{name}.plant": tuple(FMU_PARAMETERS) for name in SCENARIOS},
-    **{f"presets.{name}.attitude": ATTITUDE_GAINS for name in PRESETS},
-    **{f"presets.{name}.thrust": THRUST_GAINS for name in PRESETS},
-    **{f"presets.{name}.fuzzy": None for name, table in PRESET_DEFAULTS.items()
-       if "fuzzy" in table},
-}
 
 
 def _is_number(v: Any) -> bool:
@@ -371,33 +47,33 @@ def _check_type(key: str, value: Any, kind: str) -> Any:
         for c in (v if isinstance(v, list) else [v]):
             if isinstance(c, int) and not isinstance(c, bool) and not -_INT64 <= c < _INT64:
                 raise ConfigError(key, value, "integer outside the 64-bit range of TOML")
-    if kind == _NUMBER:
+    if kind == NUMBER:
         if not _is_number(value):
             raise ConfigError(key, value, "must be a number")
         if not math.isfinite(value):
             raise ConfigError(key, value, "must be finite")
         return float(value)
-    if kind == _INT:
+    if kind == INTEGER:
         if not isinstance(value, int) or isinstance(value, bool):
             raise ConfigError(key, value, "must be an integer")
         return value
-    if kind == _BOOL:
+    if kind == BOOLEAN:
         if not isinstance(value, bool):
             raise ConfigError(key, value, "must be true or false")
         return value
-    if kind == _STR:
+    if kind == STRING:
         if not isinstance(value, str):
             raise ConfigError(key, value, "must be a string")
         return value
-    if kind == _LIST_NUM:
+    if kind == LIST_OF_NUMBERS:
         if not isinstance(value, list) or not all(_is_number(v) and math.isfinite(v) for v in value):
             raise ConfigError(key, value, "must be a list of finite numbers")
         return [float(v) for v in value]
-    if kind == _LIST_STR:
+    if kind == LIST_OF_STRINGS:
         if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
             raise ConfigError(key, value, "must be a list of strings")
         return list(value)
-    if kind == _POINTS:
+    if kind == POINTS:
         if (not isinstance(value, list) or not value
                 or not all(isinstance(p, list) and len(p) == 3
                            and all(_is_number(c) and math.isfinite(c) for c in p) for p in value)):
@@ -453,36 +129,14 @@ def _free_table(key: str, value: Any) -> dict:
         full = f"{key}.{name}"
         if name not in allowed:
             raise ConfigError(full, v, f"unknown key (allowed here: {', '.join(allowed)})")
-        out[name] = _check_type(full, v, _NUMBER)
+        out[name] = _check_type(full, v, NUMBER)
     return out
-
-
-def check_preset(name: Any, key: str = "preset") -> str:
-    if not isinstance(name, str) or name not in PRESETS:
-        raise ConfigError(key, name, f"unknown preset (known: {', '.join(PRESETS)})")
-    return name
-
-
-def check_scenario(name: Any, key: str = "scenario") -> str:
-    if not isinstance(name, str) or name not in SCENARIOS:
-        raise ConfigError(key, name, f"unknown scenario (known: {', '.join(SCENARIOS)})")
-    return name
 
 
 def _positive(d: dict, key: str, name: str, strict: bool = True) -> None:
     v = d[name]
     if (v <= 0) if strict else (v < 0):
         raise ConfigError(f"{key}.{name}", v, "must be > 0" if strict else "must be >= 0")
-
-
-def disturbance_duration(sim: dict, dist: dict) -> float:
-    """Seconds from ``disturbance.start_time`` covered by its noise table."""
-    return max(sim["stop_time"] - dist["start_time"], 0.0) + 1.0
-
-
-def noise_duration(sim: dict) -> float:
-    """Seconds from ``simulation.start_time`` covered by the measurement-noise table."""
-    return sim["stop_time"] - sim["start_time"] + 1.0
 
 
 def _seed_or_derived(table: dict, key: str) -> None:
@@ -565,24 +219,26 @@ def _check_scenarios(data: dict, sim: dict, n: float) -> None:
     _seed_or_derived(w, "wind")
 
 
-def plant_parameters(cfg, scenario: str) -> dict[str, float]:
-    """The FMU parameters of a scenario: ``[plant]``, then the scenario's own
-    (``[scenarios.<name>.plant]``) on top."""
-    return {**cfg["plant"], **cfg["scenarios"][check_scenario(scenario)]["plant"]}
-
-
-def scenario_sources(cfg, scenario: str) -> dict[str, bool]:
-    """Which source blocks a scenario has: ``disturbance`` (the
-    ``[disturbance]`` profile), ``wind``, ``noise`` (measurement noise: the
-    scenario's flag or ``[noise] enabled``) and ``payload`` (the
-    ``[payload]`` schedule)."""
-    table = cfg["scenarios"][check_scenario(scenario)]
-    return {"disturbance": table["disturbance"], "wind": table["wind"],
-            "noise": table["noise"] or cfg["noise"]["enabled"], "payload": table["payload"]}
-
-
 def _validate(data: dict) -> None:
+    """Every table of ``data`` (the defaults merged in), in the order of the
+    tables; the controller blocks are :func:`_validate_controllers`'."""
     sim = data["simulation"]
+    n = _validate_simulation(sim)
+    _validate_trajectory(data["trajectory"])
+    _validate_controller(data["controller"])
+    _check_plant(data["plant"], "plant", sim, n)
+    _check_scenarios(data, sim, n)
+    _validate_disturbance(data["disturbance"], sim)
+    _validate_noise(data["noise"], sim)
+    _validate_compare(data["compare"])
+    _validate_load(data)
+    if data["fuzzy"]:
+        _check_rule_bases(data["fuzzy"], "fuzzy")
+    _validate_presets(data)
+
+
+def _validate_simulation(sim: dict) -> float:
+    """``[simulation]``; returns the run's number of communication steps."""
     _positive(sim, "simulation", "step")
     if sim["stop_time"] <= sim["start_time"]:
         raise ConfigError("simulation.stop_time", sim["stop_time"],
@@ -611,8 +267,11 @@ def _validate(data: dict) -> None:
     if sim["seed"] < 0:
         raise ConfigError("simulation.seed", sim["seed"], "must be >= 0")
     _positive(sim, "simulation", "max_position_error")
+    return n
 
-    tr = data["trajectory"]
+
+def _validate_trajectory(tr: dict) -> None:
+    """``[trajectory]``: its kind, and the periods and points of every kind."""
     if tr["kind"] not in TRAJECTORY_KINDS:
         raise ConfigError("trajectory.kind", tr["kind"],
                           f"unknown trajectory (known: {', '.join(TRAJECTORY_KINDS)})")
@@ -623,11 +282,13 @@ def _validate(data: dict) -> None:
     _positive(tr["square"], "trajectory.square", "segment_time")
     for key, length in (("trajectory.spiral.center", 2), ("trajectory.figure_eight.center", 2),
                         ("trajectory.square.start", 3), ("trajectory.hover.position", 3)):
-        table, sub, name = key.split(".")
-        if len(data[table][sub][name]) != length:
-            raise ConfigError(key, data[table][sub][name], f"must have {length} numbers")
+        _, sub, name = key.split(".")
+        if len(tr[sub][name]) != length:
+            raise ConfigError(key, tr[sub][name], f"must have {length} numbers")
 
-    ctl = data["controller"]
+
+def _validate_controller(ctl: dict) -> None:
+    """``[controller]``: its limits, and the values of its sub-tables."""
     if ctl["max_tilt"] < 0:
         raise ConfigError("controller.max_tilt", ctl["max_tilt"], "must be >= 0 (0: no limit)")
     if ctl["signs"] not in ("consistent", "printed"):
@@ -636,10 +297,10 @@ def _validate(data: dict) -> None:
         for name, v in ctl[table].items():
             if name not in ("drag_x", "drag_y", "drag_z") and v <= 0:
                 raise ConfigError(f"controller.{table}.{name}", v, "must be > 0")
-    _check_plant(data["plant"], "plant", sim, n)
-    _check_scenarios(data, sim, n)
 
-    dist = data["disturbance"]
+
+def _validate_disturbance(dist: dict, sim: dict) -> None:
+    """``[disturbance]``: the profile, sampled at ``simulation.step``."""
     if len(dist["amplitude"]) != 4:
         raise ConfigError("disturbance.amplitude", dist["amplitude"],
                           "must have 4 numbers (U1 in N, U2..U4 in N*m)")
@@ -664,14 +325,19 @@ def _validate(data: dict) -> None:
     _held_samples("disturbance", disturbance_duration(sim, dist), dist["hold_time"])
     _seed_or_derived(dist, "disturbance")
 
-    noise = data["noise"]
+
+def _validate_noise(noise: dict, sim: dict) -> None:
+    """``[noise]``: the standard deviations, the hold time, the seed."""
     for name in ("std_position", "std_angle", "std_velocity", "std_rate"):
         _positive(noise, "noise", name, strict=False)
     _positive(noise, "noise", "hold_time")
     _held_samples("noise", noise_duration(sim), noise["hold_time"])
     _seed_or_derived(noise, "noise")
 
-    cmp_ = data["compare"]
+
+def _validate_compare(cmp_: dict) -> None:
+    """The presets and scenarios of ``[compare]`` (its robustness keys:
+    :func:`_validate_load`)."""
     if not cmp_["presets"]:
         raise ConfigError("compare.presets", cmp_["presets"], "must name at least one preset")
     for i, name in enumerate(cmp_["presets"]):
@@ -682,12 +348,6 @@ def _validate(data: dict) -> None:
     for i, name in enumerate(cmp_["scenarios"]):
         check_scenario(name, f"compare.scenarios[{i}]")
     check_distinct("compare.scenarios", cmp_["scenarios"])
-
-    _validate_load(data)
-
-    if data["fuzzy"]:
-        _check_rule_bases(data["fuzzy"], "fuzzy")
-    _validate_presets(data)
 
 
 def _validate_presets(data: dict) -> None:
@@ -705,12 +365,6 @@ def _validate_presets(data: dict) -> None:
             _check_rule_bases(table["fuzzy"], f"{key}.fuzzy")
 
 
-def _renamed(msg: str, key: str) -> str:
-    """A message of ``load_rule_bases`` (which names ``fuzzy.kp...``) naming the
-    table ``key`` instead (``presets.fuzzy.fuzzy.kp...``)."""
-    return msg if key == "fuzzy" else re.sub(r"(?<![\w.])fuzzy(?=[.:\s])", key, msg)
-
-
 def _check_rule_bases(table: dict, key: str) -> None:
     """A ``[fuzzy]`` table (``key``: where it is) as the fuzzy gain scheduler
     takes it, without building its lookup table: what ``load_rule_bases``
@@ -720,7 +374,7 @@ def _check_rule_bases(table: dict, key: str) -> None:
     try:
         rule_bases = load_rule_bases(table)
     except (ValueError, TypeError, KeyError) as exc:
-        raise ConfigError(key, "<table>", f"invalid rule base: {_renamed(str(exc), key)}") from None
+        raise ConfigError(key, "<table>", f"invalid rule base: {fuzzy_message(str(exc), key)}") from None
     for name, rb in rule_bases.items():
         for universe in ("error_range", "error_rate_range", "output_range"):
             lo, hi = getattr(rb, universe)
@@ -755,107 +409,6 @@ def _validate_load(data: dict) -> None:
         check_scenario(name, f"compare.robustness[{i}]")
     check_distinct("compare.robustness", cmp_["robustness"])
     _positive(cmp_, "compare", "altitude_tolerance")
-
-
-# --------------------------------------------------------------------------
-# The controllers' tables -> the controller blocks
-# --------------------------------------------------------------------------
-
-def controller_parameters(cfg, scenario: str = "ideal"):
-    """The controllers' copy of the physical parameters: the plant's, then
-    ``[controller.model]`` on top (model mismatch); in a scenario with
-    ``mismatch`` (the ``mismatch`` scenario) its m and Ix, Iy, Iz divided by
-    ``[mismatch] mass_ratio`` and ``inertia_ratio`` (the plant is that much
-    heavier than the controllers believe)."""
-    fields = {k: v for k, v in cfg["plant"].items()
-              if k in QuadcopterParameters.__dataclass_fields__}
-    fields.update(cfg["controller"]["model"])
-    params = QuadcopterParameters(**fields)
-    if not cfg["scenarios"][check_scenario(scenario)]["mismatch"]:
-        return params
-    mass, inertia = cfg["mismatch"]["mass_ratio"], cfg["mismatch"]["inertia_ratio"]
-    return replace(params, m=params.m / mass, Ix=params.Ix / inertia, Iy=params.Iy / inertia,
-                   Iz=params.Iz / inertia)
-
-
-def _fuzzy_key(fz: dict, key: str, msg: str) -> tuple[str, Any]:
-    """The key (and its value) of the ``[fuzzy]`` table ``fz`` at ``key`` a
-    rule-base error is about."""
-    if "must share input ranges" in msg:  # the user changed one of the two input ranges
-        for rb in ("kp", "kd"):
-            for k in ("error_range", "error_rate_range"):
-                if isinstance(fz.get(rb), dict) and k in fz[rb]:
-                    return f"{key}.{rb}.{k}", fz[rb][k]
-    m = re.search(r"\bfuzzy\.(kp|kd)\b", msg)
-    if m and isinstance(fz.get(m.group(1)), dict):
-        return f"{key}.{m.group(1)}", "<table>"
-    return key, "<table>"
-
-
-def controller_blocks(cfg, preset: str, scenario: str = "ideal", **extra: Any) -> dict[str, Any]:
-    """The seven controller blocks of a preset, built by the controllers package.
-
-    The global tables (``[controller]``, ``[fuzzy]``), then the preset's own
-    ``[presets.<preset>]`` on top: its ``kp`` and ``kd``, its ``attitude`` and
-    ``thrust`` gains over ``[controller.attitude]`` and ``[controller.thrust]``,
-    and its ``fuzzy`` rule bases in place of ``[fuzzy]`` when not empty.
-    ``scenario``: the controllers' model copy is that of the scenario
-    (:func:`controller_parameters`). ``extra``: further overrides of
-    ``build_controller_blocks``, over all of these (e.g. ``gains="fixed"``,
-    used by the configuration's validation).
-    """
-    ctl = cfg["controller"]
-    own = cfg["presets"].get(preset, {}) if isinstance(preset, str) else {}
-    prefix = f"presets.{preset}"
-    dt = cfg.step * cfg["simulation"]["controller_period"]
-    overrides: dict[str, Any] = {"signs": ctl["signs"]}
-    where = {"signs": "controller.signs"}
-    if ctl["max_tilt"]:
-        overrides["max_tilt"] = ctl["max_tilt"]
-        where["max_tilt"] = "controller.max_tilt"
-    for table in ("attitude", "thrust", "reference_derivatives", "adaptive"):
-        overrides.update(ctl[table])
-        where.update({k: f"controller.{table}.{k}" for k in ctl[table]})
-    for table in ("attitude", "thrust"):
-        overrides.update(own.get(table, {}))
-        where.update({k: f"{prefix}.{table}.{k}" for k in own.get(table, {})})
-    for gain in ("kp", "kd"):
-        if gain in own:
-            overrides[gain] = own[gain]
-            where[gain] = f"{prefix}.{gain}"
-    overrides.update(extra)
-    for name in extra:
-        where.pop(name, None)
-    fuzzy = own.get("fuzzy") or cfg["fuzzy"]  # the preset's rule bases replace [fuzzy]
-    fuzzy_key = f"{prefix}.fuzzy" if own.get("fuzzy") else "fuzzy"
-    try:
-        params = controller_parameters(cfg)
-    except (ValueError, TypeError) as exc:
-        raise ConfigError("controller.model", ctl["model"], f"rejected: {exc}") from None
-    if cfg["scenarios"][check_scenario(scenario)]["mismatch"]:
-        try:
-            params = controller_parameters(cfg, scenario)
-        except (ValueError, TypeError) as exc:
-            raise ConfigError("mismatch", cfg["mismatch"], f"gives no physical model copy: "
-                                                           f"{exc}") from None
-    try:
-        return build_controller_blocks(preset, dt, params, fuzzy or None, **overrides)
-    except ArithmeticError as exc:  # e.g. a parameter whose square overflows
-        model = {**{k: v for k, v in cfg["plant"].items() if k in MODEL_PARAMETERS},
-                 **ctl["model"]}
-        raise ConfigError("controller.model" if ctl["model"] else "controller", model or overrides,
-                          f"a value overflows in the controller blocks ({exc}): out of any "
-                          "physical range") from None
-    except (ValueError, TypeError) as exc:
-        msg = str(exc)
-        if fuzzy and ("fuzzy." in msg or "rule base" in msg):
-            key, value = _fuzzy_key(fuzzy, fuzzy_key, msg)
-            raise ConfigError(key, value, "rejected by the fuzzy gain scheduler: "
-                                          f"{_renamed(msg, fuzzy_key)}") from None
-        for name, key in where.items():
-            if msg.startswith(name + " ") or f" {name} " in msg:
-                raise ConfigError(key, overrides[name], f"rejected by the controller blocks: {msg}") from None
-        raise ConfigError("controller", overrides, f"rejected by the controller blocks: {msg}") from None
 
 
 @dataclass

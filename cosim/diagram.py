@@ -18,13 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .config import (check_preset, check_scenario, controller_blocks, disturbance_duration,
-                     noise_duration, plant_parameters, scenario_sources)
+from .scenario import (Scenario, controller_blocks, disturbance_block, noise_block, payload_block,
+                       plant_block, scenario_of, trajectory_block, wind_block)
+from .schema import check_preset
 from .signals import APPLIED, STATES
 
-__all__ = ["Diagram", "paper_diagram", "plant_block", "plant_ports"]
-
-
+__all__ = ["Diagram", "paper_diagram"]
 
 def _split(ref: str) -> tuple[str, str]:
     if not isinstance(ref, str) or ref.count(".") != 1 or ref.startswith(".") or ref.endswith("."):
@@ -130,79 +129,12 @@ class Diagram:
 # The paper's Fig. 3
 # --------------------------------------------------------------------------
 
-def _trajectory_block(cfg):
-    from .sources.trajectories import make_trajectory
-    tr = cfg["trajectory"]
-    return make_trajectory(tr["kind"], **tr[tr["kind"]])
+#: The controller blocks of Fig. 3, in the order of their columns.
+CONTROLLERS = ("scheduler_x", "scheduler_y", "reference_attitude", "reference_derivatives",
+               "attitude_smc", "thrust_hsmc", "allocation")
 
 
-def _disturbance_block(cfg, scenario: str):
-    from .sources.disturbances import Disturbance, NoDisturbance
-    if not scenario_sources(cfg, scenario)["disturbance"]:
-        return NoDisturbance()
-    d = dict(cfg["disturbance"])
-    seed = d.pop("seed")
-    # 0 before d["start_time"] (none in the run when that is at or after stop_time)
-    return Disturbance(seed=cfg.seed if seed < 0 else seed,
-                       duration=disturbance_duration(cfg["simulation"], d), **d)
-
-
-def _noise_block(cfg):
-    from .sources.noise import MeasurementNoise
-    n = dict(cfg["noise"])
-    n["enabled"] = True  # in the diagram only when on ([noise] enabled or the scenario's)
-    seed = n.pop("seed")
-    # A seed of its own so that noise and disturbance are independent draws.
-    return MeasurementNoise(seed=(cfg.seed + 1000003) if seed < 0 else seed,
-                            start_time=cfg.start_time,
-                            duration=noise_duration(cfg["simulation"]), **n)
-
-
-def _payload_block(cfg):
-    from .sources.payload import PayloadSchedule
-    return PayloadSchedule(**cfg["payload"])
-
-
-def _wind_block(cfg):
-    from .sources.wind import Wind
-    w = dict(cfg["wind"])
-    seed = w.pop("seed")
-    airspeed = w.pop("airspeed")
-    # A seed of its own, independent of the disturbance and the noise.
-    return Wind(seed=(cfg.seed + 2000003) if seed < 0 else seed,
-                airspeed=airspeed if airspeed > 0 else None, start_time=cfg.start_time,
-                duration=noise_duration(cfg["simulation"]), **w)
-
-
-def plant_ports(cfg, scenario: str = "ideal") -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The plant block's inputs and outputs in ``scenario``: the paper's, the
-    payload input when the scenario has a payload, the wind inputs when it
-    has wind, the actual rotor speeds and body rates when its plant has a
-    rotor lag or Newton-Euler dynamics. The paper's scenarios need only the
-    paper's plant (an FMU with these ports alone runs them)."""
-    from .plant import OPTION_OUTPUTS, PAYLOAD_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS, WIND_INPUTS
-    params = plant_parameters(cfg, scenario)
-    sources = scenario_sources(cfg, scenario)
-    options = params.get("tau_motor", 0.0) > 0.0 or params.get("newton_euler", 0.0) != 0.0
-    return (PLANT_INPUTS + (PAYLOAD_INPUTS if sources["payload"] else ())
-            + (WIND_INPUTS if sources["wind"] else ()),
-            PLANT_OUTPUTS + (OPTION_OUTPUTS if options else ()))
-
-
-def plant_block(cfg, fmu_path: str | Path | None = None, scenario: str = "ideal"):
-    """The plant FMU as a block with the FMU parameters of ``scenario``
-    (``[plant]``, and the scenario's own) and its ports (:func:`plant_ports`):
-    the FMU at ``fmu_path``, or the one built if needed (``fmu.build_fmu()``)."""
-    from .plant import FMUPlant
-    if fmu_path is None:
-        from fmu import build_fmu
-        fmu_path = build_fmu()
-    inputs, outputs = plant_ports(cfg, scenario)
-    return FMUPlant(fmu_path, parameters=plant_parameters(cfg, scenario), inputs=inputs,
-                    outputs=outputs)
-
-
-def paper_diagram(cfg, preset: str, scenario: str, fmu_path: str | Path | None = None,
+def paper_diagram(cfg, preset: str, scenario: str | Scenario, fmu_path: str | Path | None = None,
                   plant: Any = None, controllers: dict[str, Any] | None = None) -> Diagram:
     """Fig. 3 of the paper as a :class:`Diagram`.
 
@@ -215,41 +147,42 @@ def paper_diagram(cfg, preset: str, scenario: str, fmu_path: str | Path | None =
     payload, unknown to the controllers). The controllers see the measured
     states (``noise`` outputs) or the plant's states directly, and their
     model copy is the scenario's (lighter than the plant with ``mismatch``).
-    What each scenario has: ``[scenarios.<name>]`` (``cosim.config``).
+    What each scenario has: ``[scenarios.<name>]``; the blocks are built by
+    ``cosim.scenario`` (``scenario``: its name, or the ``Scenario`` that
+    ``cosim.scenario.scenario_of`` resolved from ``cfg``).
 
     ``plant`` and ``controllers`` substitute blocks (tests, user code);
     otherwise the FMU at ``fmu_path`` (default: ``fmu.build_fmu()``) and the
     preset's blocks from ``controllers.presets`` are used.
     """
     check_preset(preset)
-    check_scenario(scenario)
+    sc = scenario_of(cfg, scenario)
     d = Diagram()
     period = cfg["simulation"]["controller_period"]
-    d.add("trajectory", _trajectory_block(cfg), rate=period)
-    d.add("disturbance", _disturbance_block(cfg, scenario))
-    sources = scenario_sources(cfg, scenario)
-    if sources["wind"]:
-        d.add("wind", _wind_block(cfg))
-    noisy = sources["noise"]
-    if noisy:
-        d.add("noise", _noise_block(cfg), rate=period)
-    blocks = controllers if controllers is not None else controller_blocks(cfg, preset, scenario)
-    for name in ("scheduler_x", "scheduler_y", "reference_attitude", "reference_derivatives",
-                 "attitude_smc", "thrust_hsmc", "allocation"):
+    d.add("trajectory", trajectory_block(cfg), rate=period)
+    d.add("disturbance", disturbance_block(cfg, sc))
+    if sc.wind:
+        d.add("wind", wind_block(cfg))
+    if sc.noise:
+        d.add("noise", noise_block(cfg), rate=period)
+    blocks = controllers if controllers is not None else controller_blocks(cfg, preset, sc)
+    for name in CONTROLLERS:
         d.add(name, blocks[name], rate=period)
-    d.add("plant", plant if plant is not None else plant_block(cfg, fmu_path, scenario))
-    if sources["payload"]:  # after the plant: the other columns keep their order
-        d.add("payload", _payload_block(cfg))
-
-    # The states the controllers see.
-    if noisy:
+    d.add("plant", plant if plant is not None else plant_block(cfg, fmu_path, sc))
+    if sc.payload:  # after the plant: the other columns keep their order
+        d.add("payload", payload_block(cfg))
+    if sc.noise:  # the states the controllers see
         d.connect_all("plant", "noise")
-        meas = {s: f"{s}_meas" for s in STATES}
-        src = "noise"
-    else:
-        meas = {}
-        src = "plant"
+    _connect_controllers(d, "noise" if sc.noise else "plant",
+                         {s: f"{s}_meas" for s in STATES} if sc.noise else {})
+    _connect_plant(d, sc)
+    _name_columns(d)
+    return d
 
+
+def _connect_controllers(d: Diagram, src: str, meas: dict[str, str]) -> None:
+    """The controllers' connections: the states from ``src`` (the plant, or
+    the noise block, whose outputs are named ``meas``), eq. (5) to (27)."""
     def feed(block: str, ports: tuple[str, ...]) -> None:
         for p in ports:
             d.connect(f"{src}.{meas.get(p, p)}", f"{block}.{p}")
@@ -290,15 +223,23 @@ def paper_diagram(cfg, preset: str, scenario: str, fmu_path: str | Path | None =
     d.connect(f"{th}.U1", "allocation.U1")
     for p in ("U2", "U3", "U4"):
         d.connect(f"{sm}.{p}", f"allocation.{p}")
-    # Plant.
+
+
+def _connect_plant(d: Diagram, sc: Scenario) -> None:
+    """The plant's inputs: the rotor speeds, the disturbance, and the payload
+    and the wind where the scenario has them."""
     for i in range(1, 5):
         d.connect(f"allocation.Omega{i}", f"plant.Omega{i}")
         d.connect(f"disturbance.dU{i}", f"plant.dU{i}")
-    if sources["payload"]:
+    if sc.payload:
         d.connect("payload.m_payload", "plant.m_payload")
-    if sources["wind"]:
+    if sc.wind:
         d.connect_all("wind", "plant")
 
+
+def _name_columns(d: Diagram) -> None:
+    """The recorded columns' names of Fig. 3 (commanded and applied inputs,
+    each axis's gains and errors) and the applied inputs the recorder leads."""
     d.aliases.update({
         "thrust_hsmc.U1": "U1_cmd", "attitude_smc.U2": "U2_cmd",
         "attitude_smc.U3": "U3_cmd", "attitude_smc.U4": "U4_cmd",
@@ -309,4 +250,3 @@ def paper_diagram(cfg, preset: str, scenario: str, fmu_path: str | Path | None =
         for p in ("kp", "kd", "e", "e_dot"):
             d.aliases[f"scheduler_{axis}.{p}"] = f"{p}_{axis}"
     d.lead = {f"plant.{u}" for u in APPLIED}
-    return d

@@ -17,11 +17,13 @@ import time as _time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from .config import Config, check_preset, check_scenario, config_from_dict, load_config
+from .config import Config, config_from_dict, load_config
 from .diagram import Diagram, paper_diagram
 from .master import DiagramError, run_diagram
 from .metrics import AXES, INPUTS, divergence, summarize
 from .recorder import SimulationResult
+from .scenario import Scenario, plant_ports, scenario_of
+from .schema import check_preset, check_scenario
 
 __all__ = ["simulate", "simulate_many", "as_config", "build_diagram", "choose_engine", "ENGINES",
            "RECORD_MODES"]
@@ -39,9 +41,11 @@ def as_config(config: Config | str | Path | Mapping[str, Any] | None) -> Config:
     return config_from_dict(dict(config))
 
 
-def build_diagram(config: Config, preset: str, scenario: str, fmu_path: str | Path | None = None,
-                  replace: Mapping[str, Any] | None = None, plant: Any = None) -> Diagram:
-    """The paper's diagram for a preset and scenario, with blocks replaced."""
+def build_diagram(config: Config, preset: str, scenario: str | Scenario,
+                  fmu_path: str | Path | None = None, replace: Mapping[str, Any] | None = None,
+                  plant: Any = None) -> Diagram:
+    """The paper's diagram for a preset and scenario (its name, or the
+    ``Scenario`` resolved from ``config``), with blocks replaced."""
     d = paper_diagram(config, preset, scenario, fmu_path=fmu_path, plant=plant)
     for name, block in (replace or {}).items():
         d.replace(name, block)
@@ -126,7 +130,7 @@ def simulate(config: Config | str | Path | Mapping[str, Any] | None = None, pres
     preset : a name of ``controllers.presets.PRESETS`` (``fuzzy``, ``pd``, ...)
     scenario : ``ideal``, ``disturbed`` (the paper's), ``payload``, ``mismatch``
         (an unknown load), ``wind`` or ``realistic`` (the plant options and the
-        wind): ``cosim.config.SCENARIOS``, each a ``[scenarios.<name>]`` table
+        wind): ``cosim.schema.SCENARIOS``, each a ``[scenarios.<name>]`` table
     fmu_path : the plant FMU (default: ``fmu.build_fmu()``, built if needed)
     replace : block name -> a block with the same ports (your own controller)
     diagram : a ready diagram (then preset/scenario only label the result)
@@ -231,8 +235,6 @@ def simulate_many(configs: Iterable[Config | str | Path | Mapping[str, Any]] | N
     _check_recording(record, 1)
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
-    from .config import plant_parameters
-    from .diagram import plant_ports
     from .plant import FMUPlant
     if fmu_path is None:
         from fmu import build_fmu
@@ -242,12 +244,13 @@ def simulate_many(configs: Iterable[Config | str | Path | Mapping[str, Any]] | N
     try:
         for i, cfg in enumerate(cfgs):
             t0 = _time.perf_counter()
-            ports = plant_ports(cfg, scenario)
+            sc = scenario_of(cfg, scenario)  # resolved once per run
+            ports = plant_ports(cfg, sc)
             if (plant.inputs, plant.outputs) != ports:  # a plant option changed the ports
                 plant.close()
                 plant = FMUPlant(fmu_path, inputs=ports[0], outputs=ports[1])
-            plant.set_parameters(plant_parameters(cfg, scenario))
-            d = build_diagram(cfg, preset, scenario, plant=plant)
+            plant.set_parameters(dict(sc.plant))
+            d = build_diagram(cfg, preset, sc, plant=plant)
             result = run(d, cfg, choose_engine(d, engine), record=record,
                          meta={"preset": preset, "scenario": scenario})
             row = {"run": i, **summary_row(result)}

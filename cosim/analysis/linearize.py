@@ -68,7 +68,7 @@ MASTER_EXTRA_DELAY = 0
 def controller_blocks_for(cfg, preset: str) -> dict:
     """The controller blocks of ``preset`` for configuration ``cfg``, built
     exactly as the co-simulation builds them (``cosim.config.controller_blocks``)."""
-    from ..config import controller_blocks
+    from ..scenario import controller_blocks
     return controller_blocks(cfg, preset)
 
 
@@ -321,7 +321,9 @@ def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
     ``scenario``: whose plant (``[plant]`` and the scenario's own FMU
     parameters, ``cosim.config.plant_parameters``)."""
     import control
-    from ..config import check_scenario, default_config, plant_parameters
+    from ..config import default_config
+    from ..scenario import plant_parameters
+    from ..schema import check_scenario
 
     cfg = default_config() if cfg is None else cfg
     check_scenario(scenario)

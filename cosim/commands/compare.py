@@ -30,7 +30,8 @@ from typing import Any
 
 from . import inputs, interrupt
 from .common import add_common_arguments, report_partial
-from ..config import SCENARIO_PARTS, Config
+from ..config import Config
+from ..schema import SCENARIO_PARTS
 # the claim checked: fuzzy lowers x and y RMSE by at least 40 % against pd and
 # the z RMSE is not worse by more than 10 % (the ensembles' statistics check it too)
 from ..ensemble.statistics import CLAIM_XY, CLAIM_Z
@@ -113,7 +114,7 @@ def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
 
     # Build each preset's blocks once here: the fuzzy lookup tables are cached
     # per process, and forked workers inherit them instead of rebuilding.
-    from ..config import controller_blocks
+    from ..scenario import controller_blocks
     for p in cfg["compare"]["presets"]:
         controller_blocks(cfg, p)
     if jobs == 1:
@@ -542,7 +543,7 @@ def _robustness_markdown(rob: dict) -> list[str]:
 
 def _option_scenarios(cfg: Config) -> list[str]:
     """The compared scenarios whose plant has a rotor lag or Newton-Euler dynamics."""
-    from ..config import plant_parameters
+    from ..scenario import plant_parameters
     out = []
     for s in all_scenarios(cfg):
         p = plant_parameters(cfg, s)

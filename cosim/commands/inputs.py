@@ -76,8 +76,7 @@ def fmu(path: str | Path | None, cfg: Config, flag: str = "--fmu",
     (``[scenarios.<name>.plant]`` on top of it for the scenarios that have
     one) whose values it was run with.
     """
-    from ..config import plant_parameters
-    from ..diagram import plant_ports
+    from ..scenario import plant_parameters, plant_ports
     from ..plant import PLANT_INPUTS, PLANT_OUTPUTS
     if path is None:
         from fmu import BuildError, build_fmu
@@ -111,7 +110,7 @@ def fmu(path: str | Path | None, cfg: Config, flag: str = "--fmu",
 def _probe(path: Path, cfg: Config, scenario: str = "ideal") -> None:
     """Instantiate, initialise and step the FMU once as a run of ``scenario``
     would, then free it."""
-    from ..diagram import plant_block
+    from ..scenario import plant_block
     plant = plant_block(cfg, path, scenario)  # the block a run would use
     try:
         plant.start(cfg.start_time, cfg.stop_time, cfg.step)

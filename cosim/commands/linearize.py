@@ -15,7 +15,7 @@ import math
 
 from ..analysis.linearize import analyse, operating_point_from_run
 from ..analysis.report import pole_str, write_report
-from ..config import check_scenario
+from ..schema import check_scenario
 from ..checks import ConfigError
 from . import inputs, interrupt
 
@@ -51,7 +51,7 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError("--time", args.time, "must be a finite time (s)")
     point = refs = None
     if args.run:
-        from ..config import controller_parameters
+        from ..scenario import controller_parameters
         data = inputs.recorded_run(args.run)
         params = dataclasses.asdict(controller_parameters(cfg))
         t = args.time if args.time is not None else math.inf

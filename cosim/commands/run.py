@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ..config import check_preset, check_scenario
+from ..schema import check_preset, check_scenario
 from ..results import csv_name, run_summary, versions, write_csv, write_json
 from . import inputs, interrupt
 from .common import add_common_arguments, report_partial

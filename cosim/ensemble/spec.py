@@ -58,7 +58,8 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Config, FREE_TABLES, TYPES, check_preset, check_scenario, config_from_dict
+from ..config import Config, config_from_dict
+from ..schema import FREE_TABLES, TYPES, check_preset, check_scenario
 from ..checks import ConfigError, check_distinct, check_integer, read_text
 
 __all__ = ["EnsembleSpec", "load_spec", "spec_from_dict", "SAMPLINGS", "DISTRIBUTIONS",

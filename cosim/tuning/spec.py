@@ -44,7 +44,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from ..config import Config, check_scenario
+from ..config import Config
+from ..schema import check_scenario
 from ..checks import ConfigError, check_distinct, check_integer, read_text
 from ..ensemble.spec import EnsembleSpec, spec_from_dict
 from .structures import STRUCTURES, Structure, structure

@@ -35,7 +35,7 @@ from controllers.fuzzy import (ERROR_RANGE, ERROR_RATE_RANGE, INPUT_LABELS, KD_R
 from controllers.presets import PRESETS
 from controllers.thrust_hsmc import ThrustHSMC
 
-from ..config import ATTITUDE_GAINS
+from ..schema import ATTITUDE_GAINS
 from ..checks import ConfigError
 
 __all__ = ["Parameter", "Structure", "STRUCTURES", "structure", "ordered_centres",

@@ -316,7 +316,7 @@ def test_time_outside_the_recorded_run_is_refused(tmp_path, capsys):
     from cosim.simulation import simulate
     cfg = config_from_dict({"simulation": {"stop_time": 0.2, "step": 1e-3}})
     path = write_csv(tmp_path / "run.csv", simulate(cfg, preset="pd", scenario="ideal"))
-    from cosim.config import controller_parameters
+    from cosim.scenario import controller_parameters
     params = dataclasses.asdict(controller_parameters(cfg))
     for t in (99.0, -1.0, 0.2 + 1.5e-3):
         with pytest.raises(ConfigError) as info:

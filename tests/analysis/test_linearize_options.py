@@ -19,7 +19,8 @@ from cosim.signals import STATES
 from cosim.analysis.linearize import analyse, controller_blocks_for, operating_point_from_run
 from cosim.analysis.report import _public, validate_report
 from cosim.commands import cli
-from cosim.config import default_config, plant_parameters
+from cosim.config import default_config
+from cosim.scenario import plant_parameters
 from cosim.results import _jsonable
 from tests.fmu_helpers import fmu_path
 

@@ -94,7 +94,7 @@ BAD = [
 
 def offending_value(data, key):
     """The value the error is about: the given one at ``key``, else its default."""
-    from cosim.config import DEFAULTS
+    from cosim.schema import DEFAULTS
     for table in (data, DEFAULTS):
         v = table
         for part in re.split(r"\.|\[", key):
@@ -127,7 +127,7 @@ def test_toml_nan_and_inf_literals_are_refused(tmp_path, literal):
 
 
 def test_size_limits_are_inclusive():
-    from cosim.config import MAX_HELD_SAMPLES, MAX_STEPS
+    from cosim.schema import MAX_HELD_SAMPLES, MAX_STEPS
     assert config_from_dict({"simulation": {"stop_time": MAX_STEPS * 1e-3}}).n_steps == MAX_STEPS
     with pytest.raises(ConfigError, match="simulation.step = 0.001"):
         config_from_dict({"simulation": {"stop_time": MAX_STEPS * 1e-3 + 1e-3}})
@@ -160,13 +160,13 @@ def test_fuzzy_values_refused_by_the_scheduler_name_the_fuzzy_key():
     # both changed alike: valid
     same = {"error_range": [-2.0, 2.0]}
     c = config_from_dict({"fuzzy": {"kp": dict(same), "kd": dict(same)}})
-    from cosim.config import controller_blocks
+    from cosim.scenario import controller_blocks
     assert controller_blocks(c, "fuzzy")["scheduler_x"].evaluator.e_hi == 2.0
 
 
 def test_every_preset_is_checked_on_load(monkeypatch):
     import controllers.presets as presets
-    from cosim import config
+    from cosim import config, scenario
     built = []
     orig = presets.build_controller_blocks
 
@@ -174,7 +174,7 @@ def test_every_preset_is_checked_on_load(monkeypatch):
         built.append((preset, kw.get("gains")))
         return orig(preset, *a, **kw)
 
-    monkeypatch.setattr(config, "build_controller_blocks", spy)
+    monkeypatch.setattr(scenario, "build_controller_blocks", spy)
     config.default_config()
     assert {p for p, _ in built} == set(presets.PRESETS)
     # the built-in rule bases are not tabulated on load (they always build)
@@ -230,7 +230,7 @@ def test_paper_toml_writes_every_default_out():
     default value, and nothing else (compared key by key, not after merging)."""
     import tomllib
     from pathlib import Path
-    from cosim.config import DEFAULTS
+    from cosim.schema import DEFAULTS
     path = Path(__file__).resolve().parents[2] / "configs" / "paper.toml"
     written = tomllib.loads(path.read_text())
 

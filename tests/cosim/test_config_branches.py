@@ -13,7 +13,8 @@ import sys
 
 import pytest
 
-from cosim.config import Config, config_from_dict, controller_blocks, load_config
+from cosim.config import Config, config_from_dict, load_config
+from cosim.scenario import controller_blocks
 from cosim.checks import ConfigError
 
 BAD = [

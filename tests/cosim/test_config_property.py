@@ -14,8 +14,8 @@ from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from cosim.config import (ATTITUDE_GAINS, Config, DEFAULTS, FMU_PARAMETERS, MODEL_PARAMETERS,
-                          THRUST_GAINS, config_from_dict, load_config)
+from cosim.config import Config, config_from_dict, load_config
+from cosim.schema import ATTITUDE_GAINS, DEFAULTS, FMU_PARAMETERS, MODEL_PARAMETERS, THRUST_GAINS
 from cosim.checks import ConfigError
 
 PAPER_TOML = (Path(__file__).resolve().parents[2] / "configs" / "paper.toml").read_bytes()

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from cosim import default_config, simulate
-from cosim.config import controller_blocks
+from cosim.scenario import controller_blocks
 
 STATE_PORTS = {
     "scheduler_x": {"pos": "x", "vel": "vx"},

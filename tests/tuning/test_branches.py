@@ -132,7 +132,8 @@ def test_tune_from_a_file_with_the_default_fmu(tmp_path, client, monkeypatch):
 
 def test_include_inner_puts_the_inner_gains_of_that_preset_only_into_best_toml(tmp_path, client,
                                                                               fmu_path):
-    from cosim.config import controller_blocks, load_config
+    from cosim.config import load_config
+    from cosim.scenario import controller_blocks
     spec = {"simulation": {"stop_time": 2.0},
             "tune": {"structures": ["fixed"], "budget": 2, "include_inner": True,
                      "train": {"runs": 2, "vary": {"simulation.seed": {"integers": [0, 9]}}},

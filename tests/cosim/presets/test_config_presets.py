@@ -15,7 +15,9 @@ import controllers.fuzzy as fuzzy
 from controllers.fuzzy import load_rule_bases
 from controllers.presets import PRESETS, build_controller_blocks
 from cosim import simulate
-from cosim.config import Config, DEFAULTS, TYPES, config_from_dict, controller_blocks
+from cosim.config import Config, config_from_dict
+from cosim.scenario import controller_blocks
+from cosim.schema import DEFAULTS, TYPES
 from cosim.checks import ConfigError
 from cosim.diagram import paper_diagram
 from cosim.ensemble.spec import key_type, spec_from_dict
@@ -173,11 +175,11 @@ def test_loading_builds_no_fuzzy_lookup_table(monkeypatch):
 
 
 def test_with_values_sets_a_preset_gain_and_checks_the_blocks_again(monkeypatch):
-    from cosim import config
+    from cosim import scenario
     cfg = config_from_dict({})
     built = []
-    real = config.build_controller_blocks
-    monkeypatch.setattr(config, "build_controller_blocks",
+    real = scenario.build_controller_blocks
+    monkeypatch.setattr(scenario, "build_controller_blocks",
                         lambda preset, *a, **kw: built.append(preset) or real(preset, *a, **kw))
     cfg.with_values({"simulation.seed": 3})
     assert built == []  # nothing the controllers read changed

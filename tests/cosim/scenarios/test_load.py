@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from cosim import default_config, simulate
-from cosim.config import config_from_dict, controller_parameters
+from cosim.config import config_from_dict
+from cosim.scenario import controller_parameters
 from cosim.checks import ConfigError
 from cosim.metrics import altitude_figures
 from cosim.simulation import build_diagram

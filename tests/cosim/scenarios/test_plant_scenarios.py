@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from cosim import default_config, simulate
-from cosim.config import SCENARIOS, config_from_dict, plant_parameters, scenario_sources
+from cosim.config import config_from_dict
+from cosim.scenario import plant_parameters, scenario_sources
+from cosim.schema import SCENARIOS
 from cosim.checks import ConfigError
 from cosim.diagram import paper_diagram
 from cosim.simulation import simulate_many

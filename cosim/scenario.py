@@ -1,0 +1,307 @@
+"""What a scenario is: its plant, its source blocks, the controllers' model copy.
+
+A scenario of a configuration (``[scenarios.<name>]``, declared in
+``cosim.schema.SCENARIO_DEFAULTS``) is resolved once per build into a
+:class:`Scenario` (:func:`scenario_of`): its FMU parameters (``[plant]``, then
+its own on top) and the parts it has. This module builds from it what the
+diagram (``cosim.diagram.paper_diagram``) wires: the source blocks
+(trajectory, disturbance, wind, measurement noise, payload), the plant block
+and its ports, and a preset's controller blocks with the scenario's model
+copy (:func:`controller_blocks`; the validation, ``cosim.config``, builds
+them once so that a value the blocks refuse is reported naming its key).
+
+Every function that takes ``scenario`` takes a name of
+``cosim.schema.SCENARIOS`` or the :class:`Scenario` that :func:`scenario_of`
+resolved from the same configuration.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from controllers.parameters import QuadcopterParameters
+from controllers.presets import build_controller_blocks
+
+from .checks import ConfigError
+from .schema import MODEL_PARAMETERS, check_scenario, fuzzy_message
+
+__all__ = [
+    "Scenario",
+    "scenario_of",
+    "plant_parameters",
+    "scenario_sources",
+    "plant_ports",
+    "plant_block",
+    "controller_parameters",
+    "controller_blocks",
+    "trajectory_block",
+    "disturbance_block",
+    "noise_block",
+    "wind_block",
+    "payload_block",
+    "disturbance_duration",
+    "noise_duration",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A scenario of a configuration, resolved once (:func:`scenario_of`).
+
+    Attributes
+    ----------
+    name : its name (``cosim.schema.SCENARIOS``)
+    plant : its FMU parameters: ``[plant]``, then ``[scenarios.<name>.plant]``
+        on top (SI units, by FMU variable name)
+    disturbance : it has the ``[disturbance]`` profile on U1..U4
+    wind : it has the ``[wind]`` block
+    noise : the controllers see measured states (the scenario's flag or
+        ``[noise] enabled``)
+    payload : it has the ``[payload]`` schedule
+    mismatch : the controllers' model copy is divided by the ``[mismatch]``
+        ratios
+    config : the configuration it was resolved from
+    """
+
+    name: str
+    plant: dict[str, float]
+    disturbance: bool
+    wind: bool
+    noise: bool
+    payload: bool
+    mismatch: bool
+    config: Any = field(repr=False)
+
+    @property
+    def sources(self) -> dict[str, bool]:
+        """Which source blocks it has (:func:`scenario_sources`)."""
+        return {"disturbance": self.disturbance, "wind": self.wind, "noise": self.noise,
+                "payload": self.payload}
+
+
+def scenario_of(cfg, scenario: str | Scenario) -> Scenario:
+    """The scenario ``scenario`` of ``cfg``, resolved (a :class:`Scenario`
+    resolved from ``cfg`` as it is)."""
+    if isinstance(scenario, Scenario) and scenario.config is cfg:
+        return scenario
+    name = check_scenario(scenario.name if isinstance(scenario, Scenario) else scenario)
+    table = cfg["scenarios"][name]
+    return Scenario(name=name, plant={**cfg["plant"], **table["plant"]},
+                    disturbance=table["disturbance"], wind=table["wind"],
+                    noise=table["noise"] or cfg["noise"]["enabled"], payload=table["payload"],
+                    mismatch=table["mismatch"], config=cfg)
+
+
+def plant_parameters(cfg, scenario: str | Scenario) -> dict[str, float]:
+    """The FMU parameters of a scenario: ``[plant]``, then the scenario's own
+    (``[scenarios.<name>.plant]``) on top."""
+    return dict(scenario_of(cfg, scenario).plant)
+
+
+def scenario_sources(cfg, scenario: str | Scenario) -> dict[str, bool]:
+    """Which source blocks a scenario has: ``disturbance`` (the
+    ``[disturbance]`` profile), ``wind``, ``noise`` (measurement noise: the
+    scenario's flag or ``[noise] enabled``) and ``payload`` (the
+    ``[payload]`` schedule)."""
+    return scenario_of(cfg, scenario).sources
+
+
+# --------------------------------------------------------------------------
+# The plant
+# --------------------------------------------------------------------------
+
+def plant_ports(cfg, scenario: str | Scenario = "ideal"
+                ) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The plant block's inputs and outputs in ``scenario``: the paper's, the
+    payload input when the scenario has a payload, the wind inputs when it
+    has wind, the actual rotor speeds and body rates when its plant has a
+    rotor lag or Newton-Euler dynamics. The paper's scenarios need only the
+    paper's plant (an FMU with these ports alone runs them)."""
+    from .plant import OPTION_OUTPUTS, PAYLOAD_INPUTS, PLANT_INPUTS, PLANT_OUTPUTS, WIND_INPUTS
+    sc = scenario_of(cfg, scenario)
+    params = sc.plant
+    options = params.get("tau_motor", 0.0) > 0.0 or params.get("newton_euler", 0.0) != 0.0
+    return (PLANT_INPUTS + (PAYLOAD_INPUTS if sc.payload else ())
+            + (WIND_INPUTS if sc.wind else ()),
+            PLANT_OUTPUTS + (OPTION_OUTPUTS if options else ()))
+
+
+def plant_block(cfg, fmu_path: str | Path | None = None, scenario: str | Scenario = "ideal"):
+    """The plant FMU as a block with the FMU parameters of ``scenario``
+    (``[plant]``, and the scenario's own) and its ports (:func:`plant_ports`):
+    the FMU at ``fmu_path``, or the one built if needed (``fmu.build_fmu()``)."""
+    from .plant import FMUPlant
+    if fmu_path is None:
+        from fmu import build_fmu
+        fmu_path = build_fmu()
+    sc = scenario_of(cfg, scenario)
+    inputs, outputs = plant_ports(cfg, sc)
+    return FMUPlant(fmu_path, parameters=dict(sc.plant), inputs=inputs, outputs=outputs)
+
+
+# --------------------------------------------------------------------------
+# The source blocks
+# --------------------------------------------------------------------------
+
+def disturbance_duration(sim: dict, dist: dict) -> float:
+    """Seconds from ``disturbance.start_time`` covered by its noise table."""
+    return max(sim["stop_time"] - dist["start_time"], 0.0) + 1.0
+
+
+def noise_duration(sim: dict) -> float:
+    """Seconds from ``simulation.start_time`` covered by the measurement-noise table."""
+    return sim["stop_time"] - sim["start_time"] + 1.0
+
+
+def trajectory_block(cfg):
+    """The ``[trajectory]`` block (``cosim.sources.trajectories``)."""
+    from .sources.trajectories import make_trajectory
+    tr = cfg["trajectory"]
+    return make_trajectory(tr["kind"], **tr[tr["kind"]])
+
+
+def disturbance_block(cfg, scenario: str | Scenario):
+    """The ``[disturbance]`` profile in a scenario with it, else ``NoDisturbance``."""
+    from .sources.disturbances import Disturbance, NoDisturbance
+    if not scenario_of(cfg, scenario).disturbance:
+        return NoDisturbance()
+    d = dict(cfg["disturbance"])
+    seed = d.pop("seed")
+    # 0 before d["start_time"] (none in the run when that is at or after stop_time)
+    return Disturbance(seed=cfg.seed if seed < 0 else seed,
+                       duration=disturbance_duration(cfg["simulation"], d), **d)
+
+
+def noise_block(cfg):
+    """The ``[noise]`` measurement noise (in a scenario with it)."""
+    from .sources.noise import MeasurementNoise
+    n = dict(cfg["noise"])
+    n["enabled"] = True  # in the diagram only when on ([noise] enabled or the scenario's)
+    seed = n.pop("seed")
+    # A seed of its own so that noise and disturbance are independent draws.
+    return MeasurementNoise(seed=(cfg.seed + 1000003) if seed < 0 else seed,
+                            start_time=cfg.start_time,
+                            duration=noise_duration(cfg["simulation"]), **n)
+
+
+def payload_block(cfg):
+    """The ``[payload]`` schedule (in a scenario with a payload)."""
+    from .sources.payload import PayloadSchedule
+    return PayloadSchedule(**cfg["payload"])
+
+
+def wind_block(cfg):
+    """The ``[wind]`` block (in a scenario with wind)."""
+    from .sources.wind import Wind
+    w = dict(cfg["wind"])
+    seed = w.pop("seed")
+    airspeed = w.pop("airspeed")
+    # A seed of its own, independent of the disturbance and the noise.
+    return Wind(seed=(cfg.seed + 2000003) if seed < 0 else seed,
+                airspeed=airspeed if airspeed > 0 else None, start_time=cfg.start_time,
+                duration=noise_duration(cfg["simulation"]), **w)
+
+
+# --------------------------------------------------------------------------
+# The controllers' tables -> the controller blocks
+# --------------------------------------------------------------------------
+
+def controller_parameters(cfg, scenario: str | Scenario = "ideal") -> QuadcopterParameters:
+    """The controllers' copy of the physical parameters: the plant's, then
+    ``[controller.model]`` on top (model mismatch); in a scenario with
+    ``mismatch`` (the ``mismatch`` scenario) its m and Ix, Iy, Iz divided by
+    ``[mismatch] mass_ratio`` and ``inertia_ratio`` (the plant is that much
+    heavier than the controllers believe)."""
+    fields = {k: v for k, v in cfg["plant"].items()
+              if k in QuadcopterParameters.__dataclass_fields__}
+    fields.update(cfg["controller"]["model"])
+    params = QuadcopterParameters(**fields)
+    if not scenario_of(cfg, scenario).mismatch:
+        return params
+    mass, inertia = cfg["mismatch"]["mass_ratio"], cfg["mismatch"]["inertia_ratio"]
+    return replace(params, m=params.m / mass, Ix=params.Ix / inertia, Iy=params.Iy / inertia,
+                   Iz=params.Iz / inertia)
+
+
+def _fuzzy_key(fz: dict, key: str, msg: str) -> tuple[str, Any]:
+    """The key (and its value) of the ``[fuzzy]`` table ``fz`` at ``key`` a
+    rule-base error is about."""
+    if "must share input ranges" in msg:  # the user changed one of the two input ranges
+        for rb in ("kp", "kd"):
+            for k in ("error_range", "error_rate_range"):
+                if isinstance(fz.get(rb), dict) and k in fz[rb]:
+                    return f"{key}.{rb}.{k}", fz[rb][k]
+    m = re.search(r"\bfuzzy\.(kp|kd)\b", msg)
+    if m and isinstance(fz.get(m.group(1)), dict):
+        return f"{key}.{m.group(1)}", "<table>"
+    return key, "<table>"
+
+
+def controller_blocks(cfg, preset: str, scenario: str | Scenario = "ideal", **extra: Any
+                      ) -> dict[str, Any]:
+    """The seven controller blocks of a preset, built by the controllers package.
+
+    The global tables (``[controller]``, ``[fuzzy]``), then the preset's own
+    ``[presets.<preset>]`` on top: its ``kp`` and ``kd``, its ``attitude`` and
+    ``thrust`` gains over ``[controller.attitude]`` and ``[controller.thrust]``,
+    and its ``fuzzy`` rule bases in place of ``[fuzzy]`` when not empty.
+    ``scenario``: the controllers' model copy is that of the scenario
+    (:func:`controller_parameters`). ``extra``: further overrides of
+    ``build_controller_blocks``, over all of these (e.g. ``gains="fixed"``,
+    used by the configuration's validation).
+    """
+    ctl = cfg["controller"]
+    own = cfg["presets"].get(preset, {}) if isinstance(preset, str) else {}
+    prefix = f"presets.{preset}"
+    dt = cfg.step * cfg["simulation"]["controller_period"]
+    overrides: dict[str, Any] = {"signs": ctl["signs"]}
+    where = {"signs": "controller.signs"}
+    if ctl["max_tilt"]:
+        overrides["max_tilt"] = ctl["max_tilt"]
+        where["max_tilt"] = "controller.max_tilt"
+    for table in ("attitude", "thrust", "reference_derivatives", "adaptive"):
+        overrides.update(ctl[table])
+        where.update({k: f"controller.{table}.{k}" for k in ctl[table]})
+    for table in ("attitude", "thrust"):
+        overrides.update(own.get(table, {}))
+        where.update({k: f"{prefix}.{table}.{k}" for k in own.get(table, {})})
+    for gain in ("kp", "kd"):
+        if gain in own:
+            overrides[gain] = own[gain]
+            where[gain] = f"{prefix}.{gain}"
+    overrides.update(extra)
+    for name in extra:
+        where.pop(name, None)
+    fuzzy = own.get("fuzzy") or cfg["fuzzy"]  # the preset's rule bases replace [fuzzy]
+    fuzzy_key = f"{prefix}.fuzzy" if own.get("fuzzy") else "fuzzy"
+    try:
+        params = controller_parameters(cfg)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError("controller.model", ctl["model"], f"rejected: {exc}") from None
+    sc = scenario_of(cfg, scenario)
+    if sc.mismatch:
+        try:
+            params = controller_parameters(cfg, sc)
+        except (ValueError, TypeError) as exc:
+            raise ConfigError("mismatch", cfg["mismatch"], f"gives no physical model copy: "
+                                                           f"{exc}") from None
+    try:
+        return build_controller_blocks(preset, dt, params, fuzzy or None, **overrides)
+    except ArithmeticError as exc:  # e.g. a parameter whose square overflows
+        model = {**{k: v for k, v in cfg["plant"].items() if k in MODEL_PARAMETERS},
+                 **ctl["model"]}
+        raise ConfigError("controller.model" if ctl["model"] else "controller", model or overrides,
+                          f"a value overflows in the controller blocks ({exc}): out of any "
+                          "physical range") from None
+    except (ValueError, TypeError) as exc:
+        msg = str(exc)
+        if fuzzy and ("fuzzy." in msg or "rule base" in msg):
+            key, value = _fuzzy_key(fuzzy, fuzzy_key, msg)
+            raise ConfigError(key, value, "rejected by the fuzzy gain scheduler: "
+                                          f"{fuzzy_message(msg, fuzzy_key)}") from None
+        for name, key in where.items():
+            if msg.startswith(name + " ") or f" {name} " in msg:
+                raise ConfigError(key, overrides[name], f"rejected by the controller blocks: {msg}") from None
+        raise ConfigError("controller", overrides, f"rejected by the controller blocks: {msg}") from None

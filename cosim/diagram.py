@@ -7,6 +7,9 @@ place that declares the paper's Fig. 3 for a configuration, a preset and a
 scenario. The master (``cosim.master``) derives the execution order from a
 diagram; nothing here runs anything.
 
+The blocks of a scenario (its sources, its plant, the controllers with its
+model copy) are built by ``cosim.scenario``; this module wires them.
+
 Replace a block without touching the master::
 
     d = paper_diagram(cfg, "fuzzy", "ideal")
@@ -24,6 +27,7 @@ from .schema import check_preset
 from .signals import APPLIED, STATES
 
 __all__ = ["Diagram", "paper_diagram"]
+
 
 def _split(ref: str) -> tuple[str, str]:
     if not isinstance(ref, str) or ref.count(".") != 1 or ref.startswith(".") or ref.endswith("."):

@@ -69,8 +69,8 @@ MASTER_EXTRA_DELAY = 0
 
 def controller_blocks_for(cfg, preset: str) -> dict:
     """The controller blocks of ``preset`` for configuration ``cfg``, built
-    exactly as the co-simulation builds them (``cosim.config.controller_blocks``)."""
-    from ..config import controller_blocks
+    exactly as the co-simulation builds them (``cosim.scenario.controller_blocks``)."""
+    from ..scenario import controller_blocks
     return controller_blocks(cfg, preset)
 
 
@@ -541,8 +541,10 @@ def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
     """Run the whole analysis; returns the report (JSON-able except the keys
     starting with ``_``, which hold the python-control objects for plots).
     ``scenario``: whose plant (``[plant]`` and the scenario's own FMU
-    parameters, ``cosim.config.plant_parameters``)."""
-    from ..config import check_scenario, default_config, plant_parameters
+    parameters, ``cosim.scenario.plant_parameters``)."""
+    from ..config import default_config
+    from ..scenario import plant_parameters
+    from ..schema import check_scenario
 
     cfg = default_config() if cfg is None else cfg
     check_scenario(scenario)

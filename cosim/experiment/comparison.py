@@ -93,7 +93,7 @@ def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
 
     # Build each preset's blocks once here: the fuzzy lookup tables are cached
     # per process, and forked workers inherit them instead of rebuilding.
-    from ..config import controller_blocks
+    from ..scenario import controller_blocks
     for p in cfg["compare"]["presets"]:
         controller_blocks(cfg, p)
     if jobs == 1:
@@ -218,7 +218,7 @@ def robustness_summary(cfg: Config, results, files: dict[str, str] | None = None
 
 def option_scenarios(cfg: Config) -> list[str]:
     """The compared scenarios whose plant has a rotor lag or Newton-Euler dynamics."""
-    from ..config import plant_parameters
+    from ..scenario import plant_parameters
     out = []
     for s in all_scenarios(cfg):
         p = plant_parameters(cfg, s)

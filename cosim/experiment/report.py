@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..config import SCENARIO_PARTS
+from ..schema import SCENARIO_PARTS
 from ..results import write_text
 from .claim import claim_verdict, improvement
 from .comparison import PAPER

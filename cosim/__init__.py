@@ -28,7 +28,7 @@ _WHERE = {
     "SimulationResult": "recorder",
     "Diagram": "diagram", "paper_diagram": "diagram",
     "run_diagram": "master", "execution_order": "master", "DiagramError": "master",
-    "FMUPlant": "plant", "FMUError": "plant",
+    "FMUPlant": "plant", "FMUError": "fmi.instance",
     "make_trajectory": "sources.trajectories", "Disturbance": "sources.disturbances",
     "MeasurementNoise": "sources.noise", "PayloadSchedule": "sources.payload",
     "Wind": "sources.wind",

@@ -18,6 +18,7 @@ State, input and output names are the contract of docs/architecture.md.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import shutil
 import tempfile
@@ -356,19 +357,20 @@ class ModelExchangePlant:
     """The plant FMU (FMI 2.0 or 3.0) instantiated for ModelExchange: evaluate
     derivatives, outputs and directional derivatives at any (state, input) point.
 
+    The FMU is extracted into a folder of its own, removed on :meth:`close`
+    (``cosim.fmi.archive.extract_to``); instantiation, parameters and the
+    initialisation go through the FMU access layer (``cosim.fmi.instance``).
     Use as a context manager, or call :meth:`close`.
     """
 
     def __init__(self, fmu_path: str | Path | None = None, parameters: dict | None = None):
-        from fmpy import read_model_description
+        from ..fmi.archive import model_exchange_description  # fmpy: not on importing this
 
         if fmu_path is None:
             import fmu as fmu_pkg
             fmu_path = fmu_pkg.build_fmu()
         self.fmu_path = Path(fmu_path)
-        self.md = read_model_description(str(self.fmu_path))
-        if self.md.modelExchange is None:
-            raise ValueError(f"{self.fmu_path} has no ModelExchange interface")
+        self.md = model_exchange_description(self.fmu_path)
         self.fmu = None
         self._tmp = tempfile.mkdtemp(prefix="quadcosim-lin-")
         try:
@@ -379,11 +381,9 @@ class ModelExchangePlant:
 
     def _open(self, parameters: dict | None) -> None:
         """Extract, check and instantiate the FMU, and initialise it with ``parameters``."""
-        from fmpy import extract
-        from fmpy.fmi2 import FMU2Model
-        from fmpy.fmi3 import FMU3Model
+        from ..fmi.archive import extract_to
 
-        unzip = extract(str(self.fmu_path), unzipdir=self._tmp)
+        unzip = extract_to(self.fmu_path, self._tmp)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         missing = [n for n in STATES + INPUTS + OUTPUTS if n not in self.vr]
         if missing:
@@ -407,27 +407,21 @@ class ModelExchangePlant:
         self._perm = [fmu_states.index(n) for n in self.states]  # ours -> FMU index
         self._der_vr = [d.variable.valueReference for d in self.md.derivatives]
         self._der_vr_ours = [self._der_vr[i] for i in self._perm]
-        fmi3 = self.md.fmiVersion.startswith("3.")
-        self.fmu = (FMU3Model if fmi3 else FMU2Model)(
-            guid=self.md.guid, unzipDirectory=unzip,
-            modelIdentifier=self.md.modelExchange.modelIdentifier, instanceName="linearize")
-        self.fmu.instantiate()
+        self._start(unzip, overrides)
+
+    def _start(self, unzip: str, overrides: dict) -> None:
+        """Instantiate, set ``overrides``, initialise at t = 0 and enter continuous-time mode."""
+        from ..fmi.archive import variables
+        from ..fmi.instance import calls_for
+
+        self.fmi = calls_for(self.md, "modelExchange")
+        self.fmu = self.fmi.load(self.md, unzip, "linearize")
+        self.fmi.start_instance(self.fmu, self.fmu_path.name)
         # the calls that differ between the versions
-        self._set_real = self.fmu.setFloat64 if fmi3 else self.fmu.setReal
-        self._get_real = self.fmu.getFloat64 if fmi3 else self.fmu.getReal
-        self._get_derivatives = (self.fmu.getContinuousStateDerivatives if fmi3
-                                 else self.fmu.getDerivatives)
-        if not fmi3:
-            self.fmu.setupExperiment(startTime=0.0)
-        if overrides:
-            names = list(overrides)
-            self._set_real([self.vr[n] for n in names], [float(overrides[n]) for n in names])
-        if fmi3:
-            self.fmu.enterInitializationMode(startTime=0.0)
-        else:
-            self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-        update = self.fmu.updateDiscreteStates if fmi3 else self.fmu.newDiscreteStates
+        self._set_real, self._get_real, self._get_derivatives, update = \
+            self.fmi.model_calls(self.fmu)
+        self.fmi.set_parameters(self.fmu, variables(self.md), overrides, 0.0)
+        self.fmi.initialize(self.fmu, 0.0)
         while True:
             res = update()
             needed = res[0] if isinstance(res, tuple) else getattr(res, "newDiscreteStatesNeeded", False)
@@ -435,11 +429,9 @@ class ModelExchangePlant:
                 break
         self.fmu.enterContinuousTimeMode()
         self.nx = len(self._der_vr)
-        import ctypes
         self._xbuf = (ctypes.c_double * self.nx)()
         self._dxbuf = (ctypes.c_double * self.nx)()
         self.fmu.getContinuousStates(self._xbuf, self.nx)  # the states not ours keep these
-        self._ctypes = ctypes
 
     # -- evaluation -------------------------------------------------------
 

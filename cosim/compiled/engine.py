@@ -25,9 +25,10 @@ import numpy as np
 from controllers.block import NonFiniteInput
 
 from ..diagram import Diagram
+from ..fmi.instance import FMUError
 from ..master import CompiledDiagram, DiagramError, error_record
 from ..metrics import AXES, DIVERGENCE_SIGNALS, INPUTS, divergence_message
-from ..plant import FMUError, FMUPlant
+from ..plant import FMUPlant
 from ..recorder import SimulationResult
 from .codegen import ACC, load_loop, loop_source
 from .laws import has_compiled_form, numba_constants, numba_state

@@ -82,8 +82,10 @@ def test_model_exchange_plant_refuses_what_it_cannot_linearise(fmu_path, monkeyp
         ModelExchangePlant(fmu_path, {"mass": 1.6})
     assert list(tmp_path.iterdir()) == []  # a refusal leaves no extracted FMU behind
     import fmpy
+
+    import cosim.fmi.archive as archive
     md = fmpy.read_model_description(str(fmu_path))
-    monkeypatch.setattr(fmpy, "read_model_description", lambda path: md)
+    monkeypatch.setattr(archive, "read_model_description", lambda path: md)
     me, md.modelExchange = md.modelExchange, None
     with pytest.raises(ValueError, match="has no ModelExchange interface"):
         ModelExchangePlant(fmu_path)

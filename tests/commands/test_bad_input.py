@@ -405,7 +405,7 @@ def test_the_checks_pass_the_good_inputs(world, capsys, fmus):
 def test_simulate_with_an_unusable_fmu_raises_its_reason(fmus):
     """From Python too: the FMU's problem, before any step (not an empty partial run)."""
     from cosim import simulate
-    from cosim.plant import FMULoadError
+    from cosim.fmi.archive import FMULoadError
     with pytest.raises(FMULoadError, match="noplatform.fmu: no binary for this platform"):
         simulate({"simulation": {"stop_time": 0.2}}, fmu_path=fmus["noplatform"])
 

@@ -14,7 +14,8 @@ import cosim
 from cosim import default_config, simulate
 from cosim.diagram import Diagram
 from cosim.master import DiagramError, run_diagram
-from cosim.plant import FMUError, FMUPlant
+from cosim.fmi.instance import FMUError
+from cosim.plant import FMUPlant
 from cosim.recorder import SimulationResult
 from cosim.simulation import as_config, divergence
 from cosim.sources.disturbances import Disturbance
@@ -95,7 +96,7 @@ def test_plant_block_refuses_a_missing_or_foreign_fmu(tmp_path, fmu_path):
     import re
     import zipfile
 
-    from cosim.plant import FMULoadError
+    from cosim.fmi.archive import FMULoadError
     with pytest.raises(FileNotFoundError, match="no FMU at"):
         FMUPlant(tmp_path / "none.fmu")
     me_only = tmp_path / "me_only.fmu"  # the model description without <CoSimulation>

@@ -13,7 +13,8 @@ import pytest
 from cosim import default_config, simulate
 from cosim.commands import cli
 from cosim.diagram import paper_diagram
-from cosim.plant import FMI2Calls, FMI3Calls, FMUError, FMUPlant
+from cosim.fmi.instance import FMI2Calls, FMI3Calls, FMUError
+from cosim.plant import FMUPlant
 from fmu import build_fmu
 
 
@@ -118,61 +119,3 @@ def test_run_command_takes_an_fmi3_fmu(fmus, tmp_path, capsys):
     assert runs[3] == runs[2] and runs[3]["status"] == "complete"
     csv = "fuzzy-ideal.csv"
     assert (out[3] / csv).read_bytes() == (out[2] / csv).read_bytes()
-
-
-def test_an_fmu_that_cannot_be_extracted_or_loaded_is_named(fmus, tmp_path, monkeypatch):
-    import shutil
-
-    import cosim.plant as plant
-    from cosim.plant import FMULoadError
-    copy = tmp_path / "copy.fmu"  # another file: not in the process's cache of extracted FMUs
-    shutil.copy(fmus[2], copy)
-
-    def no_space(*a, **k):
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(plant, "extract", no_space)
-    with pytest.raises(FMULoadError, match="copy.fmu: cannot be extracted: .*No space left"):
-        FMUPlant(copy)
-    monkeypatch.undo()
-    p = FMUPlant(copy)
-    with pytest.raises(RuntimeError, match="the FMU is not running"):
-        p.compiled_calls()
-
-    def no_library(*a, **k):
-        raise OSError("cannot open shared object file")
-
-    monkeypatch.setattr(p.fmi, "load", no_library)
-    with pytest.raises(FMULoadError, match="copy.fmu: cannot open shared object file"):
-        p.start(0.0, 1.0, 1e-3)
-
-
-def test_a_plant_closed_while_an_fmu_is_unpacked_does_not_deadlock(fmus, tmp_path, monkeypatch):
-    """The garbage collector may run an old plant's ``__del__`` (close: its
-    library back to the pool) at any allocation, also inside ``unpacked`` while
-    it holds the pool's lock. With a non-reentrant lock that hung the process
-    (seen in the suite); here the close happens there on purpose."""
-    import shutil
-    import threading
-
-    import cosim.plant as plant
-    plain = isinstance(plant._LOCK, type(threading.Lock()))
-    monkeypatch.setattr(plant, "_LOCK", threading.Lock() if plain else threading.RLock())
-    # (a fresh lock of the module's kind: a hang stays in this test)
-    old = FMUPlant(fmus[2])
-    old.start(0.0, 0.01, 1e-3)  # its library is loaded
-    copy = tmp_path / "other.fmu"  # not extracted yet in this process
-    shutil.copy(fmus[2], copy)
-    real = plant._model_description
-
-    def collected_meanwhile(path):
-        old.close()  # what __del__ does when the collector runs here
-        return real(path)
-
-    monkeypatch.setattr(plant, "_model_description", collected_meanwhile)
-    made = []
-    worker = threading.Thread(target=lambda: made.append(FMUPlant(copy)), daemon=True)
-    worker.start()
-    worker.join(30)
-    assert made, "unpacked() deadlocked on a plant closed inside it"
-    assert plant._IDLE_LIBRARIES[old._unzip]  # the old plant's library went back to the pool

@@ -8,7 +8,8 @@ from cosim import default_config, simulate
 from cosim.diagram import paper_diagram
 from cosim.sources.disturbances import Disturbance
 from cosim.master import execution_order
-from cosim.plant import PLANT_INPUTS, FMUError, FMUPlant
+from cosim.fmi.instance import FMUError
+from cosim.plant import PLANT_INPUTS, FMUPlant
 
 PRESETS = ("fuzzy", "pd", "pd_error_rate", "fixed_mid", "fuzzy_velocity")
 STATES = ("x", "y", "z", "phi", "theta", "psi", "vx", "vy", "vz", "phi_dot", "theta_dot", "psi_dot")

@@ -25,9 +25,10 @@ import numpy as np
 from controllers.block import NonFiniteInput
 
 from ..diagram import Diagram
+from ..fmi.instance import FMUError
 from ..master import DiagramError, Schedule, error_record
 from ..metrics import drop_last_interval, new_accumulators, summary_of_accumulators
-from ..plant import FMUError, FMUPlant
+from ..plant import FMUPlant
 from ..recorder import SimulationResult
 from .codegen import load_loop, loop_source
 from .laws import has_compiled_form, numba_constants, numba_state

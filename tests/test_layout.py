@@ -21,16 +21,6 @@ COMMAND_LINE = "cosim.commands"
 #: comment with the word "unrolled" (as controllers/allocation.py's law does)
 UNROLLED_LAWS: dict[str, str] = {}
 
-# issue 23: split in parallel branches
-_BEING_SPLIT = {
-    "cosim/commands/",  # 13 modules until seeds.py and plots.py leave it (the experiment's split)
-    "cosim.analysis.linear_loops", "cosim.commands.compare", "cosim.config", "controllers.fuzzy",
-    "cosim.analysis.linearize:analyse", "cosim.analysis.report:make_figures",
-    "cosim.analysis.report:render_markdown", "cosim.commands.compare:write_report",
-    "cosim.compiled.codegen:loop_source", "cosim.compiled.engine:run_compiled",
-    "cosim.config:_validate", "cosim.diagram:paper_diagram", "cosim.ensemble.runner:run_ensemble",
-    "cosim.master:run_diagram", "controllers.fuzzy:_centroid_grid",
-}
 
 
 def _module_name(path: Path) -> str:
@@ -276,14 +266,12 @@ def test_an_import_of_the_command_line_from_below_is_found():
 def test_no_folder_holds_more_than_a_dozen_modules():
     folders = {p.parent for pkg in PACKAGES + ("tests",) for p in (ROOT / pkg).rglob("*.py")}
     for folder in folders:
-        if f"{folder.relative_to(ROOT).as_posix()}/" in _BEING_SPLIT:
-            continue
         modules = [p for p in folder.glob("*.py") if p.name != "__init__.py"]
         assert len(modules) <= MAX_MODULES, (folder, len(modules))
 
 
 def test_no_module_over_600_lines_and_no_function_over_80():
-    over = _oversized(_modules()) - set(UNROLLED_LAWS) - _BEING_SPLIT
+    over = _oversized(_modules()) - set(UNROLLED_LAWS)
     assert not over, sorted(over)
     assert _unexplained(UNROLLED_LAWS, _modules()) == []
 

@@ -4,10 +4,12 @@
     r = simulate(load_config("my.toml"), preset="fuzzy", scenario="ideal")
     r["x"], r["x_ref"], r.time, r.rmse()
 
-The parts: the engine at the top (``config``, ``diagram``, ``master``,
-``plant``, ``recorder``, ``simulation``, ``results``), the source blocks in
-``sources/``, the linearisation in ``analysis/``, the command line in
-``commands/`` (docs/architecture.md). Submodules are imported lazily so that
+The parts: the engine at the top (``checks``, ``signals``, ``schema``,
+``config``, ``scenario``, ``diagram``, ``master``, ``plant``, ``recorder``,
+``metrics``, ``simulation``), the FMU access layer in ``fmi/``, what is left
+on disk in ``results/``, the source blocks in ``sources/``, the paper's
+experiment in ``experiment/``, the linearisation in ``analysis/``, the
+command line in ``commands/`` (docs/architecture.md). Submodules are imported lazily so that
 ``quadcosim build-fmu`` does not pay for fmpy or matplotlib.
 """
 from __future__ import annotations

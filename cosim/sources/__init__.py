@@ -1,5 +1,5 @@
 """Source blocks of the diagram: blocks with no input that the controllers or
-the plant read, built from the configuration by ``cosim.diagram``.
+the plant read, built from the configuration by ``cosim.scenario``.
 
 ``trajectories`` (the reference: spiral, figure eight, square, hover),
 ``disturbances`` (the additive disturbances on U1..U4 of the ``disturbed``

@@ -219,7 +219,7 @@ def test_run_bad_arguments(world, capsys, argv, needles):
 @pytest.mark.parametrize("command", ["run", "compare"])
 @pytest.mark.parametrize("which", ["--config", "--fmu"])
 def test_force_never_deletes_an_input_inside_the_folder(world, capsys, command, which):
-    world.file("prev/summary.json", "{}\n")  # a quadcosim output: --force could replace it
+    world.file("prev/.quadcosim-output", "{}\n")  # a quadcosim output: --force could replace it
     world.file("prev/pd-ideal.csv", "time [s]\n0\n")
     cfg = world.file("prev/my.toml" if which == "--config" else "c.toml", SHORT)
     fmu = world.fmu("good") if which == "--config" else world.file(
@@ -304,7 +304,7 @@ def test_linearize_bad_arguments(world, capsys, argv, needles):
 
 
 def test_linearize_force_keeps_the_recorded_run(world, capsys):
-    world.file("prev/linearization.json", "{}\n")
+    world.file("prev/.quadcosim-output", "{}\n")
     run = world.file("prev/fuzzy-ideal.csv", world.recorded.read_text())
     refused(world, capsys, ["linearize", "--run", run, "--out", "prev", "--force", "--grid", "2"],
             f"delete --run {run}")
@@ -330,7 +330,7 @@ def test_fuzzy_surfaces_bad_arguments(world, capsys, argv, needles):
 
 
 def test_fuzzy_surfaces_force_keeps_the_config(world, capsys):
-    world.file("prev/surfaces.json", "{}\n")
+    world.file("prev/.quadcosim-output", "{}\n")
     cfg = world.file("prev/rules.toml", "[fuzzy.kp]\noutput_range = [1.0, 2.0]\n")
     refused(world, capsys, ["fuzzy-surfaces", "--config", cfg, "--out", "prev", "--force"],
             f"delete --config {cfg}")
@@ -396,7 +396,7 @@ def test_the_checks_pass_the_good_inputs(world, capsys, fmus):
     run = world.csv()
     assert cli.main(["linearize", "--config", cfg, "--run", run, "--time", "0.1", "--grid", "2",
                      "--out", "lin"]) == 0
-    world.file("prev/summary.json", "{}\n")
+    world.file("prev/.quadcosim-output", "{}\n")
     assert cli.main(RUN + ["--config", cfg, "--out", "prev", "--force"]) == 0
     assert (world.root / "prev" / "fuzzy-ideal.csv").is_file()
     assert (world.root / cfg).is_file() and (world.root / run).is_file()

@@ -127,7 +127,7 @@ def _check_marked(tmp: Path) -> list[str]:
     """The temporary folder holds only complete files, and incomplete.json lists them."""
     marker = json.loads((tmp / "incomplete.json").read_text())
     files = sorted(str(p.relative_to(tmp)) for p in tmp.rglob("*")
-                   if p.is_file() and p.name != "incomplete.json")
+                   if p.is_file() and p.name not in ("incomplete.json", ".quadcosim-output"))
     assert marker["status"] == "incomplete" and marker["complete_files"] == files
     assert files and not any(f.endswith(".tmp") for f in files)
     for f in files:

@@ -8,9 +8,9 @@ Data safety:
 * an existing non-empty ``DIR`` is never overwritten silently: it is refused
   with a clear message (exit status 2) unless ``--force`` is given, in which
   case the old folder is removed only after the new one is complete, and
-  only if it is a quadcosim output (a ``summary.json``, ``linearization.json``
-  or ``surfaces.json`` at its top); any other folder is refused even with
-  ``--force``;
+  only if quadcosim wrote it (:data:`MARKER` at its top); any other folder,
+  the home folder, the working folder and those above it are refused even
+  with ``--force``;
 * ``--out .`` and ``--out ..`` name the folder they resolve to;
 * an interrupted or crashed command leaves ``DIR.tmp-<pid>`` marked: its
   half-written ``*.tmp`` files removed, and ``incomplete.json`` listing the

@@ -1,8 +1,9 @@
-"""The recorded signals of a run as files: Parquet (the default) or CSV.
+"""The recorded signals of a run as files: Parquet or CSV (``run`` and
+``compare`` write CSV until the outputs issue switches them).
 
 One file per run, one float64 column per signal, every row. The Parquet file
-is compressed (each column's bytes split by stream, then zstd: a quarter to a
-sixth of the CSV's size, written twenty times faster) and carries each column's unit
+is compressed (each column's bytes split by stream, then zstd: a quarter of
+the CSV's size, written twenty times faster) and carries each column's unit
 and the run's description in its metadata; both formats read back bit for
 bit (:func:`read_run`). A run that stopped early (an FMU error) is written
 as ``<stem>.partial.<ext>``, a run that diverged as ``<stem>.diverged.<ext>``.
@@ -60,7 +61,7 @@ def write_parquet(path: str | Path, result: SimulationResult,
     import pyarrow as pa
     import pyarrow.parquet as pq
     path = Path(path)
-    data = np.ascontiguousarray(result.data, dtype=np.float64).reshape(-1, len(result.names))
+    data = np.ascontiguousarray(result.data, dtype=np.float64)
     fields = [pa.field(n, pa.float64(), metadata={"unit": unit_of(n)}) for n in result.names]
     about = {"status": result.status, "error": result.error, **(description or {})}
     schema = pa.schema(fields, metadata={"quadcosim": json.dumps(about, default=str)})

@@ -142,6 +142,14 @@ def _rmse_table(results) -> dict[str, dict[str, dict[str, float]]]:
     return {s: {p: r.rmse() for p, r in runs.items()} for s, runs in results.items()}
 
 
+def _run_entry(r, files: dict[str, str] | None, scenario: str, preset: str) -> dict[str, Any]:
+    """A run's summary in ``summary.json``, with its CSV from ``files["scenario/preset"]``."""
+    entry = run_summary(r)
+    if files:
+        entry["csv"] = files.get(f"{scenario}/{preset}")
+    return entry
+
+
 def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | None = None,
                        figures: dict[str, str] | None = None, wall: float | None = None) -> dict:
     """``summary.json`` of the main scenarios' ``results[scenario][preset]``:
@@ -170,12 +178,7 @@ def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | N
         "config": cfg.to_dict(),
     }
     for s, runs in results.items():
-        summary["results"][s] = {}
-        for p, r in runs.items():
-            entry = run_summary(r)
-            if files:
-                entry["csv"] = files.get(f"{s}/{p}")
-            summary["results"][s][p] = entry
+        summary["results"][s] = {p: _run_entry(r, files, s, p) for p, r in runs.items()}
         if "fuzzy" in rm[s] and "pd" in rm[s]:
             summary["improvement_percent"][s] = {
                 a: improvement(rm[s]["pd"][a], rm[s]["fuzzy"][a]) for a in "xyz"}
@@ -207,9 +210,7 @@ def robustness_summary(cfg: Config, results, files: dict[str, str] | None = None
     for s, runs in results.items():
         out["scenarios"][s] = {}
         for p, r in runs.items():
-            entry = run_summary(r)
-            if files:
-                entry["csv"] = files.get(f"{s}/{p}")
+            entry = _run_entry(r, files, s, p)
             entry["altitude"] = altitude_figures(r, cmp_["settle_time"], cmp_["altitude_tolerance"],
                                                  load_changes(cfg, s))
             out["scenarios"][s][p] = entry

@@ -28,7 +28,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..results import save_figure
-from .statistics import MAIN_METRICS, _num, _pct, check_table, ensemble_statistics, restore_nan
+from .statistics import (MAIN_METRICS, check_table, ensemble_statistics, fmt_num, fmt_pct,
+                         restore_nan)
 
 __all__ = ["FIGURE_KINDS", "ensemble_figures", "write_report", "render_report"]
 
@@ -204,7 +205,7 @@ def ensemble_figures(table: Mapping[str, Any], varied, out_dir: str | Path,
 # ---------------------------------------------------------------- report.md
 
 def _p(v: float) -> str:
-    return _num(v, 2)
+    return fmt_num(v, 2)
 
 
 def markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
@@ -247,8 +248,9 @@ def _groups_section(stats, sc: str) -> list[str]:
         cells = [p]
         for m in MAIN_METRICS:
             f = g["metrics"][m]
-            cells.append(f"{_num(f['mean'])} [{_num(f['ci_low'])}, {_num(f['ci_high'])}], "
-                         f"{_num(f['median'])}, {_num(f['p5'])}–{_num(f['p95'])} (n = {f['n']})")
+            cells.append(f"{fmt_num(f['mean'])} [{fmt_num(f['ci_low'])}, {fmt_num(f['ci_high'])}], "
+                         f"{fmt_num(f['median'])}, {fmt_num(f['p5'])}–{fmt_num(f['p95'])} "
+                         f"(n = {f['n']})")
         rows.append(cells)
     lines += markdown_table(["preset", *MAIN_METRICS], rows)
     return lines
@@ -268,8 +270,8 @@ def _paired_section(stats, sc: str) -> list[str]:
              "where both runs completed: positive is better.", ""]
     rows = []
     for p, q in paired.items():
-        rows.append([p] + [f"{_pct(q[m]['improvement_pct'])} [{_pct(q[m]['ci_low'])}, "
-                           f"{_pct(q[m]['ci_high'])}], {_pct(q[m]['median_pct'])}, "
+        rows.append([p] + [f"{fmt_pct(q[m]['improvement_pct'])} [{fmt_pct(q[m]['ci_low'])}, "
+                           f"{fmt_pct(q[m]['ci_high'])}], {fmt_pct(q[m]['median_pct'])}, "
                            f"p = {_p(q[m]['wilcoxon_p'])}, {q[m]['pairs']}" for m in metrics])
     lines += markdown_table(["preset", *metrics], rows)
     lines += [f"### The paper's claim against {s['baseline']}", "",
@@ -279,8 +281,9 @@ def _paired_section(stats, sc: str) -> list[str]:
               f"not complete holds. Interval: Wilson score, {conf}.", ""]
     lines += markdown_table(
         ["preset", "held", "samples", "share", f"{conf} interval"],
-        [[p, str(q["claim_held"]), str(q["claim_samples"]), f"{_num(100 * q['claim_share'], 3)} %",
-          f"[{_num(100 * q['claim_ci'][0], 3)} %, {_num(100 * q['claim_ci'][1], 3)} %]"]
+        [[p, str(q["claim_held"]), str(q["claim_samples"]),
+          f"{fmt_num(100 * q['claim_share'], 3)} %",
+          f"[{fmt_num(100 * q['claim_ci'][0], 3)} %, {fmt_num(100 * q['claim_ci'][1], 3)} %]"]
          for p, q in paired.items()])
     return lines
 
@@ -298,8 +301,8 @@ def _sobol_section(stats, sc: str) -> list[str]:
             if note:
                 notes.append(f"- {m}: n/a, {note}")
                 continue
-            rows.append([m] + [f"{_num(i['S1'], 3)} ± {_num(i['S1_conf'], 2)}, "
-                               f"{_num(i['ST'], 3)} ± {_num(i['ST_conf'], 2)}"
+            rows.append([m] + [f"{fmt_num(i['S1'], 3)} ± {fmt_num(i['S1_conf'], 2)}, "
+                               f"{fmt_num(i['ST'], 3)} ± {fmt_num(i['ST_conf'], 2)}"
                                for i in by_key.values()])
         lines += [f"#### {p}", ""]
         if rows:
@@ -318,10 +321,10 @@ def render_report(summary: Mapping[str, Any]) -> str:
     head = [f"- status: {summary['status']}"] if summary.get("status") else []
     head += [f"- runs: {o['runs']} ({o['complete']} complete, {o['diverged']} diverged, "
             f"{o['failed']} failed) over {o['samples']} samples",
-            f"- the runs' wall time: {_num(o['wall_s_total'])} s in all, "
-            f"{_num(o['wall_s_mean'])} s per run"]
+            f"- the runs' wall time: {fmt_num(o['wall_s_total'])} s in all, "
+            f"{fmt_num(o['wall_s_mean'])} s per run"]
     if summary.get("wall_s") is not None:
-        head.append(f"- the ensemble's wall time: {_num(summary['wall_s'])} s")
+        head.append(f"- the ensemble's wall time: {fmt_num(summary['wall_s'])} s")
     if summary.get("runs_file"):
         head.append(f"- one row per run: [`{summary['runs_file']}`]({summary['runs_file']})")
     s = stats["settings"]

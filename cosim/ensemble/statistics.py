@@ -62,7 +62,8 @@ from ..experiment.claim import CLAIM_XY, CLAIM_Z, claim_holds
 
 __all__ = ["METRICS", "PAIRED_METRICS", "MAIN_METRICS", "STATUSES", "N_RESAMPLES",
            "BOOTSTRAP_METHOD", "BCA_MAX_VALUES", "unit_problem", "ensemble_statistics",
-           "format_statistics", "check_table", "wilson_interval", "restore_nan"]
+           "format_statistics", "check_table", "wilson_interval", "restore_nan", "fmt_num",
+           "fmt_pct", "text_table"]
 
 METRICS = ("rmse_x", "rmse_y", "rmse_z", "max_err_x", "max_err_y", "max_err_z",
            "rms_U1", "rms_U2", "rms_U3", "rms_U4",
@@ -378,12 +379,14 @@ def restore_nan(obj: Any) -> Any:
     return math.nan if obj is None else obj
 
 
-def _num(v: float, digits: int = 4) -> str:
+def fmt_num(v: float, digits: int = 4) -> str:
     """``v`` to ``digits`` significant digits; n/a for NaN (shared with the report)."""
     return "n/a" if not math.isfinite(v) else f"{v:.{digits}g}"
 
 
-def _pct(v: float) -> str:
+def fmt_pct(v: float) -> str:
+    """An improvement (%) signed, to one decimal; n/a for NaN (shared with the
+    report and with compare's seeds, :mod:`cosim.experiment.seeds`)."""
     return "n/a" if not math.isfinite(v) else f"{v:+.1f}"
 
 
@@ -417,7 +420,8 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
                      f"{100 * g['failure_rate']:.1f}"]
             for m in MAIN_METRICS:
                 f = g["metrics"][m]
-                cells.append(f"{_num(f['mean'])} [{_num(f['ci_low'])}, {_num(f['ci_high'])}]")
+                cells.append(f"{fmt_num(f['mean'])} [{fmt_num(f['ci_low'])}, "
+                             f"{fmt_num(f['ci_high'])}]")
             rows.append(cells)
         lines += text_table(["preset", "runs", "div %", "fail %", *MAIN_METRICS], rows)
         paired = stats["paired"].get(sc, {})
@@ -426,19 +430,19 @@ def format_statistics(stats: Mapping[str, Any]) -> str:
             for p, q in paired.items():
                 cells = [p]
                 for m in ("rmse_x", "rmse_y", "rmse_z"):
-                    cells.append(f"{_pct(q[m]['improvement_pct'])} [{_pct(q[m]['ci_low'])}, "
-                                 f"{_pct(q[m]['ci_high'])}]")
+                    cells.append(f"{fmt_pct(q[m]['improvement_pct'])} [{fmt_pct(q[m]['ci_low'])}, "
+                                 f"{fmt_pct(q[m]['ci_high'])}]")
                 lo, hi = q["claim_ci"]
                 cells.append(f"{q['claim_held']}/{q['claim_samples']} = "
-                             f"{_num(100 * q['claim_share'], 3)} % "
-                             f"[{_num(100 * lo, 3)}, {_num(100 * hi, 3)}]")
+                             f"{fmt_num(100 * q['claim_share'], 3)} % "
+                             f"[{fmt_num(100 * lo, 3)}, {fmt_num(100 * hi, 3)}]")
                 rows.append(cells)
             lines += ["", f"improvement over {s['baseline']} (%, paired by sample) and the claim "
                       f"(x, y >= {CLAIM_XY:g} %, z >= -{CLAIM_Z:g} %)"]
             lines += text_table(["preset", "rmse_x", "rmse_y", "rmse_z", "claim held"], rows)
         sobol = stats.get("sobol", {}).get(sc, {})
         if sobol and s["varied"]:
-            rows = [[f"{p} {m}", *(f"{_num(ind[k]['S1'], 2)} / {_num(ind[k]['ST'], 2)}"
+            rows = [[f"{p} {m}", *(f"{fmt_num(ind[k]['S1'], 2)} / {fmt_num(ind[k]['ST'], 2)}"
                                    for k in s["varied"])]
                     for p, by_metric in sobol.items() for m, ind in by_metric.items()
                     if m in MAIN_METRICS]

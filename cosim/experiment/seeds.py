@@ -67,13 +67,13 @@ def seed_ensemble(cfg: Config, seeds: int, fmu_path: str | Path, out_dir: Path,
 
 
 def _rows(section: dict[str, Any]) -> list[list[str]]:
-    from ..ensemble.statistics import _pct
+    from ..ensemble.statistics import fmt_pct
     rows = []
     for p, e in section["presets"].items():
         cells = [p]
         for a in "xy":
             i = e["improvement_pct"][a]
-            cells.append(f"{_pct(i['mean'])} [{_pct(i['ci_low'])}, {_pct(i['ci_high'])}]")
+            cells.append(f"{fmt_pct(i['mean'])} [{fmt_pct(i['ci_low'])}, {fmt_pct(i['ci_high'])}]")
         lo, hi = e["claim_ci"]
         cells.append(f"{e['claim_held']}/{e['claim_samples']} "
                      f"[{100 * lo:.0f}, {100 * hi:.0f} %]")

@@ -139,8 +139,7 @@ def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
 
 
 def main(args: argparse.Namespace) -> int:
-    _checkout()
-    from benchmarks import suite
+    from benchmarks import suite  # on sys.path: configure() put the checkout there
     from fmu import BuildError, build_fmu
 
     from ..results import write_json

@@ -211,7 +211,6 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
         "engine": engine,
         "rmse_tolerance_m": RMSE_TOLERANCE,
     }
-    reference = mine[0]  # the RMSE every other contender must reproduce
     _entries(report, mine, peers, setup, first,
              {name: _stats(w, n_steps) for name, w in walls.items()})
     _ratios(report, mine, peers, walls)
@@ -222,7 +221,8 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
     _memory_figures(report, mine, names, stop_time, say)
     _ensemble_and_tuning(report, ensemble_runs, tune_trials, stop_time, say)
     report["targets"] = _targets(report)
-    checked = list(report["peers"].values()) + [report[n] for n in mine if n != reference]
+    # every contender but the reference (mine[0]) is checked against its RMSE
+    checked = list(report["peers"].values()) + [report[n] for n in mine[1:]]
     report["complete"] = all(p["rmse_matches"] for p in checked)
     return report
 
@@ -256,7 +256,7 @@ def _entries(report: dict[str, Any], mine: tuple[str, ...], peers: tuple[str, ..
              setup: dict[str, float], first: dict[str, Any], stats: dict[str, dict[str, Any]]
              ) -> None:
     """The report's entry of each contender: times, RMSE, the check against the reference."""
-    reference = mine[0]
+    reference = mine[0]  # the RMSE every other contender must reproduce
     for name in mine:
         entry = {"description": contender_module(name).DESCRIPTION, "setup_s": setup[name],
                  **stats[name], "rmse": rmse(first[name])}

@@ -189,14 +189,17 @@ def tune(spec: TuneSpec | str | Path | dict | None = None, client: Any = None, *
 def _open_studies(spec: TuneSpec, out: Path, storage: str, study: str) -> dict[str, Any]:
     """Every structure's study, each checked before any trial runs, and
     ``tune.json``; a study refused leaves no output folder that this call made."""
-    made = not out.exists()
+    made = out.absolute()  # the first of its folders that this call makes
+    while not made.parent.exists():
+        made = made.parent
+    made = None if out.exists() else made
     out.mkdir(parents=True, exist_ok=True)
     try:
         studies = {s.name: open_study(spec, s, storage, f"{study}-{s.name}")
                    for s in spec.structures}
     except ConfigError:
-        if made:
-            shutil.rmtree(out, ignore_errors=True)
+        if made is not None:
+            shutil.rmtree(made, ignore_errors=True)
         raise
     _write_state(out, spec, storage, study)
     return studies

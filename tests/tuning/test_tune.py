@@ -197,7 +197,8 @@ def test_sigint_keeps_the_finished_trials_and_the_same_command_continues(tmp_pat
     "sqlite:////no/such/folder/study.db",
 ])
 def test_a_storage_that_cannot_be_opened_shows_no_password_and_leaves_no_folder(url, tmp_path):
-    proc = _cli("--storage", url, "--budget", "1", "--workers", "1", "--out", str(tmp_path / "o"))
+    proc = _cli("--storage", url, "--budget", "1", "--workers", "1", "--out",
+                str(tmp_path / "o" / "deeper"))
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 2, err
     lines = err.strip().splitlines()

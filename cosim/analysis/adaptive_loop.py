@@ -17,8 +17,6 @@ from .linear_controllers import ControllerLinearization, thrust_args
 from .linear_loops import INNER_LOOPS, LinearLoop, delayed, generalized_plant, loop_states, zoh
 from .linear_plant import GENERALIZED, OperatingPoint, PlantLinearization
 
-#: The adaptive thrust law's own states: the reference model's S3 and the mass estimate.
-ADAPTIVE_LAW_STATES = ("S3m", "m_hat")
 #: The sample period at which the law's continuous-time limit is taken (s).
 CONTINUOUS_LIMIT_STEP = 1e-6
 

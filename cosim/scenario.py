@@ -214,12 +214,20 @@ def controller_parameters(cfg, scenario: str | Scenario = "ideal") -> Quadcopter
     ``mismatch`` (the ``mismatch`` scenario) its m and Ix, Iy, Iz divided by
     ``[mismatch] mass_ratio`` and ``inertia_ratio`` (the plant is that much
     heavier than the controllers believe)."""
+    params = _model_copy(cfg)
+    return _mismatched(cfg, params) if scenario_of(cfg, scenario).mismatch else params
+
+
+def _model_copy(cfg) -> QuadcopterParameters:
+    """The plant's parameters with ``[controller.model]`` on top (no scenario's mismatch)."""
     fields = {k: v for k, v in cfg["plant"].items()
               if k in QuadcopterParameters.__dataclass_fields__}
     fields.update(cfg["controller"]["model"])
-    params = QuadcopterParameters(**fields)
-    if not scenario_of(cfg, scenario).mismatch:
-        return params
+    return QuadcopterParameters(**fields)
+
+
+def _mismatched(cfg, params: QuadcopterParameters) -> QuadcopterParameters:
+    """``params`` with m and Ix, Iy, Iz divided by the ``[mismatch]`` ratios."""
     mass, inertia = cfg["mismatch"]["mass_ratio"], cfg["mismatch"]["inertia_ratio"]
     return replace(params, m=params.m / mass, Ix=params.Ix / inertia, Iy=params.Iy / inertia,
                    Iz=params.Iz / inertia)
@@ -277,13 +285,12 @@ def controller_blocks(cfg, preset: str, scenario: str | Scenario = "ideal", **ex
     fuzzy = own.get("fuzzy") or cfg["fuzzy"]  # the preset's rule bases replace [fuzzy]
     fuzzy_key = f"{prefix}.fuzzy" if own.get("fuzzy") else "fuzzy"
     try:
-        params = controller_parameters(cfg)
+        params = _model_copy(cfg)
     except (ValueError, TypeError) as exc:
         raise ConfigError("controller.model", ctl["model"], f"rejected: {exc}") from None
-    sc = scenario_of(cfg, scenario)
-    if sc.mismatch:
+    if scenario_of(cfg, scenario).mismatch:
         try:
-            params = controller_parameters(cfg, sc)
+            params = _mismatched(cfg, params)
         except (ValueError, TypeError) as exc:
             raise ConfigError("mismatch", cfg["mismatch"], f"gives no physical model copy: "
                                                            f"{exc}") from None

@@ -121,6 +121,15 @@ def test_bad_load_configuration_names_its_key(data, key):
     assert info.value.key == key, str(info.value)
 
 
+def test_a_scenario_s_mismatch_is_its_own_model_copy_alone():
+    from cosim.scenario import controller_blocks
+    cfg = config_from_dict({"scenarios": {"ideal": {"mismatch": True}}})
+    ideal, disturbed = controller_parameters(cfg, "ideal"), controller_parameters(cfg, "disturbed")
+    assert ideal.m == disturbed.m / cfg["mismatch"]["mass_ratio"]
+    for scenario, params in (("ideal", ideal), ("disturbed", disturbed)):
+        assert controller_blocks(cfg, "pd", scenario)["thrust_hsmc"].params == params
+
+
 def test_the_adaptive_law_reads_its_configuration():
     cfg = default_config().replace(controller__adaptive={"omega_a": 2.0, "zeta_a": 1.0},
                                    controller__thrust={"K": 0.5})

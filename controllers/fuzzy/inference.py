@@ -359,12 +359,9 @@ def _from_table(name: str, table) -> RuleBase:
     e_mf = table.get("error_mf") or even_triangles(*er, INPUT_LABELS)
     d_mf = table.get("error_rate_mf") or even_triangles(*dr, INPUT_LABELS)
     o_mf = table.get("output_mf") or even_triangles(*orng, OUTPUT_LABELS)
-    if "error_mf" in table and not table["error_mf"]:
-        raise ValueError(f"{where}.error_mf must not be empty")
-    if "error_rate_mf" in table and not table["error_rate_mf"]:
-        raise ValueError(f"{where}.error_rate_mf must not be empty")
-    if "output_mf" in table and not table["output_mf"]:
-        raise ValueError(f"{where}.output_mf must not be empty")
+    for key in ("error_mf", "error_rate_mf", "output_mf"):
+        if key in table and not table[key]:
+            raise ValueError(f"{where}.{key} must not be empty")
     rules = table.get("rules", TABLE_KP if name == "kp" else TABLE_KD)
     if not rules:
         raise ValueError(f"{where}.rules must not be empty, got {rules!r}")

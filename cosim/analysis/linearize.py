@@ -318,22 +318,34 @@ def allocation_deviation(plant: PlantLinearization, ctrl: ControllerLinearizatio
 @dataclass
 class _Setting:
     """What the steps of :func:`analyse` share: the configuration, the fuzzy
-    preset's blocks, the plant and controllers linearised at the point, and
-    the master's sampling (communication step in s, controller period in
-    steps, extra input delay in steps)."""
+    preset's blocks, the plant and controllers linearised at the point; the
+    master's sampling follows from the configuration (communication step in
+    s, controller period in steps, extra input delay in steps)."""
 
     cfg: Any
     blocks: dict
     plant: PlantLinearization
     ctrl: ControllerLinearization
     point: OperatingPoint
-    step: float
-    period: int
-    extra_delay: int
 
     @property
     def refs(self) -> dict:
         return self.ctrl.refs
+
+    @property
+    def step(self) -> float:
+        """The communication step (s)."""
+        return float(self.cfg.step)
+
+    @property
+    def period(self) -> int:
+        """The controller period (communication steps)."""
+        return int(self.cfg["simulation"]["controller_period"])
+
+    @property
+    def extra_delay(self) -> int:
+        """The master's extra input delay (steps, :data:`MASTER_EXTRA_DELAY`)."""
+        return MASTER_EXTRA_DELAY
 
     @property
     def sample_step(self) -> float:
@@ -552,9 +564,7 @@ def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
     plant_cfg = plant_parameters(cfg, scenario)
     params, point, plant, directional = _linearized_plant(cfg, fmu_path, plant_cfg, point)
     ctrl = linearize_controllers(blocks, point, refs)
-    st = _Setting(cfg=cfg, blocks=blocks, plant=plant, ctrl=ctrl, point=point,
-                  step=float(cfg.step), period=int(cfg["simulation"]["controller_period"]),
-                  extra_delay=MASTER_EXTRA_DELAY)
+    st = _Setting(cfg=cfg, blocks=blocks, plant=plant, ctrl=ctrl, point=point)
     report: dict[str, Any] = {
         "schema": SCHEMA, "config": cfg.source, "scenario": scenario,
         "operating_point": _operating_point_section(st),

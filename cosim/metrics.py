@@ -267,10 +267,12 @@ def accumulator_statements(per: str, variable: dict[str, str]) -> list[str]:
     ``variable`` maps a recorded column to the expression of its value; the
     statements read the step as ``k`` and the accumulator array (laid out as
     :data:`ACCUMULATORS`) as ``acc``. A figure whose columns are not all
-    there is left out (it stays at its start).
+    there is left out (it stays at its start). A difference of two columns
+    is computed once, into ``e0``, ``e1``, ..., for every figure that reduces it.
     """
     counter = "rows" if per == "row" else "intervals"
     lines = [f"acc[{ACCUMULATORS[counter]}] += 1.0"]
+    differences: dict[tuple[str, ...], str] = {}
     for f in FIGURES:
         if f.reduction.per != per:
             continue
@@ -279,8 +281,10 @@ def accumulator_statements(per: str, variable: dict[str, str]) -> list[str]:
                 continue
             x = variable[cols[0]]
             if len(cols) == 2:
-                lines.append(f"e = {x} - {variable[cols[1]]}")
-                x = "e"
+                if cols not in differences:
+                    differences[cols] = f"e{len(differences)}"
+                    lines.append(f"{differences[cols]} = {x} - {variable[cols[1]]}")
+                x = differences[cols]
             slot = {s: f"acc[{ACCUMULATORS[_slot(f, c, s)]}]" for s in f.reduction.slots}
             lines += f.reduction.statements(x, slot)
     if per == "row":

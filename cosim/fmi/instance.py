@@ -42,8 +42,13 @@ class FMUError(RuntimeError):
         self.messages = list(messages)
         label = STATUS[status] if 0 <= status < len(STATUS) else f"illegal status {status}"
         where = f" at t = {time:.6g} s" if time is not None else ""
-        log = ("; FMU log: " + " | ".join(self.messages[-3:])) if self.messages else ""
-        super().__init__(f"{function} returned {label}{where}{log}")
+        super().__init__(f"{function} returned {label}{where}{_log_excerpt(self.messages)}")
+
+
+def _log_excerpt(messages) -> str:
+    """``; FMU log: `` and the FMU's last three logged ``messages``, or nothing."""
+    last = list(messages)[-3:]
+    return ("; FMU log: " + " | ".join(last)) if last else ""
 
 
 class FMICalls:
@@ -95,8 +100,8 @@ class FMICalls:
         try:
             self.instantiate(library)
         except Exception:  # noqa: BLE001 - fmpy: "Failed to instantiate model" (NULL)
-            log = ("; FMU log: " + " | ".join(list(self.messages)[-3:])) if self.messages else ""
-            raise FMULoadError(f"{fmu_name}: {self.INSTANTIATE} failed{log}") from None
+            raise FMULoadError(f"{fmu_name}: {self.INSTANTIATE} failed"
+                               f"{_log_excerpt(self.messages)}") from None
 
     def set_parameters(self, library, by_name: Mapping, parameters: Mapping[str, float],
                        t: float) -> None:

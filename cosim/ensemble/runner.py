@@ -34,7 +34,7 @@ from ..checks import ConfigError
 from ..results import versions, write_json
 from .chunk import run_chunk
 from .spec import EnsembleSpec, key_type, load_spec, spec_from_dict
-from .store import Store, chunk_plan, table_of
+from .store import STATE, Store, chunk_plan, table_of
 
 __all__ = ["run_ensemble", "EnsembleResult", "dask_client", "columns_of", "open_store"]
 
@@ -133,6 +133,13 @@ def open_store(spec: EnsembleSpec | None, out: str | Path, force: bool, resume: 
                           f"({state['spec'].get('source')}); resume it without --config, or "
                           "start a new one")
     fmu = store.fmu
+    kept = hashlib.sha256(fmu.read_bytes()).hexdigest() if fmu.is_file() else None
+    if kept != state["fmu_sha256"]:
+        raise ConfigError("--resume", str(store.path),
+                          f"{fmu} is not the FMU the ensemble started with (its SHA-256 is "
+                          f"{'missing' if kept is None else kept[:12] + '...'}, "
+                          f"{STATE} says {str(state['fmu_sha256'])[:12]}...): the folder was "
+                          "changed; start a new ensemble")
     if (fmu_path is not None
             and hashlib.sha256(Path(fmu_path).read_bytes()).hexdigest() != state["fmu_sha256"]):
         raise ConfigError("--fmu", str(fmu_path), f"is not the FMU the ensemble started with "

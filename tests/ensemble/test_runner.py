@@ -141,6 +141,21 @@ def test_resume_refuses_another_spec_or_fmu(client, fmu_path, tmp_path):
         run_ensemble(None, client, out=out, resume=True, fmu_path=fake)
     with pytest.raises(ConfigError, match="no unfinished ensemble"):
         run_ensemble(None, client, out=tmp_path / "nothing", resume=True)
+    # the FMU kept in the folder swapped for another, or the recorded SHA-256 edited
+    work = out.with_name(out.name + ".partial")
+    kept = (work / "Quadcopter.fmu").read_bytes()
+    (work / "Quadcopter.fmu").write_bytes(kept + b"another plant")
+    with pytest.raises(ConfigError, match=r"Quadcopter.fmu is not the FMU the ensemble started "
+                                          r"with \(its SHA-256 is [0-9a-f]{12}\.\.\."):
+        run_ensemble(None, client, out=out, resume=True)
+    (work / "Quadcopter.fmu").write_bytes(kept)
+    state = json.loads((work / "ensemble.json").read_text())
+    (work / "ensemble.json").write_text(json.dumps({**state, "fmu_sha256": "0" * 64}))
+    with pytest.raises(ConfigError, match="ensemble.json says 000000000000"):
+        run_ensemble(None, client, out=out, resume=True)
+    (work / "Quadcopter.fmu").unlink()
+    with pytest.raises(ConfigError, match="its SHA-256 is missing"):
+        run_ensemble(None, client, out=out, resume=True)
 
 
 def test_an_existing_folder_is_kept_unless_forced_and_a_quadcosim_output(tmp_path):

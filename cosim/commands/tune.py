@@ -107,7 +107,7 @@ def main(args: argparse.Namespace) -> int:
                           else inputs.input_file("--config", args.config))
     spec = spec.with_options(structures=_names(args.structure), budget=args.budget,
                              rules=args.rules, include_inner=args.include_inner)
-    out = Path(args.out)
+    out = Path(args.out).expanduser()
     inputs.creatable("--out", args.out, out)
     fmu_path = inputs.fmu(args.fmu, spec.base, scenarios=(spec.scenario,))
     storage = args.storage or default_storage(out)

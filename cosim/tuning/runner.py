@@ -157,7 +157,7 @@ def tune(spec: TuneSpec | str | Path | dict | None = None, client: Any = None, *
         spec = load_tune_spec(spec, key="spec")
     elif isinstance(spec, dict):
         spec = tune_spec_from_dict(spec)
-    out = Path(out)
+    out = Path(out).expanduser()
     _check_out(out, spec)
     storage = storage or default_storage(out)
     if fmu_path is None:

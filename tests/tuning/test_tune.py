@@ -209,6 +209,17 @@ def test_a_storage_that_cannot_be_opened_shows_no_password_and_leaves_no_folder(
     assert not (tmp_path / "o").exists()
 
 
+def test_out_tilde_is_the_home_folder_as_everywhere(tuned, client, fmu_path, tmp_path,
+                                                    monkeypatch):
+    """``out="~/<name>"``: the folder under the home folder (here the tuning
+    already made, which the same spec continues), never a literal ``./~``."""
+    monkeypatch.setenv("HOME", str(tuned.path.parent))
+    monkeypatch.chdir(tmp_path)
+    again = tune(SHORT, client, out=f"~/{tuned.path.name}", fmu_path=fmu_path, figures=False)
+    assert again.path == tuned.path and (tuned.path / "best.toml").is_file()
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_the_spec_s_structures_and_the_bad_storage_are_checked_before_any_trial(tmp_path,
                                                                                client, fmu_path):
     with pytest.raises(ConfigError, match="'--storage'"):

@@ -122,7 +122,7 @@ def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
     _check_bounds(args)
     peers = tuple(p.strip() for p in args.peers.split(",") if p.strip())
     unknown = [p for p in peers if p not in PEERS]
-    if unknown:
+    if unknown or not peers:
         raise ValueError(f"--peers must name peers among {', '.join(PEERS)}, "
                          f"got {args.peers!r}")
     try:

@@ -127,6 +127,8 @@ def test_a_peer_off_by_more_than_the_tolerance_is_void():
     (["--stop-time", "0.0005"], "got 0.0005"),
     (["--stop-time", "0.0015"], "whole number of 0.001 s steps, got 0.0015"),
     (["--peers", "matlab"], "got 'matlab'"),
+    (["--peers", ""], "got ''"),
+    (["--peers", " , "], "got ' , '"),
     (["--peers", "numpy_loop,numpy_loop"], "listed twice"),
     (["--ensemble-runs", "-1"], "--ensemble-runs must be within 0 .. 100000, got -1"),
     (["--tune-trials", "10001"], "--tune-trials must be within 0 .. 10000, got 10001"),

@@ -21,14 +21,16 @@ class ConfigError(ValueError):
     """A configuration value is invalid; the message names the key and value.
 
     A ``key`` starting with ``-`` is a command-line argument (``--jobs``,
-    ``--config``): the message then says ``argument '--jobs': ...``.
+    ``--config``): the message then says ``argument '--jobs': ...``; one in
+    upper case is an environment variable (``QUADCOSIM_WORKER_TIMEOUT``).
     """
 
     def __init__(self, key: str, value: Any, problem: str):
         self.key = key
         self.value = value
         self.problem = problem
-        what = "argument" if key.startswith("-") else "configuration key"
+        what = ("argument" if key.startswith("-") else
+                "environment variable" if key.isupper() else "configuration key")
         super().__init__(f"{what} '{key}': {problem} (got {value!r})")
 
 

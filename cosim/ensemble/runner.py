@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import logging
+import math
 import os
 import signal
 import threading
@@ -38,8 +39,23 @@ from .store import STATE, Store, chunk_plan, table_of
 
 __all__ = ["run_ensemble", "EnsembleResult", "dask_client", "columns_of", "open_store"]
 
-#: Seconds to wait for a first worker at a ``scheduler`` address.
-WORKER_TIMEOUT = float(os.environ.get("QUADCOSIM_WORKER_TIMEOUT", "60"))
+#: Seconds to wait for a first worker at a ``scheduler`` address (unless
+#: ``$QUADCOSIM_WORKER_TIMEOUT`` says otherwise: :func:`worker_timeout`).
+WORKER_TIMEOUT = 60.0
+
+
+def worker_timeout() -> float:
+    """``$QUADCOSIM_WORKER_TIMEOUT`` (s, a finite number > 0), else :data:`WORKER_TIMEOUT`."""
+    given = os.environ.get("QUADCOSIM_WORKER_TIMEOUT")
+    if given is None:
+        return WORKER_TIMEOUT
+    try:
+        value = float(given)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise ConfigError("QUADCOSIM_WORKER_TIMEOUT", given, "must be a number of seconds > 0")
+    return value
 
 
 @dataclass
@@ -65,17 +81,18 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     (default: one per core), closed at the end."""
     from distributed import Client, LocalCluster
     if scheduler is not None:
+        timeout = worker_timeout()
         try:
-            client = Client(scheduler, timeout=WORKER_TIMEOUT)
+            client = Client(scheduler, timeout=timeout)
         except (OSError, TimeoutError) as exc:
             raise ConfigError("--scheduler", scheduler, f"cannot reach the Dask scheduler: "
                                                         f"{exc}") from None
         try:
             try:
-                client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+                client.wait_for_workers(1, timeout=timeout)
             except TimeoutError:
                 raise ConfigError("--scheduler", scheduler,
-                                  f"no worker joined the scheduler within {WORKER_TIMEOUT:g} s "
+                                  f"no worker joined the scheduler within {timeout:g} s "
                                   "(start some with: dask worker ADDRESS)") from None
             yield client
         finally:

@@ -328,3 +328,21 @@ def test_a_sobol_ensemble_gives_the_indices_of_its_drawn_keys(client, fmu_path, 
     sobol = r.statistics["sobol"]["disturbed"]["fuzzy"]["rmse_z"]
     assert set(sobol) == {"plant.m"} and set(sobol["plant.m"]) >= {"S1", "ST"}
     assert "sobol" in " ".join(r.summary["figures"])
+
+
+@pytest.mark.parametrize("given", ["abc", "-1", "0", "inf", "nan", ""])
+def test_a_worker_timeout_that_is_no_duration_is_named(given, monkeypatch):
+    monkeypatch.setenv("QUADCOSIM_WORKER_TIMEOUT", given)
+    with pytest.raises(ConfigError, match=r"environment variable 'QUADCOSIM_WORKER_TIMEOUT': "
+                                          r"must be a number of seconds > 0 \(got "):
+        runner_module.worker_timeout()
+    with pytest.raises(ConfigError, match="QUADCOSIM_WORKER_TIMEOUT"):
+        with runner_module.dask_client("tcp://127.0.0.1:1", None):
+            pass  # refused before any connection is tried
+
+
+def test_the_worker_timeout_comes_from_the_environment_or_the_default(monkeypatch):
+    monkeypatch.setenv("QUADCOSIM_WORKER_TIMEOUT", "2.5")
+    assert runner_module.worker_timeout() == 2.5
+    monkeypatch.delenv("QUADCOSIM_WORKER_TIMEOUT")
+    assert runner_module.worker_timeout() == runner_module.WORKER_TIMEOUT == 60.0

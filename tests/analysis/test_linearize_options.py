@@ -121,7 +121,7 @@ def test_the_lag_costs_phase_margin_as_a_direct_sweep_says():
     roll = report["inner_loops"]["roll"]
     assert roll["margins"]["phase_deg"] == pytest.approx(pm, abs=0.01)
     assert roll["margins"]["gain_crossover_rad_s"] == pytest.approx(w[i], rel=1e-3)
-    # without the lag the margin is larger (78 degrees, README)
+    # without the lag the margin is larger (78 degrees, docs/linearization.md)
     ideal = analyse(default_config(), fmu_path=fmu_path(), grid_n=2, extended_n=2,
                     compute_sampling=False)
     assert ideal["inner_loops"]["roll"]["margins"]["phase_deg"] > pm + 3.0

@@ -2,7 +2,7 @@
 
 Nothing of ``controllers.fuzzy``'s tables is imported: the tables below are the
 paper's text ("De/e" header: rows are the error-rate label, columns the error
-label), and the membership functions are the README's assumption (five evenly
+label), and the membership functions are docs/deviations.md's assumption (five evenly
 spaced triangles per input and output, shoulders at the range ends; ranges from
 the paper's text: e in [-1, 1], e' in [-10, 10], Kp in [0.8, 1.3], Kd in
 [0.3, 0.8]).

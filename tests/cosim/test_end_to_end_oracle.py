@@ -6,10 +6,10 @@ over 1001 output points, the rule tables, Table 3, the presets and the
 disturbance profile typed in from the paper and the docs; no code of
 ``controllers/``, ``cosim/`` or ``fmu/``). It runs every preset in both scenarios
 over the full 30 s, the disturbance seeds 0-4 and the stronger torques of
-docs/cosim.md. The co-simulation must reproduce it (positions within 1e-5 m: the
+docs/results.md. The co-simulation must reproduce it (positions within 1e-5 m: the
 only intended difference is the fuzzy evaluator, the project's 401 x 401 table
 against the peer's Mamdani; measured 4e-6 m for the fuzzy presets, 1e-14 m for
-the fixed gains), and the numbers printed in the README and docs/cosim.md must be
+the fixed gains), and the numbers printed in the README and docs/results.md must be
 the oracle's, rounded as printed: no number here is copied from either output.
 """
 from __future__ import annotations
@@ -29,7 +29,7 @@ from cosim.experiment.comparison import run_comparison
 ROOT = Path(__file__).resolve().parents[2]
 PRESETS = ("fuzzy", "pd", "pd_error_rate", "fixed_mid", "fuzzy_velocity")
 SEEDS = (0, 1, 2, 3, 4)
-#: docs/cosim.md, "three times stronger torque disturbances"
+#: docs/results.md, "three times stronger torque disturbances"
 STRONG = (1.0, 0.003, 0.003, 0.001)
 #: |position_oracle - position_project| (m): measured 3.8e-6 (fuzzy presets), 1.1e-14 (fixed)
 POSITION_TOLERANCE = {"fuzzy": 1e-5, "fuzzy_velocity": 1e-5}
@@ -88,18 +88,18 @@ def improvement(pd: dict[str, float], fuzzy: dict[str, float]) -> list[float]:
 
 
 def printed_tables():
-    """The RMSE tables of the README (text) and docs/cosim.md (Markdown):
+    """The RMSE tables of the README (text) and docs/results.md (Markdown):
     {(scenario, preset or "improvement"): [x, y, z]} for each document."""
     number = r"(-?\d+\.\d+)\s*%?"
     readme = (ROOT / "README.md").read_text()
     text = {(s, p): [float(v) for v in vals] for s, p, *vals in re.findall(
         rf"^(ideal|disturbed)\s+(\w+)\s+{number}\s+{number}\s+{number}", readme, re.M)}
-    docs = (ROOT / "docs" / "cosim.md").read_text()
+    docs = (ROOT / "docs" / "results.md").read_text()
     markdown = {}
     for s, p, *vals in re.findall(rf"^\| (ideal|disturbed) \| `?([\w ]+?)`? \| {number} \| "
                                   rf"{number} \| {number} \|", docs, re.M):
         markdown[(s, "improvement" if p.startswith("improvement") else p)] = [float(v) for v in vals]
-    return {"README.md": text, "docs/cosim.md": markdown}
+    return {"README.md": text, "docs/results.md": markdown}
 
 
 #: presets of the printed tables that are not the paper's or its ablations: the
@@ -109,7 +109,7 @@ BEYOND_THE_PAPER = ("fuzzy_adaptive", "pd_adaptive")
 
 
 def test_the_printed_rmse_tables_are_the_oracles_numbers(oracle):
-    """Every RMSE and improvement of the README's table and of docs/cosim.md's
+    """Every RMSE and improvement of the README's table and of docs/results.md's
     is the oracle's, rounded as printed (4 decimals, 0.1 %)."""
     rm = {(s, p): rmse(oracle[(s, p, None if s == "ideal" else 0, None)])
           for s in ("ideal", "disturbed") for p in PRESETS}
@@ -148,14 +148,14 @@ def test_the_claim_holds_in_both_implementations(oracle, paper_runs):
 
 
 def docs_numbers(pattern: str) -> list[float]:
-    text = " ".join((ROOT / "docs" / "cosim.md").read_text().split())
+    text = " ".join((ROOT / "docs" / "results.md").read_text().split())
     m = re.search(pattern, text)
     assert m, pattern
     return [float(v) for v in m.groups()]
 
 
-def test_seeds_0_to_4_as_docs_cosim_says(oracle, paper_runs, fmu_path):
-    """docs/cosim.md: with seeds 0-4 the disturbed fuzzy x/y RMSE range, pd's, the
+def test_seeds_0_to_4_as_docs_results_says(oracle, paper_runs, fmu_path):
+    """docs/results.md: with seeds 0-4 the disturbed fuzzy x/y RMSE range, pd's, the
     improvements and the z extremes (with the seed of the worst) are the oracle's,
     and the co-simulation reproduces the oracle at every seed."""
     project = {0: paper_runs["disturbed"]}

@@ -103,7 +103,7 @@ def sat(v):
 
 def test_recorded_controller_outputs_are_computed_from_the_measured_states(spied):
     """Eq. (5)-(6) (fuzzy preset), the sliding variables of eq. (8)-(10) and the
-    thrust of eq. (17)-(27) in the README's division-free form, with Table 3's
+    thrust of eq. (17)-(27) in docs/deviations.md's division-free form, with Table 3's
     gains, from the recorded ``*_meas`` columns: what the engine fed the blocks."""
     r = spied[True][0]
 

@@ -103,7 +103,7 @@ def test_measurement_noise_reaches_the_controllers_only(fmu_path, short):
 
 def test_communication_step_1ms_vs_10ms_changes_every_rmse_by_less_than_1_percent(
         fmu_path, paper_runs):
-    """README: "changing the communication step from 1 ms to 10 ms changes every
+    """docs/results.md: "changing the communication step from 1 ms to 10 ms changes every
     RMSE by less than 1 %" (measured: at most 0.6 %), on the full 30 s spiral;
     the controllers follow the communication step."""
     base = default_config().replace(simulation__step=1e-2)
@@ -126,7 +126,7 @@ def test_paper_claim_holds_on_the_full_30s_spiral(paper_runs):
 
 
 def test_pd_stays_bounded_at_0_015_and_diverges_at_0_02_newton_metres(fmu_path):
-    """README: pd stays bounded with torque disturbances of 0.015 N*m RMS on U2,
+    """docs/deviations.md: pd stays bounded with torque disturbances of 0.015 N*m RMS on U2,
     U3 (its x error reaches about 9 m) and diverges with 0.02 N*m."""
     cfg = default_config()
     r = simulate(cfg.replace(disturbance__amplitude=[1.0, 0.015, 0.015, 0.0005]), "pd",
@@ -139,7 +139,7 @@ def test_pd_stays_bounded_at_0_015_and_diverges_at_0_02_newton_metres(fmu_path):
     assert r.status == "diverged", r.error
 
 
-# The documented disturbance under which the pd baseline diverges (docs/cosim.md).
+# The documented disturbance under which the pd baseline diverges (docs/configuration.md).
 STRONG = [1.5, 0.02, 0.02, 0.0005]
 
 

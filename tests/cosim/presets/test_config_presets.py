@@ -1,4 +1,4 @@
-"""The per-preset tables ``[presets.<name>]`` (cosim/config.py, docs/cosim.md):
+"""The per-preset tables ``[presets.<name>]`` (cosim/config.py, docs/configuration.md):
 each preset's own kp, kd, attitude and thrust gains and rule bases, over the
 global tables and for that preset only; every refusal names its key; loading
 builds no fuzzy lookup table; an ensemble can vary a preset's gain."""
@@ -257,7 +257,7 @@ def test_the_documented_example_loads_as_it_says():
     import re
     import tomllib
     from pathlib import Path
-    text = (Path(__file__).resolve().parents[3] / "docs" / "cosim.md").read_text()
+    text = (Path(__file__).resolve().parents[3] / "docs" / "configuration.md").read_text()
     section = text[text.index("### Per-preset tables"):]
     example = re.search(r"```toml\n(.*?)```", section, re.S).group(1)
     cfg = config_from_dict(tomllib.loads(example))

@@ -205,14 +205,14 @@ def test_the_nominal_performance_of_fuzzy_is_kept(runs):
     assert a.rmse()["z"] < 0.7 * f.rmse()["z"]
 
 
-def test_the_readme_shows_these_runs_in_its_robustness_table(runs):
-    """The README's robustness rows of fuzzy, pd and their adaptive presets,
+def test_the_results_page_shows_these_runs_in_its_robustness_table(runs):
+    """The robustness rows of docs/results.md of fuzzy, pd and their adaptive presets,
     as ``quadcosim compare`` prints them, from the runs above."""
     from pathlib import Path
 
     from cosim.experiment.comparison import robustness_summary
     from cosim.experiment.report import _robustness_rows
-    readme = (Path(__file__).resolve().parents[3] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[3] / "docs" / "results.md").read_text()
     cfg = default_config()
     by = {s: {p: runs[p, s] for p in ("fuzzy", "pd", "fuzzy_adaptive", "pd_adaptive")}
           for s in ("payload", "mismatch")}

@@ -178,7 +178,7 @@ def test_user_keys_add_to_the_scenario_plant_instead_of_replacing_it():
 
 
 def test_the_limits_script_loses_the_vehicle_where_the_linear_loop_turns_unstable():
-    """scripts/limits.py (the README's limits): at a 0.2 s motor lag the
+    """scripts/limits.py (the limits of docs/results.md): at a 0.2 s motor lag the
     realistic run of fuzzy is lost and its linearised position loop has a
     pole in the right half plane; at 20 ms neither."""
     import importlib.util

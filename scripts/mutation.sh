@@ -6,7 +6,7 @@
 # (killed + timed out) / (all mutants - skipped). Resumable: a second run retests
 # only what changed. Extra arguments go to `mutmut run` (e.g. a mutant name
 # pattern such as 'cosim.config*'). `.venv/bin/mutmut show NAME` prints a
-# mutant's diff. Not in CI: more than an hour on 2 cores (README).
+# mutant's diff. Not in CI: more than an hour on 2 cores (docs/testing.md).
 . "$(dirname "$0")/setup.sh"
 cd "$ROOT"
 "$VENV/bin/mutmut" run --max-children "${MUTATION_JOBS:-2}" "$@" >/dev/null

@@ -7,7 +7,8 @@ the fuzzy gains (Tables 1, 2), the reference attitude (eq. 5-6), the state-varia
 filter that differentiates it, the attitude SMC (eq. 8-13, 16), the thrust HSMC
 (eq. 17-27) and the allocation (eq. 2 inverted); for the other presets fixed gains,
 the derivative on the velocity and no yaw rotation, and the disturbed scenario's
-profile (written from the README's formula). Functions take and return floats (the
+profile (written from the formula of docs/configuration.md). Functions take and return
+floats (the
 plant: numpy arrays of 12 states). Nothing here calls code of ``controllers/``,
 ``cosim/`` or ``fmu/``: only their physical parameters and the FMU's start values are
 imported, so that both sides compute the same work; the rule tables, Table 3 and the
@@ -84,8 +85,8 @@ PRESETS = {
     "fuzzy_velocity": (None, False, True),
 }
 
-#: The disturbed scenario's profile (README, ``[disturbance]``): RMS of the sinusoids on
-#: U1 (N) and U2..U4 (N·m), frequencies (Hz), held-noise std relative to the amplitude,
+#: The disturbed scenario's profile (docs/configuration.md, ``[disturbance]``): RMS of
+#: the sinusoids on U1 (N) and U2..U4 (N·m), frequencies (Hz), held-noise std relative to the amplitude,
 #: its hold time (s).
 DISTURBANCE = {"amplitude": (1.0, 1e-3, 1e-3, 5e-4), "frequencies": (0.3, 0.8, 2.1),
                "noise_fraction": 0.3, "hold_time": 0.01}
@@ -245,7 +246,8 @@ def plant_step(state: np.ndarray, omega: Sequence[float], step: float,
 
 def disturbance(times: np.ndarray, seed: int, amplitude: Sequence[float] | None = None
                 ) -> np.ndarray:
-    """The disturbed scenario's dU1..dU4 at the times t (s) from 0 (README, ``[disturbance]``).
+    """The disturbed scenario's dU1..dU4 at the times t (s) from 0 (docs/configuration.md,
+    ``[disturbance]``).
 
     dU_i(t) = A_i [ sum_k sin(2 pi f_k t + phi_ik) / sqrt(n_f / 2)
                     + noise_fraction n_i(floor(t / hold_time)) ]

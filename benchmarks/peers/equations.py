@@ -8,8 +8,7 @@ filter that differentiates it, the attitude SMC (eq. 8-13, 16), the thrust HSMC
 (eq. 17-27) and the allocation (eq. 2 inverted); for the other presets fixed gains,
 the derivative on the velocity and no yaw rotation, and the disturbed scenario's
 profile (written from the formula of docs/configuration.md). Functions take and return
-floats (the
-plant: numpy arrays of 12 states). Nothing here calls code of ``controllers/``,
+floats (the plant: numpy arrays of 12 states). Nothing here calls code of ``controllers/``,
 ``cosim/`` or ``fmu/``: only their physical parameters and the FMU's start values are
 imported, so that both sides compute the same work; the rule tables, Table 3 and the
 presets are typed in from the paper and the docs, so that this is also the end-to-end
@@ -86,8 +85,8 @@ PRESETS = {
 }
 
 #: The disturbed scenario's profile (docs/configuration.md, ``[disturbance]``): RMS of
-#: the sinusoids on U1 (N) and U2..U4 (N·m), frequencies (Hz), held-noise std relative to the amplitude,
-#: its hold time (s).
+#: the sinusoids on U1 (N) and U2..U4 (N·m), frequencies (Hz), held-noise std relative to
+#: the amplitude, its hold time (s).
 DISTURBANCE = {"amplitude": (1.0, 1e-3, 1e-3, 5e-4), "frequencies": (0.3, 0.8, 2.1),
                "noise_fraction": 0.3, "hold_time": 0.01}
 

@@ -10,18 +10,23 @@ everywhere (tests/controllers/fuzzy/test_tables.py checks a grid denser than
 the table, edges included). Kp and Kd share one lookup (:func:`locate`, then
 :func:`interpolate` per table), which the scheduler's law and the evaluator
 both call. Tables are cached in memory per rule base (the 16 used last), and
-in a folder with :func:`keep_tables_in`.
+in a folder (:func:`keep_tables_in`; by default :func:`default_folder`, the
+compiled loops' cache, so that only the first process builds a table).
 
 :func:`build_table` takes the exact outputs from
 :func:`~controllers.fuzzy.kernel.exact_grid` (the kernel compiled by numba),
-in every process, so that every engine and process runs the same tables bit
-for bit (a process that runs only the Python master then loads numba too:
-about 100 MB).
+so that every engine and process runs the same tables bit for bit. A file
+in the folder is named by a digest of everything the table depends on
+(:func:`table_digest`: the rule base, the grid, the code of the kernel and
+of this package, the numba and llvmlite releases, NumPy's version): a
+process that reads its tables does not import numba (about 100 MB).
 """
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
+import importlib.util
 import os
 import warnings
 from array import array
@@ -30,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..block import compilable
-from .inference import RuleBase
+from .inference import RuleBase, default_rule_bases
 from .kernel import exact_grid
 
 # ---------------------------------------------------------------------- the caches
@@ -40,26 +45,79 @@ _TABLE_CACHE: dict = {}
 #: Most tables kept in memory (about 1.4 MB each at the default grid): a tuner
 #: builds a rule base per trial.
 MAX_CACHED_TABLES = 16
-#: A folder where the tables are kept between processes (:func:`keep_tables_in`), or None.
-_TABLE_FOLDER: Path | None = None
-#: Most table files kept in that folder (the least recently used are deleted).
+#: Most table files kept in that folder (the least recently used are deleted,
+#: the default rule bases' last).
 MAX_STORED_TABLES = 64
+
+
+def default_folder() -> Path:
+    """The folder the tables are kept in unless :func:`keep_tables_in` says
+    otherwise: ``fuzzy`` in the compiled loops' cache folder
+    (``cosim.compiled.codegen.cache_dir``): ``$QUADCOSIM_CACHE_DIR/fuzzy``,
+    else ``build/compiled/fuzzy`` of the source checkout, else
+    ``~/.cache/quadcosim/compiled/fuzzy``."""
+    env = os.environ.get("QUADCOSIM_CACHE_DIR")
+    if env:
+        return Path(env).expanduser() / "fuzzy"
+    root = Path(__file__).resolve().parents[2]
+    if (root / "pyproject.toml").is_file() and os.access(root, os.W_OK):
+        return root / "build" / "compiled" / "fuzzy"
+    return Path.home() / ".cache" / "quadcosim" / "compiled" / "fuzzy"
+
+
+#: The folder where the tables are kept between processes (:func:`keep_tables_in`),
+#: or None (memory only).
+_TABLE_FOLDER: Path | None = default_folder()
 
 
 def keep_tables_in(folder) -> None:
     """Keep every table built from now on in ``folder`` (a file per rule base and
-    grid, named by the SHA-256 of both), and read it from there in later
-    processes: a process that only runs (an ensemble's worker) then skips the
-    build (0.15-0.3 s for Kp and Kd, and numba's start-up). The folder keeps the :data:`MAX_STORED_TABLES` tables used
-    last (by modification time, which a read renews). ``None``: memory only
-    (the default)."""
+    grid, named by :func:`table_digest`), and read it from there: a process
+    whose tables are there skips the build (0.15-0.3 s for Kp and Kd, and
+    numba's import). The folder keeps the :data:`MAX_STORED_TABLES` tables
+    used last (by modification time, which a read renews; the default rule
+    bases' tables at the default grid are deleted last). ``None``: memory
+    only. Until called: :func:`default_folder`, read when this module is
+    imported."""
     global _TABLE_FOLDER
     _TABLE_FOLDER = None if folder is None else Path(folder)
 
 
+def _release(package: str) -> bytes:
+    """The installed release of ``package`` as its ``_version.py`` (numba and
+    llvmlite write their version there), read without importing it; empty
+    if it is not installed."""
+    spec = importlib.util.find_spec(package)
+    origin = None if spec is None or spec.origin is None else Path(spec.origin)
+    version = None if origin is None else origin.with_name("_version.py")
+    return version.read_bytes() if version is not None and version.is_file() else b""
+
+
+@functools.cache
+def _builder_digest() -> str:
+    """SHA-256 of what builds a table besides its rule base and grid: the code
+    of this package's modules (the kernel, the evaluator, this one), the numba
+    and llvmlite releases, whether numba's JIT is disabled (the NumPy
+    evaluator then builds), and NumPy's version."""
+    h = hashlib.sha256()
+    for module in ("inference.py", "kernel.py", "tables.py"):
+        h.update(module.encode() + b"\0" + Path(__file__).with_name(module).read_bytes())
+    for package in ("numba", "llvmlite"):
+        h.update(_release(package))
+    h.update(f"{os.environ.get('NUMBA_DISABLE_JIT', '')}\0{np.__version__}".encode())
+    return h.hexdigest()
+
+
+def table_digest(rb: RuleBase, n_e: int, n_de: int) -> str:
+    """The name of the table of ``rb`` on an (n_e x n_de) grid in the folder:
+    SHA-256 of the rule base, the grid and :func:`_builder_digest` (the first
+    32 hexadecimal digits)."""
+    key = repr((rb, n_e, n_de)) + _builder_digest()
+    return hashlib.sha256(key.encode()).hexdigest()[:32]
+
+
 def _table_file(key):
-    digest = hashlib.sha256(repr(key).encode()).hexdigest()[:32]
-    return _TABLE_FOLDER / f"fuzzy-table-{digest}.npz"
+    return _TABLE_FOLDER / f"fuzzy-table-{table_digest(*key)}.npz"
 
 
 def _stored_table(key):
@@ -75,7 +133,7 @@ def _stored_table(key):
         return None
     with contextlib.suppress(OSError):  # used now: the last to be deleted
         os.utime(_table_file(key))
-    return array("d", values.tolist()), bytes(flags.tolist()), err
+    return _as_table(values, flags.astype(np.uint8), err)
 
 
 def _store_table(key, tab) -> None:
@@ -99,11 +157,15 @@ def _store_table(key, tab) -> None:
 
 def _prune_tables(folder: Path) -> None:
     """Delete the table files of ``folder`` beyond the :data:`MAX_STORED_TABLES`
-    modified last (a file another process deletes first is skipped)."""
+    modified last, the default rule bases' tables at the default grid last (a
+    tuner's trials do not push them out; a file another process deletes first
+    is skipped)."""
+    rbs = default_rule_bases()
+    defaults = {f"fuzzy-table-{table_digest(rbs[name], *FAST_GRID)}.npz" for name in rbs}
     files = []
     for f in folder.glob("fuzzy-table-*.npz"):
         with contextlib.suppress(OSError):
-            files.append((f.stat().st_mtime_ns, f.name, f))
+            files.append((f.name in defaults, f.stat().st_mtime_ns, f.name, f))
     for *_, f in sorted(files, reverse=True)[MAX_STORED_TABLES:]:
         with contextlib.suppress(OSError):
             f.unlink()
@@ -222,9 +284,16 @@ def build_table(rb: RuleBase, n_e: int, n_de: int, compiled: bool = True):
     flags = np.zeros((n_de, n_e), dtype=bool)
     flags[:-1, :-1] = anti_better
     centre_error = float(np.where(anti_better, err_anti, err_main).max()) / width
-    # contiguous storage (array of doubles, bytes of flags): random access is
-    # about twice as fast as a list of Python floats (cache misses)
-    return array("d", V.ravel().tolist()), bytes(flags.ravel().tolist()), centre_error
+    return _as_table(V.ravel(), flags.ravel().astype(np.uint8), centre_error)
+
+
+def _as_table(values: np.ndarray, flags: np.ndarray, centre_error: float):
+    """(values, anti, centre_error) as the scheduler's law takes them: contiguous
+    storage (an array of doubles, bytes of flags), where random access is about
+    twice as fast as in a list of Python floats (cache misses)."""
+    table = array("d")
+    table.frombytes(np.ascontiguousarray(values, dtype=float).view(np.uint8))
+    return table, np.ascontiguousarray(flags, dtype=np.uint8).tobytes(), centre_error
 
 
 @compilable

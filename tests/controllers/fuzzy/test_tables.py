@@ -3,9 +3,13 @@ exact evaluator, one lookup shared with the scheduler's law, the centre-error
 check, and the bounded caches in memory and in a folder."""
 from __future__ import annotations
 
+import hashlib
 import os
+import subprocess
+import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -135,9 +139,9 @@ pytestmark_tables = pytest.mark.filterwarnings("ignore:fast fuzzy table")
 @pytest.fixture
 def table_folder(tmp_path, monkeypatch):
     monkeypatch.setattr(tables, "_TABLE_CACHE", {})
+    monkeypatch.setattr(tables, "_TABLE_FOLDER", tables._TABLE_FOLDER)  # put back afterwards
     keep_tables_in(tmp_path)
-    yield tmp_path
-    keep_tables_in(None)
+    return tmp_path
 
 
 def build_tables():
@@ -171,16 +175,12 @@ def test_a_damaged_or_foreign_file_is_built_again(table_folder, monkeypatch):
 
 
 @pytestmark_tables
-def test_a_folder_that_cannot_be_made_keeps_the_tables_in_memory(tmp_path, monkeypatch):
-    monkeypatch.setattr(tables, "_TABLE_CACHE", {})
-    (tmp_path / "file").write_text("x")
-    keep_tables_in(tmp_path / "file" / "sub")
-    try:
-        t = build_tables()
-        assert t(0.0, 0.0) == build_tables()(0.0, 0.0)
-        assert not list(tmp_path.glob("file/**/*.npz"))
-    finally:
-        keep_tables_in(None)
+def test_a_folder_that_cannot_be_made_keeps_the_tables_in_memory(table_folder):
+    (table_folder / "file").write_text("x")
+    keep_tables_in(table_folder / "file" / "sub")
+    t = build_tables()
+    assert t(0.0, 0.0) == build_tables()(0.0, 0.0)
+    assert not list(table_folder.glob("file/**/*.npz"))
 
 
 # ------------------------------------------------------- bounded caches (a tuner builds
@@ -265,3 +265,81 @@ def test_the_folder_keeps_the_tables_used_last(builds, tmp_path):
         assert (tmp_path / "other.txt").exists() and len(stored(tmp_path)) == 64
     finally:
         keep_tables_in(None)
+
+
+@pytestmark_tables
+def test_the_default_rule_bases_tables_are_deleted_last(builds, tmp_path):
+    """A tuner's 64 newer tables do not push the default tables out of the folder."""
+    keep_tables_in(tmp_path)
+    defaults = [tmp_path / f"fuzzy-table-{tables.table_digest(RB[n], *FAST_GRID)}.npz"
+                for n in ("kp", "kd")]
+    past = time.time_ns() - 10**12
+    for k, f in enumerate(defaults):  # the oldest files of the folder
+        f.write_bytes(b"a default table")
+        os.utime(f, ns=(past + k, past + k))
+    for k in range(64):
+        one_table(rule_base(k))
+    assert len(stored(tmp_path)) == 64 and all(f.exists() for f in defaults)
+    assert len(builds) == 2 * 64
+
+
+# --------------------------------------- the folder by default, and the tables' names
+def test_the_default_folder_is_the_compiled_loops_cache(tmp_path, monkeypatch):
+    from cosim.compiled.codegen import cache_dir
+    monkeypatch.delenv("QUADCOSIM_CACHE_DIR", raising=False)
+    root = Path(tables.__file__).resolve().parents[2]
+    assert tables.default_folder() == root / "build" / "compiled" / "fuzzy"
+    assert tables.default_folder() == cache_dir() / "fuzzy"
+    monkeypatch.setattr(os, "access", lambda *a: False)  # an installation not writable
+    assert tables.default_folder() == Path.home() / ".cache/quadcosim/compiled/fuzzy"
+    assert tables.default_folder() == cache_dir() / "fuzzy"
+    monkeypatch.setenv("QUADCOSIM_CACHE_DIR", str(tmp_path))
+    assert tables.default_folder() == tmp_path / "fuzzy" == cache_dir() / "fuzzy"
+
+
+def test_a_tables_name_changes_with_everything_it_depends_on(monkeypatch):
+    """The rule base, the grid, the numba and llvmlite releases, the JIT switch,
+    NumPy's version: each gives another name."""
+    names = {tables.table_digest(RB["kp"], 401, 401), tables.table_digest(RB["kd"], 401, 401),
+             tables.table_digest(RB["kp"], 401, 201), tables.table_digest(RB["kp"], 201, 401)}
+    assert tables.table_digest(RB["kp"], 401, 401) == tables.table_digest(
+        load_rule_bases({})["kp"], 401, 401)  # equal rule bases: one name
+    changes = [lambda: monkeypatch.setattr(tables, "_release", lambda p: p.encode()),
+               lambda: monkeypatch.setenv("NUMBA_DISABLE_JIT", "1"),
+               lambda: monkeypatch.setattr(np, "__version__", "0.0")]
+    try:
+        for change in changes:
+            change()
+            tables._builder_digest.cache_clear()
+            names.add(tables.table_digest(RB["kp"], 401, 401))
+    finally:
+        monkeypatch.undo()
+        tables._builder_digest.cache_clear()
+    assert len(names) == 4 + 3
+
+
+def test_the_compilers_releases_are_read_without_importing_them():
+    from importlib.metadata import version
+    for package in ("numba", "llvmlite"):
+        assert version(package).encode() in tables._release(package)
+    assert tables._release("no_such_package_of_quadcosim") == b""
+
+
+FRESH_PROCESS = """
+import hashlib, sys
+from controllers.fuzzy import FuzzyGainScheduler
+tabs = FuzzyGainScheduler().evaluator.tables
+print(hashlib.sha256(b"".join(bytes(v) + a for v, a in tabs)).hexdigest(), "numba" in sys.modules)
+"""
+
+
+def test_a_fresh_process_reads_the_tables_bit_for_bit_without_numba(tmp_path):
+    """The first process builds the default tables into the folder (numba's
+    kernel); a second reads them, bit for bit the kernel's, and never imports numba."""
+    env = {**os.environ, "QUADCOSIM_CACHE_DIR": str(tmp_path)}
+    runs = [subprocess.run([sys.executable, "-c", FRESH_PROCESS], env=env, check=True,
+                           capture_output=True, text=True).stdout.split() for _ in range(2)]
+    kernel = [tables.build_table(RB[n], *FAST_GRID) for n in ("kp", "kd")]
+    digest = hashlib.sha256(b"".join(bytes(v) + a for v, a, _ in kernel)).hexdigest()
+    assert runs == [[digest, "True"], [digest, "False"]]
+    assert len(stored(tmp_path / "fuzzy")) == 2

@@ -40,7 +40,6 @@ import functools
 import math
 
 import numpy as np
-from scipy.linalg import expm, solve_discrete_lyapunov
 
 from ._validate import ReadOnly, init_readonly, positive
 from .block import LawBlock, NonFiniteInput
@@ -97,8 +96,10 @@ def discretize(omega_f: float, dt: float):
 
     Returns (Phi, Gamma_a, Gamma_b): Phi = e^(A dt), Gamma_a = int_0^dt e^(A s) ds B,
     Gamma_b = (1/dt) int_0^dt e^(A (dt - s)) B s ds, from one matrix exponential
-    of the block matrix [[A, B, 0], [0, 0, 1], [0, 0, 0]] dt.
+    of the block matrix [[A, B, 0], [0, 0, 1], [0, 0, 0]] dt (SciPy's
+    ``expm``, imported here: importing this module does not import SciPy).
     """
+    from scipy.linalg import expm
     w = omega_f
     M = np.zeros((4, 4))
     M[:2, :2] = [[0.0, 1.0], [-w * w, -2.0 * w]]
@@ -170,6 +171,7 @@ class ReferenceDerivatives(LawBlock):
         For dt = 1 ms and omega_f = 40 rad/s: about (4.0, 1.64e3) (the second
         derivative has a direct feed-through of about omega_f² from the input).
         """
+        from scipy.linalg import solve_discrete_lyapunov
         A, B, C, D = standard_form(self.omega_f, self.dt)
         P = solve_discrete_lyapunov(A, np.outer(B, B))
         return tuple(float(math.sqrt(C[i] @ P @ C[i] + D[i] ** 2)) for i in range(2))

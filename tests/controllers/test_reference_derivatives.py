@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -125,3 +127,21 @@ def test_parameters_are_read_only(name):
                        match=f"ReferenceDerivatives.{name} is read-only.*construct a new"):
         setattr(f, name, 0.5)
     assert (f.dt, f.omega_f) == (0.001, 40.0)
+
+
+def test_scipy_is_imported_by_the_discretisation_not_by_the_import():
+    """Importing the module (and the presets, which every command's configuration
+    imports) does not import SciPy; the constants are SciPy's expm's, unchanged."""
+    code = ("import sys; import controllers.presets; a = 'scipy' in sys.modules; "
+            "from controllers.reference_derivatives import ReferenceDerivatives as R; "
+            "R(dt=1e-3); print(a, 'scipy.linalg' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                         text=True).stdout.split()
+    assert out == ["False", "True"]
+    from scipy.linalg import expm
+    w, dt = 40.0, 1e-3
+    M = np.array([[0, 1, 0, 0], [-w * w, -2 * w, w * w, 0], [0, 0, 0, 1], [0, 0, 0, 0]])
+    E = expm(M * dt)
+    c = ReferenceDerivatives(dt=dt, omega_f=w).constants
+    assert c[:8] == (E[0, 0], E[0, 1], E[1, 0], E[1, 1], E[0, 2], E[1, 2],
+                     E[0, 3] / dt, E[1, 3] / dt)

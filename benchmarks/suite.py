@@ -24,9 +24,10 @@ more than 1e-3 m voids its comparison (``rmse_matches`` false, exit status 1).
 Then the project's time split, ``simulate_many`` of 100 summary runs, the
 fuzzy evaluators' per-call costs, and each contender's peak memory, measured
 in a fresh interpreter per contender (and for the compiled engine's summary
-runs of 30 s and 300 s), and the ensembles' figures (``benchmarks/ensemble.py``:
-``--ensemble-runs`` runs end to end, the scaling from 1 to 2 workers, the
-workers' memory), and the tuning's (``benchmarks/tuning.py``: ``--tune-trials``
+runs of 30 s and 300 s), the wall time of one ``quadcosim run`` in a fresh
+process and where it goes (``benchmarks/single_run.py``), and the ensembles'
+figures (``benchmarks/ensemble.py``: ``--ensemble-runs`` runs end to end, the
+scaling from 1 to 2 workers, the workers' memory), and the tuning's (``benchmarks/tuning.py``: ``--tune-trials``
 trials of each of ``pd`` and ``fuzzy``).
 """
 from __future__ import annotations
@@ -58,7 +59,11 @@ TARGETS = (
     ("project_wall", "project run <= 0.3 s", 0.3, "max"),
     ("ratio_numpy_loop", "numpy_loop / project >= 4", 4.0, "min"),
     ("ratio_python_control", "python_control / project >= 20", 20.0, "min"),
-    ("project_memory", "project peak memory <= 150 MB", 150.0, "max"),
+    ("project_memory", "project peak memory <= 120 MB", 120.0, "max"),
+    ("run_command_wall", "quadcosim run --no-plots, a fresh process <= 0.8 s", 0.8, "max"),
+    ("run_command_vs_import", "quadcosim run / python -c \"import numpy, fmpy\" <= 4", 4.0,
+     "max"),
+    ("help_wall", "quadcosim --help <= 0.3 s", 0.3, "max"),
     ("compiled_vs_c_loop", "compiled / c_loop <= 2", 2.0, "max"),
     ("compiled_speedup", "project / compiled >= 8", 8.0, "min"),
     ("many_vs_c_loop", "simulate_many per run-step / c_loop per step <= 2", 2.0, "max"),
@@ -131,6 +136,10 @@ def _targets(report: dict[str, Any]) -> list[dict[str, Any]]:
         mem = comp.get("summary_memory")
         if mem:
             values["summary_memory_growth"] = mem["long"]["peak_rss_mb"] - mem["short"]["peak_rss_mb"]
+    one = report.get("single_run")
+    if one:
+        values.update(run_command_wall=one["wall_s"], run_command_vs_import=one["ratio_to_import"],
+                      help_wall=one["help_s"])
     ens = report.get("ensemble")
     if ens and ens["runs"] == ENSEMBLE_RUNS:
         values["ensemble_wall"] = ens["end_to_end"]["warm"]["wall_s"]
@@ -219,6 +228,9 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
     report["fuzzy"]["table_build"] = fuzzy_costs.table_build(repeat=min(repeat, 3))
     say("fuzzy evaluators and table build measured")
     _memory_figures(report, mine, names, stop_time, say)
+    from benchmarks import single_run
+    report["single_run"] = single_run.measure(stop_time, repeat, engine)
+    say(f"quadcosim run in a fresh process: {report['single_run']['wall_s']:.2f} s")
     _ensemble_and_tuning(report, ensemble_runs, tune_trials, stop_time, say)
     report["targets"] = _targets(report)
     # every contender but the reference (mine[0]) is checked against its RMSE
@@ -381,6 +393,9 @@ def render(report: dict[str, Any]) -> str:
             lines.append("summary-run peak memory: "
                          + ", ".join(f"{v['stop_time']:g} s {v['peak_rss_mb']:.1f} MB "
                                      f"(run {v['run_rss_mb']:.1f} MB)" for v in sm.values()))
+    if "single_run" in report:
+        from benchmarks.single_run import lines as single_run_lines
+        lines += single_run_lines(report["single_run"])
     return "\n".join(lines + _ensemble_lines(report) + _tune_lines(report)
                      + _tail_lines(report, w))
 

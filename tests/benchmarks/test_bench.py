@@ -88,8 +88,24 @@ def test_smoke_report_structure(bench_run):
     assert "fuzzy table build (Kp + Kd, 401 x 401): NumPy" in suite.render(report)
     assert {t["target"] for t in report["targets"]} == {
         "project_wall", "ratio_numpy_loop", "ratio_python_control", "project_memory",
-        "compiled_vs_c_loop", "compiled_speedup", "many_vs_c_loop", "summary_memory_growth"}
+        "compiled_vs_c_loop", "compiled_speedup", "many_vs_c_loop", "summary_memory_growth",
+        "run_command_wall", "run_command_vs_import", "help_wall"}
     assert not any(t["applies"] for t in report["targets"])  # set for the 30 s run
+    one = report["single_run"]
+    assert one["stop_time"] == STOP and one["engine"] == "auto"
+    assert len(one["wall_s_all"]) == REPEAT and one["wall_s"] == min(one["wall_s_all"])
+    b = one["breakdown"]
+    parts = ("interpreter_s", "imports_s", "inputs_s", "tables_s", "simulation_s", "writing_s")
+    assert all(b[k] > 0 for k in parts) and sum(b[k] for k in parts) == pytest.approx(
+        one["wall_s"], rel=1e-9)
+    assert 0 < b["reported_s"] < b["simulation_s"]
+    assert one["tables_built"] == 0  # after the warm-up every process reads them
+    assert set(one["imported"]) <= {"numba", "scipy"}  # no dask, optuna, matplotlib ...
+    assert one["ratio_to_import"] == pytest.approx(one["wall_s"] / one["import_numpy_fmpy_s"])
+    assert 0 < one["help_s"] < one["wall_s"]
+    assert "quadcosim run --preset fuzzy --scenario ideal --no-plots" in suite.render(report)
+    wall = next(t for t in report["targets"] if t["target"] == "run_command_wall")
+    assert wall["value"] == one["wall_s"] and wall["limit"] == 0.8
     ratio = next(t for t in report["targets"] if t["target"] == "ratio_numpy_loop")
     assert ratio["value"] == report["ratios"]["numpy_loop"]
     assert ratio["met"] == (ratio["value"] >= 4)
@@ -260,7 +276,9 @@ def test_engine_compiled_times_only_the_compiled_engine(tmp_path):
     assert report["peers"]["c_loop"]["rmse_matches"] is True
     assert set(report["ratios_compiled"]) == {"c_loop"} and "ratios" not in report
     assert {t["target"] for t in report["targets"]} == {
-        "compiled_vs_c_loop", "many_vs_c_loop", "summary_memory_growth"}
+        "compiled_vs_c_loop", "many_vs_c_loop", "summary_memory_growth", "run_command_wall",
+        "run_command_vs_import", "help_wall"}
+    assert report["single_run"]["engine"] == "compiled"
 
 
 def test_the_ensembles_figures_on_a_small_ensemble():

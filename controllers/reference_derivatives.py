@@ -109,14 +109,33 @@ def discretize(omega_f: float, dt: float):
     return E[:2, :2], E[:2, 2], E[:2, 3] / dt
 
 
-@functools.lru_cache(maxsize=64)
-def _law_constants(omega_f: float, dt: float) -> tuple[float, ...]:
-    """The law's constants for (omega_f, dt): Phi, Gamma_a, Gamma_b entries,
-    omega_f², 2 omega_f (cached: each block of a run has the same)."""
+#: :func:`discretize`'s entries of Phi, Gamma_a and Gamma_b (the law's first
+#: eight constants) for the defaults, omega_f = 40 rad/s and dt = 1 ms, as SciPy's
+#: ``expm`` gives them (tests/controllers/test_reference_derivatives.py checks
+#: them bit for bit): a run with the defaults does not import SciPy (0.13-0.4 s).
+DEFAULT_DISCRETISATION = {(40.0, 1e-3): tuple(float.fromhex(h) for h in (
+    "0x1.ff99e5a8901c6p-1", "0x1.f7baf9c189f48p-11", "-0x1.898a131f33c71p+0",
+    "0x1.d83f4a2571554p-1", "0x1.98695dbf8e76cp-11", "0x1.898a131f33c70p+0",
+    "0x1.1218292692f5ap-12", "0x1.8ed6e58d11200p-1"))}
+
+
+def discretisation_entries(omega_f: float, dt: float) -> tuple[float, ...]:
+    """Phi[0, 0], Phi[0, 1], Phi[1, 0], Phi[1, 1], Gamma_a, Gamma_b of
+    :func:`discretize` as floats."""
     Phi, Ga, Gb = discretize(omega_f, dt)
     return (float(Phi[0, 0]), float(Phi[0, 1]), float(Phi[1, 0]), float(Phi[1, 1]),
-            float(Ga[0]), float(Ga[1]), float(Gb[0]), float(Gb[1]),
-            omega_f ** 2, 2.0 * omega_f)
+            float(Ga[0]), float(Ga[1]), float(Gb[0]), float(Gb[1]))
+
+
+@functools.lru_cache(maxsize=64)
+def _law_constants(omega_f: float, dt: float) -> tuple[float, ...]:
+    """The law's constants for (omega_f, dt): Phi, Gamma_a, Gamma_b entries
+    (:data:`DEFAULT_DISCRETISATION` for the defaults), omega_f², 2 omega_f
+    (cached: each block of a run has the same)."""
+    entries = DEFAULT_DISCRETISATION.get((omega_f, dt))
+    if entries is None:
+        entries = discretisation_entries(omega_f, dt)
+    return entries + (omega_f ** 2, 2.0 * omega_f)
 
 
 def output_matrices(omega_f: float):

@@ -26,15 +26,15 @@ def driver(tmp_path, env, engine="python"):
 
 def test_the_first_process_builds_the_tables_the_next_reads_them_without_numba(tmp_path):
     """With an empty cache the Python master's run builds Kp and Kd (numba's
-    kernel); the next process reads them, imports neither numba nor matplotlib,
-    and runs to the same figures."""
+    kernel); the next process reads them, imports none of numba, SciPy, dask,
+    matplotlib ..., and runs to the same figures."""
     env = {**os.environ, "QUADCOSIM_CACHE_DIR": str(tmp_path / "cache")}
     first, results = driver(tmp_path, env)
     again, results_again = driver(tmp_path, env)
     assert first["status"] == again["status"] == 0
     assert first["tables_built"] == 2 and "numba" in first["imported"]
     assert again["tables_built"] == 0 and "numba" not in again["imported"]
-    assert set(again["imported"]) <= {"scipy"}
+    assert again["imported"] == []  # nor SciPy: the default filter's constants are kept
     assert results_again == results
     parts = ("imports_s", "inputs_s", "tables_s", "simulation_s", "writing_s")
     assert sum(again[k] for k in parts) <= again["driver_s"] * (1 + 1e-9)

@@ -129,19 +129,28 @@ def test_parameters_are_read_only(name):
     assert (f.dt, f.omega_f) == (0.001, 40.0)
 
 
-def test_scipy_is_imported_by_the_discretisation_not_by_the_import():
+def test_scipy_is_imported_only_for_other_than_the_default_filter():
     """Importing the module (and the presets, which every command's configuration
-    imports) does not import SciPy; the constants are SciPy's expm's, unchanged."""
+    imports) and building the default filter do not import SciPy; another
+    filter does."""
     code = ("import sys; import controllers.presets; a = 'scipy' in sys.modules; "
             "from controllers.reference_derivatives import ReferenceDerivatives as R; "
-            "R(dt=1e-3); print(a, 'scipy.linalg' in sys.modules)")
+            "R(dt=1e-3); b = 'scipy' in sys.modules; R(dt=2e-3); "
+            "print(a, b, 'scipy.linalg' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                          text=True).stdout.split()
-    assert out == ["False", "True"]
+    assert out == ["False", "False", "True"]
+
+
+def test_the_default_filter_has_scipys_numbers_bit_for_bit():
     from scipy.linalg import expm
-    w, dt = 40.0, 1e-3
-    M = np.array([[0, 1, 0, 0], [-w * w, -2 * w, w * w, 0], [0, 0, 0, 1], [0, 0, 0, 0]])
-    E = expm(M * dt)
-    c = ReferenceDerivatives(dt=dt, omega_f=w).constants
-    assert c[:8] == (E[0, 0], E[0, 1], E[1, 0], E[1, 1], E[0, 2], E[1, 2],
-                     E[0, 3] / dt, E[1, 3] / dt)
+
+    from controllers import reference_derivatives as rd
+    for (w, dt), entries in rd.DEFAULT_DISCRETISATION.items():
+        M = np.array([[0, 1, 0, 0], [-w * w, -2 * w, w * w, 0], [0, 0, 0, 1], [0, 0, 0, 0]])
+        E = expm(M * dt)
+        assert entries == (E[0, 0], E[0, 1], E[1, 0], E[1, 1], E[0, 2], E[1, 2],
+                           E[0, 3] / dt, E[1, 3] / dt)
+        assert rd.discretisation_entries(w, dt) == entries
+        assert ReferenceDerivatives(dt=dt, omega_f=w).constants == entries + (w * w, 2 * w)
+    assert list(rd.DEFAULT_DISCRETISATION) == [(ReferenceDerivatives(dt=1e-3).omega_f, 1e-3)]

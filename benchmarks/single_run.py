@@ -77,12 +77,13 @@ def timed_simulate(*a, **kw):
     marks["end"], marks["reported"] = clock(), result.meta["wall_time"]
     return result
 
-def timed_import(name, *a):
+def timed_import(name, *a):  # the dispatcher's import of the command's module only
     t = clock()
     try:
         return import_module(name, *a)
     finally:
-        spent["imports"] += clock() - t
+        if name == "cosim.commands.run":
+            spent["imports"] += clock() - t
 
 tables.FastEvaluator._table, tables.build_table = timed_table, counted_build
 simulation.simulate, importlib.import_module = timed_simulate, timed_import

@@ -37,7 +37,9 @@ def test_the_first_process_builds_the_tables_the_next_reads_them_without_numba(t
     assert again["imported"] == []  # nor SciPy: the default filter's constants are kept
     assert results_again == results
     parts = ("imports_s", "inputs_s", "tables_s", "simulation_s", "writing_s")
-    assert sum(again[k] for k in parts) <= again["driver_s"] * (1 + 1e-9)
+    for figures in (first, again):
+        assert all(figures[k] > 0 for k in parts)
+        assert sum(figures[k] for k in parts) <= figures["driver_s"] * (1 + 1e-9)
     assert again["tables_s"] < first["tables_s"]
 
 

@@ -72,11 +72,8 @@ def run_chunk(fmu_blob: bytes, fmu_digest: str, base: dict[str, Any], preset: st
     one ``simulate_many`` call (the FMU loaded once); if that raises, each
     run is retried alone so that only the runs that raise are ``failed``.
     """
-    from controllers.fuzzy import keep_tables_in
-    from ..compiled.codegen import cache_dir
     from ..config import config_from_dict
     from ..simulation import simulate_many
-    keep_tables_in(cache_dir() / "fuzzy")  # a new worker reads the fuzzy tables, not builds
     fmu_path = _local_fmu(fmu_blob, fmu_digest)
     cfg = _base_config(base, config_from_dict)
     changes = [values for _, values in samples]

@@ -22,4 +22,19 @@ if [ ! -f "$STAMP" ] || [ "$ROOT/pyproject.toml" -nt "$STAMP" ]; then
     fi
     touch "$STAMP"
 fi
+# the report tests open report.html in headless Chromium (Debian's package;
+# tests/report/browser.py): installed here as root, else the command to run
+if ! command -v chromium >/dev/null 2>&1; then
+    if [ "$(id -u)" = 0 ]; then
+        echo "installing chromium for the report tests (log: $VENV/chromium.log) ..." >&2
+        if ! { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium; } \
+                >"$VENV/chromium.log" 2>&1; then
+            tail -n 30 "$VENV/chromium.log" >&2
+            echo "installing chromium failed: see $VENV/chromium.log" >&2
+            exit 1
+        fi
+    else
+        echo "the report tests need chromium; as root: apt-get update && apt-get install -y chromium" >&2
+    fi
+fi
 "$VENV/bin/quadcosim" build-fmu >/dev/null

@@ -1,0 +1,172 @@
+"""report.html of real output folders (run in both file formats, compare,
+ensemble, tune): one plotly.js, nothing loaded from elsewhere, the tables'
+numbers those of the summaries, the traces within their budget, their
+peaks those of the recorded rows; bad input refused naming the file."""
+from __future__ import annotations
+
+import base64
+import json
+import re
+import shutil
+
+import numpy as np
+import plotly.offline
+import pytest
+
+from cosim.report import KINDS, REPORT, write_report_html
+from cosim.report.recorded import load_run
+from cosim.results import read_run
+
+NEW_PLOT = re.compile(r'Plotly\.newPlot\(\s*"(figure-\d+)",\s*')
+
+
+def figures_of(page: str) -> dict[str, list[dict]]:
+    """figure id -> its traces, decoded from the page (typed arrays too)."""
+    decoder = json.JSONDecoder()
+    out = {}
+    for m in NEW_PLOT.finditer(page):
+        out[m.group(1)], _ = decoder.raw_decode(page, m.end())
+    return out
+
+
+def values(v) -> np.ndarray:
+    """A trace's array: plotly's base64 typed array or a JSON list."""
+    if isinstance(v, dict):
+        return np.frombuffer(base64.b64decode(v["bdata"]), dtype=np.dtype(v["dtype"]))
+    return np.asarray(v)
+
+
+def check_self_contained(page: str) -> None:
+    """plotly.js once, and outside it nothing that names another place to load from."""
+    js = plotly.offline.get_plotlyjs()
+    assert page.count(js) == 1 and page.count("plotly.js v") == 1
+    ours = page.replace(js, "")
+    assert not re.search(r'(src|href)\s*=\s*["\']?(https?:)?//', ours)
+    assert "<link" not in ours and "@import" not in ours and "url(" not in ours
+
+
+def written(folder, kind, **kwargs) -> str:
+    path = write_report_html(folder, kind, **kwargs)
+    assert path == folder / REPORT
+    assert not list(folder.glob("*.tmp"))
+    return path.read_text(encoding="utf-8")
+
+
+def test_the_run_page_in_both_file_formats(run_folder, run_other_format):
+    summary = json.loads((run_folder / "summary.json").read_text())
+    entry = summary["results"]["realistic"]["fuzzy"]
+    pages = {}
+    for folder in (run_folder, run_other_format):
+        pages[folder] = page = written(folder, "run")
+        check_self_contained(page)
+        for a in "xyz":
+            assert f"{entry['rmse'][a]:.4f}" in page and f"{entry['max_abs_error'][a]:.4f}" in page
+        figs = figures_of(page)
+        # the 3D path, the errors, the gains, the inputs, the rotor speeds
+        assert len(figs) == 5
+        assert sum(t["type"] == "scatter3d" for t in figs["figure-1"]) == 2
+        assert {t["name"] for t in figs["figure-5"]} >= {"Omega1 commanded", "Omega1 actual"}
+        # the drawn error's peak is the recorded one (float32 for display)
+        for k, a in enumerate("xyz"):
+            e = values(figs["figure-2"][k]["y"])
+            assert e.dtype == np.float32
+            assert np.max(np.abs(e)) == pytest.approx(entry["max_abs_error"][a], rel=1e-6)
+    a, b = (load_run(f, "fuzzy", "realistic") for f in (run_folder, run_other_format))
+    assert {a.file[-4:], b.file[-4:]} == {".csv", "quet"}
+    for name, (t, y) in a.series.items():
+        assert np.array_equal(t, b.series[name][0])
+        assert np.array_equal(y, b.series[name][1], equal_nan=True)  # the last row: no command
+
+
+def test_long_traces_stay_within_their_budget(run_folder, tmp_path):
+    folder = tmp_path / "run"
+    shutil.copytree(run_folder, folder, ignore=shutil.ignore_patterns(REPORT))
+    rows = len(next(iter(read_run(next(folder.glob("fuzzy-realistic.*"))).values())))
+    assert rows == 2001
+    full = written(folder, "run", max_points=3000)
+    small = written(folder, "run", max_points=200)
+    assert len(small) < len(full)
+    lengths = [values(t["x"]).size for traces in figures_of(small).values() for t in traces]
+    assert max(lengths) <= 200 and min(lengths) >= 20  # a 3D path: 22 bins of 3 signals
+    assert max(values(t["x"]).size for t in figures_of(full)["figure-2"]) == rows  # not reduced
+
+
+def test_the_compare_page(compare_folder):
+    page = written(compare_folder, "compare")
+    check_self_contained(page)
+    s = json.loads((compare_folder / "summary.json").read_text())
+    for scen, runs in s["results"].items():
+        for p, e in runs.items():
+            assert f"<td class=\"t\">{p}</td>" in page
+            for a in "xyz":
+                assert f"{e['rmse'][a]:.4f}" in page
+        assert f"{s['improvement_percent'][scen]['x']:.1f}" in page
+    assert "0.3527" in page and "0.8239" in page  # the paper's Tables 4 and 5
+    assert ("HOLDS" if s["claim"]["holds"] else "DOES NOT HOLD") in page
+    rob = s["robustness"]["scenarios"]["payload"]
+    assert f"{rob['fixed_mid']['altitude']['max_abs_z_after']:.4f}" in page
+    seeds = s["seeds"]["presets"]["fuzzy"]
+    assert f"{seeds['claim_held']}/{seeds['claim_samples']}" in page
+    figs = figures_of(page)
+    # robustness 1, the seeds' distributions and metrics against the seed 2,
+    # per scenario the 3D path, errors, gains, inputs, rotor speeds
+    assert len(figs) == 1 + 2 + 2 * 5
+    names = {t.get("name") for traces in figs.values() for t in traces}
+    assert "PD-SMC-HSMC [3] applied" in names and "fixed_mid applied" not in names
+    assert "fixed_mid" in names  # in the 3D paths and the errors
+    assert 'href="fuzzy-ideal.' in page and 'href="seeds/"' in page
+
+
+def test_the_ensemble_page(ensemble_folder):
+    import pyarrow.parquet as pq
+    page = written(ensemble_folder, "ensemble")
+    check_self_contained(page)
+    stats = json.loads((ensemble_folder / "summary.json").read_text())["statistics"]
+    g = stats["groups"]["disturbed"]["fuzzy"]["metrics"]["rmse_x"]
+    assert f"{g['mean']:.4g} [{g['ci_low']:.4g}, {g['ci_high']:.4g}]" in page
+    s1 = stats["sobol"]["disturbed"]["pd"]["rmse_z"]["plant.m"]["S1"]
+    assert f"{s1:.2g} / " in page
+    figs = figures_of(page)
+    assert len(figs) == 3  # distributions, against the keys, Sobol indices
+    # the boxes: quartiles of the complete runs in the table
+    t = pq.read_table(ensemble_folder / "runs.parquet").to_pydict()
+    x = [v for v, p, st in zip(t["rmse_x"], t["preset"], t["status"])
+         if p == "pd" and st == "complete"]
+    box = next(b for b in figs["figure-1"] if b["name"] == "pd" and b["xaxis"] == "x")
+    assert values(box["median"])[0] == pytest.approx(np.median(x), rel=1e-12)
+    bars = [b for b in figs["figure-3"] if b["type"] == "bar" and b["name"] == "ST"]
+    assert len(bars) == 2 * 4  # presets x main metrics
+
+
+def test_the_tune_page(tune_folder):
+    page = written(tune_folder, "tune")
+    check_self_contained(page)
+    s = json.loads((tune_folder / "summary.json").read_text())
+    for r in s["table"]:
+        assert f"{r['objective']:.4g}" in page
+    assert f"{s['structures']['pd']['best']['params']['kp']:.4g}" in page
+    figs = figures_of(page)
+    assert len(figs) == 1 + 4 * 2  # the history; each ensemble's distributions and keys
+    best = next(t for t in figs["figure-1"] if t["name"] == "pd best")
+    h = np.array(s["structures"]["pd"]["history"])[:, 1]
+    assert np.array_equal(values(best["y"]), np.minimum.accumulate(h))
+    for name in ("train-tuned", "test-published"):
+        assert f"Ensemble {name}" in page
+
+
+def test_bad_input_is_refused_naming_it(run_folder, tmp_path):
+    with pytest.raises(ValueError, match="kind 'bench' is not one of run, compare"):
+        write_report_html(run_folder, "bench")
+    assert KINDS == ("run", "compare", "ensemble", "tune")
+    with pytest.raises(ValueError, match=f"{tmp_path}/summary.json: not found"):
+        write_report_html(tmp_path, "run")
+    (tmp_path / "summary.json").write_text("{not json")
+    with pytest.raises(ValueError, match="summary.json: not a JSON summary"):
+        write_report_html(tmp_path, "run")
+    folder = tmp_path / "run"
+    shutil.copytree(run_folder, folder, ignore=shutil.ignore_patterns(REPORT))
+    for f in folder.glob("fuzzy-realistic.*"):
+        f.unlink()
+    with pytest.raises(ValueError, match=r"no run file fuzzy-realistic\.\{parquet,csv\}"):
+        write_report_html(folder, "run")
+    assert not (folder / REPORT).exists()

@@ -83,7 +83,7 @@ def _run_page(folder: Path, summary: dict[str, Any], max_points: int) -> Page:
     page.section("Results")
     page.html(tables.run_table(summary["results"]))
     if "error" in summary:
-        page.text(f"The run stopped early: {summary['error']}")
+        page.text(f"The run stopped early: {summary['error']['message']}")
     page.section("Figures")
     _run_figures(page, folder, runs, scenario, max_points, main_only=False)
     _files(page, folder)

@@ -28,6 +28,11 @@ def table(header: list[str], rows: list[list[Any]], caption: str | None = None,
     return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
+def _named(preset: str, status: str) -> str:
+    """The preset, marked when its run did not complete."""
+    return preset if status == "complete" else f"{preset} ({status})"
+
+
 def _f(v: float | None, fmt: str = ".4f") -> str:
     return "n/a" if v is None or not math.isfinite(v) else format(v, fmt)
 
@@ -57,8 +62,7 @@ def rmse_table(summary: Mapping[str, Any]) -> str:
     for s, runs in summary["results"].items():
         for p, e in runs.items():
             theirs = paper["rmse"].get(s, {}).get(p)
-            mark = "" if e["status"] == "complete" else f" ({e['status']})"
-            rows.append([s, p + mark, *(_f(e["rmse"][a]) for a in "xyz"),
+            rows.append([s, _named(p, e["status"]), *(_f(e["rmse"][a]) for a in "xyz"),
                          *((_f(theirs[a]) for a in "xyz") if theirs else ("",) * 3)])
         imp = summary["improvement_percent"].get(s)
         if imp:
@@ -86,8 +90,7 @@ def robustness_tables(rob: Mapping[str, Any]) -> list[str]:
         rows = []
         for p, e in runs.items():
             a = e["altitude"]
-            cells = [s, p if e["status"] == "complete" else f"{p} ({e['status']})",
-                     _f(a["rmse_z"]), _f(a["max_abs_z_after"])]
+            cells = [s, _named(p, e["status"]), _f(a["rmse_z"]), _f(a["max_abs_z_after"])]
             for c in a["changes"]:
                 cells += [_f(c["peak"]), _seconds(c["recovery_s"])]
             rows.append(cells)

@@ -41,11 +41,15 @@ runs = 2
 """
 
 
-def _made(tmp: Path, argv: list[str], config: str) -> Path:
+#: pd diverges in the disturbed scenario at about 3.5 s (tests/commands/test_cli.py)
+STRONG = "[disturbance]\namplitude = [1.5, 0.02, 0.02, 0.0005]\n"
+
+
+def _made(tmp: Path, argv: list[str], config: str, status: int = 0) -> Path:
     cfg = tmp / "config.toml"
     cfg.write_text(config)
     out = tmp / "out"
-    assert cli.main([*argv, "--config", str(cfg), "--out", str(out), "--no-plots"]) == 0
+    assert cli.main([*argv, "--config", str(cfg), "--out", str(out), "--no-plots"]) == status
     return out
 
 
@@ -55,6 +59,14 @@ def run_folder(tmp_path_factory) -> Path:
     rotor speeds recorded) over 2 s."""
     return _made(tmp_path_factory.mktemp("run"), ["run", "--preset", "fuzzy", "--scenario",
                                                   "realistic"], "[simulation]\nstop_time = 2\n")
+
+
+@pytest.fixture(scope="session")
+def diverged_folder(tmp_path_factory) -> Path:
+    """``quadcosim run`` of pd under a strong disturbance: it diverges (exit 1)."""
+    return _made(tmp_path_factory.mktemp("diverged"), ["run", "--preset", "pd", "--scenario",
+                                                       "disturbed"],
+                 "[simulation]\nstop_time = 5\n" + STRONG, status=1)
 
 
 @pytest.fixture(scope="session")
@@ -76,12 +88,14 @@ def run_other_format(run_folder, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def compare_folder(tmp_path_factory) -> Path:
-    """``quadcosim compare`` over 1 s: three presets in ideal and disturbed,
-    the payload robustness scenario, four disturbance seeds."""
-    config = ("[simulation]\nstop_time = 1.0\n[compare]\npresets = ['fuzzy', 'pd', 'fixed_mid']\n"
-              "scenarios = ['ideal', 'disturbed']\nrobustness = ['payload']\nsettle_time = 0.5\n")
+    """``quadcosim compare`` over 5 s: three presets in ideal and disturbed
+    (a strong disturbance: pd diverges there), the payload robustness
+    scenario (picked up at 1 s, dropped at 3 s), four disturbance seeds."""
+    config = ("[simulation]\nstop_time = 5.0\n[compare]\npresets = ['fuzzy', 'pd', 'fixed_mid']\n"
+              "scenarios = ['ideal', 'disturbed']\nrobustness = ['payload']\nsettle_time = 0.5\n"
+              "[payload]\ntimes = [1.0, 3.0]\nmasses = [0.3, 0.0]\n" + STRONG)
     return _made(tmp_path_factory.mktemp("compare"), ["compare", "--jobs", "2", "--seeds", "4",
-                                                      "--no-linearize"], config)
+                                                      "--no-linearize"], config, status=1)
 
 
 @pytest.fixture(scope="session")

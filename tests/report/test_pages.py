@@ -5,6 +5,7 @@ peaks those of the recorded rows; bad input refused naming the file."""
 from __future__ import annotations
 
 import base64
+import html
 import json
 import re
 import shutil
@@ -14,6 +15,7 @@ import plotly.offline
 import pytest
 
 from cosim.report import KINDS, REPORT, write_report_html
+from cosim.experiment.claim import claim_verdict
 from cosim.report.recorded import load_run
 from cosim.results import read_run
 
@@ -78,6 +80,17 @@ def test_the_run_page_in_both_file_formats(run_folder, run_other_format):
         assert np.array_equal(y, b.series[name][1], equal_nan=True)  # the last row: no command
 
 
+def test_a_diverged_run_is_drawn_and_marked(diverged_folder):
+    page = written(diverged_folder, "run")
+    s = json.loads((diverged_folder / "summary.json").read_text())
+    assert s["status"] == "diverged"
+    assert "The run stopped early: " + html.escape(s["error"]["message"]) in page
+    assert 'href="pd-disturbed.diverged.' in page
+    figs = figures_of(page)
+    assert len(figs) == 5
+    assert {t["name"] for t in figs["figure-2"]} == {"PD-SMC-HSMC [3] (diverged)"}
+
+
 def test_long_traces_stay_within_their_budget(run_folder, tmp_path):
     folder = tmp_path / "run"
     shutil.copytree(run_folder, folder, ignore=shutil.ignore_patterns(REPORT))
@@ -102,7 +115,10 @@ def test_the_compare_page(compare_folder):
                 assert f"{e['rmse'][a]:.4f}" in page
         assert f"{s['improvement_percent'][scen]['x']:.1f}" in page
     assert "0.3527" in page and "0.8239" in page  # the paper's Tables 4 and 5
-    assert ("HOLDS" if s["claim"]["holds"] else "DOES NOT HOLD") in page
+    assert s["results"]["disturbed"]["pd"]["status"] == "diverged"
+    assert '<td class="t">pd (diverged)</td>' in page
+    assert "peak after 1 s (m)" in page and "back within 0.05 m after" in page
+    assert html.escape(claim_verdict(s["claim"])) in page
     rob = s["robustness"]["scenarios"]["payload"]
     assert f"{rob['fixed_mid']['altitude']['max_abs_z_after']:.4f}" in page
     seeds = s["seeds"]["presets"]["fuzzy"]
@@ -170,3 +186,48 @@ def test_bad_input_is_refused_naming_it(run_folder, tmp_path):
     with pytest.raises(ValueError, match=r"no run file fuzzy-realistic\.\{parquet,csv\}"):
         write_report_html(folder, "run")
     assert not (folder / REPORT).exists()
+
+
+@pytest.mark.parametrize("kind", ["compare", "ensemble"])
+def test_the_page_in_a_real_browser(kind, compare_folder, ensemble_folder, tmp_path):
+    """Headless Chromium: every figure drawn (3D ones on a canvas), no error
+    logged, nothing fetched, and a screenshot that is not blank."""
+    import matplotlib.image as mpimg
+
+    from .browser import open_page
+    folder = {"compare": compare_folder, "ensemble": ensemble_folder}[kind]
+    page = write_report_html(folder, kind)
+    ids = re.findall(r'<div id="(figure-\d+)" class="plotly-graph-div"', page.read_text())
+    opened = open_page(page, tmp_path)
+    assert opened.errors == [], opened.errors  # [] : the hook ran and saw no error
+    assert "Uncaught" not in opened.log
+    assert sorted(opened.figures) == sorted(ids) and len(ids) == len(figures_of(page.read_text()))
+    for fid, drawn in opened.figures.items():
+        assert drawn["svg"] >= 1 and (drawn["traces"] >= 1 or drawn["canvas"] >= 1), (fid, drawn)
+    gl = [f for f, traces in figures_of(page.read_text()).items()
+          if any(t["type"] in ("scatter3d", "scattergl") for t in traces)]
+    assert gl and all(opened.figures[f]["canvas"] >= 1 for f in gl)
+    image = mpimg.imread(opened.screenshot)
+    assert image.shape[:2] == (3000, 1200)
+    pixels = (image[..., :3] * 255).astype(np.uint8).reshape(-1, 3)
+    colours = np.unique(pixels, axis=0)
+    assert len(colours) > 500, len(colours)  # text, tables and traces, not a blank page
+    assert np.mean(np.all(pixels > 250, axis=1)) < 0.97
+
+
+def test_the_browser_check_sees_errors_and_undrawn_figures(tmp_path):
+    """The check above can fail: a script error, a console.error, a load from
+    elsewhere and a figure div that nothing drew are all seen."""
+    from .browser import open_page
+    page = tmp_path / "bad.html"
+    page.write_text('<!DOCTYPE html><html><head><meta charset="utf-8"></head><body>'
+                    '<div id="figure-1" class="plotly-graph-div"></div>'
+                    '<img src="http://example.invalid/x.png">'
+                    '<script>console.error("drawn wrong"); undefinedFunction();</script>'
+                    "</body></html>")
+    opened = open_page(page, tmp_path, size=(400, 300))
+    assert opened.figures == {"figure-1": {"svg": 0, "traces": 0, "canvas": 0}}
+    text = " ".join(opened.errors)
+    assert "console.error: drawn wrong" in text and "undefinedFunction" in text
+    assert "error: http://example.invalid/x.png" in text
+    assert not (tmp_path / "opened-bad.html").exists()

@@ -92,12 +92,13 @@ def _run_page(folder: Path, summary: dict[str, Any], max_points: int) -> Page:
 
 
 def _compare_page(folder: Path, summary: dict[str, Any], max_points: int) -> Page:
+    rob = summary.get("robustness")
+    groups = [*summary["results"].values(), *(rob["scenarios"].values() if rob else ())]
     page = Page("quadcosim compare: the paper's experiment",
-                f"{summary['status']}, {sum(len(r) for r in summary['results'].values())} runs "
-                f"in {summary['wall_time']:.1f} s; {_about(summary)}")
+                f"{summary['status']}, {sum(map(len, groups))} runs in "
+                f"{summary['wall_time']:.1f} s; {_about(summary)}")
     page.section("RMSE next to the paper's Tables 4 and 5")
     page.html(tables.rmse_table(summary))
-    rob = summary.get("robustness")
     if rob:
         page.section("Robustness: an unknown load")
         for s, t in zip(rob["scenarios"], tables.robustness_tables(rob)):

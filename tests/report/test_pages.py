@@ -114,6 +114,7 @@ def test_the_compare_page(compare_folder):
             for a in "xyz":
                 assert f"{e['rmse'][a]:.4f}" in page
         assert f"{s['improvement_percent'][scen]['x']:.1f}" in page
+    assert f"{s['status']}, 9 runs in " in page  # 3 presets in ideal, disturbed, payload
     assert "0.3527" in page and "0.8239" in page  # the paper's Tables 4 and 5
     assert s["results"]["disturbed"]["pd"]["status"] == "diverged"
     assert '<td class="t">pd (diverged)</td>' in page

@@ -69,6 +69,7 @@ class _Figures(HTMLParser):
         self.figures: dict[str, dict[str, int]] = {}
         self.errors: list[str] | None = None
         self.open: list[str] = []
+        self.text: list[str] = []  # what the page shows: text outside scripts and styles
 
     def handle_starttag(self, tag, attrs):
         a = dict(attrs)
@@ -87,6 +88,10 @@ class _Figures(HTMLParser):
         if tag not in self.VOID:
             self.stack.append((tag, fid))
 
+    def handle_data(self, data):
+        if not self.stack or self.stack[-1][0] not in ("script", "style"):
+            self.text.append(data)
+
     def handle_endtag(self, tag):
         while self.stack:
             t, fid = self.stack.pop()
@@ -102,6 +107,7 @@ class Opened:
     errors: list[str] | None
     log: str
     screenshot: Path
+    text: str
 
 
 def open_page(page: Path, work: Path, size=(1200, 3000)) -> Opened:
@@ -124,4 +130,5 @@ def open_page(page: Path, work: Path, size=(1200, 3000)) -> Opened:
         copy.unlink()
     parser = _Figures()
     parser.feed(dom.stdout)
-    return Opened(parser.figures, parser.errors, dom.stderr + snap.stderr, shot)
+    return Opened(parser.figures, parser.errors, dom.stderr + snap.stderr, shot,
+                  " ".join(parser.text))

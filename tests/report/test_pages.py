@@ -202,6 +202,8 @@ def test_the_page_in_a_real_browser(kind, compare_folder, ensemble_folder, tmp_p
     opened = open_page(page, tmp_path)
     assert opened.errors == [], opened.errors  # [] : the hook ran and saw no error
     assert "Uncaught" not in opened.log
+    assert "WebGL is not supported" not in opened.text  # plotly's notice instead of a 3D figure
+    assert "RMSE" in opened.text or "Distributions" in opened.text
     assert sorted(opened.figures) == sorted(ids) and len(ids) == len(figures_of(page.read_text()))
     for fid, drawn in opened.figures.items():
         assert drawn["svg"] >= 1 and (drawn["traces"] >= 1 or drawn["canvas"] >= 1), (fid, drawn)
@@ -232,3 +234,15 @@ def test_the_browser_check_sees_errors_and_undrawn_figures(tmp_path):
     assert "console.error: drawn wrong" in text and "undefinedFunction" in text
     assert "error: http://example.invalid/x.png" in text
     assert not (tmp_path / "opened-bad.html").exists()
+    assert "drawn wrong" not in opened.text  # a script's text is not shown text
+
+
+def test_without_chromium_the_browser_tests_skip_except_in_ci(monkeypatch):
+    from . import browser
+    monkeypatch.setattr(browser.shutil, "which", lambda name: None)
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(pytest.skip.Exception, match="chromium is missing: apt-get update"):
+        browser.chromium()
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="chromium is missing in CI"):
+        browser.chromium()

@@ -52,9 +52,12 @@ def _title(what: str, scenario: str, paper: str | None = None) -> str:
             + (f" (paper Fig. {n})" if n else ""))
 
 
-def trajectory_3d(runs: Runs, scenario: str) -> go.Figure:
-    """The reference and every preset's path in 3D (m)."""
-    presets = ordered(runs)
+def trajectory_3d(runs: Runs, scenario: str) -> go.Figure | None:
+    """The reference and every preset's path in 3D (m); None when no run
+    recorded its path and reference."""
+    presets = [p for p in ordered(runs) if runs[p].path and runs[p].reference]
+    if not presets:
+        return None
     ref = runs[presets[0]].reference
     fig = go.Figure(go.Scatter3d(x=ref[0], y=ref[1], z=ref[2], mode="lines", name="reference",
                                  line={"color": "#1f77b4", "width": 4}))
@@ -76,12 +79,23 @@ def _stacked(rows: int, titles: list[str], height: int) -> go.Figure:
     return fig
 
 
-def errors(runs: Runs, scenario: str) -> go.Figure:
-    """The position error per axis (reference minus position, m) of every preset."""
+def _drawn(runs: Runs, names) -> list[str]:
+    """The presets whose runs recorded any of ``names``, in the figures' order."""
+    return [p for p in ordered(runs) if any(n in runs[p].series for n in names)]
+
+
+def errors(runs: Runs, scenario: str) -> go.Figure | None:
+    """The position error per axis (reference minus position, m) of every
+    preset; None when no run recorded a position and its reference."""
+    names = [f"e_{a}" for a in AXES]
+    if not _drawn(runs, names):
+        return None
     fig = _stacked(3, [f"{a}_ref - {a}" for a in AXES], 780)
-    for p in ordered(runs):
+    for p in _drawn(runs, names):
         r = runs[p]
         for row, a in enumerate(AXES, start=1):
+            if f"e_{a}" not in r.series:
+                continue
             t, e = r.series[f"e_{a}"]
             fig.add_trace(go.Scatter(x=t, y=e, mode="lines", name=_label(p, r), legendgroup=p,
                                      showlegend=row == 1, line=_line(p)), row=row, col=1)
@@ -93,7 +107,7 @@ def errors(runs: Runs, scenario: str) -> go.Figure:
 def gains(runs: Runs, scenario: str) -> go.Figure | None:
     """The PD gains of the position loops over time (scheduled by the fuzzy
     presets, constant for the others); None when no run recorded them."""
-    with_gains = [p for p in ordered(runs) if "kp_x" in runs[p].series]
+    with_gains = [p for p in ordered(runs) if all(g in runs[p].series for g in GAINS)]
     if not with_gains:
         return None
     fig = make_subplots(rows=2, cols=2, shared_xaxes=True, subplot_titles=GAINS,
@@ -112,13 +126,20 @@ def gains(runs: Runs, scenario: str) -> go.Figure | None:
     return fig
 
 
-def inputs(runs: Runs, scenario: str, presets=None) -> go.Figure:
-    """U1..U4 applied (solid) and commanded (dotted) of ``presets`` (default all)."""
+def inputs(runs: Runs, scenario: str, presets=None) -> go.Figure | None:
+    """U1..U4 applied (solid) and commanded (dotted) of ``presets`` (default
+    all), those recorded; None when none was."""
+    names = [f"U{i}_{kind}" for i in range(1, 5) for kind in ("applied", "cmd")]
+    chosen = [p for p in _drawn(runs, names) if presets is None or p in presets]
+    if not chosen:
+        return None
     fig = _stacked(4, ["U1 (N)", "U2 (N·m)", "U3 (N·m)", "U4 (N·m)"], 900)
-    for p in ordered(presets or runs):
+    for p in chosen:
         r = runs[p]
         for i in range(1, 5):
             for kind, dash in (("applied", "solid"), ("cmd", "dot")):
+                if f"U{i}_{kind}" not in r.series:
+                    continue
                 t, u = r.series[f"U{i}_{kind}"]
                 name = f"{_label(p, r)} {'commanded' if kind == 'cmd' else kind}"
                 fig.add_trace(go.Scatter(x=t, y=u, mode="lines", name=name,
@@ -128,16 +149,20 @@ def inputs(runs: Runs, scenario: str, presets=None) -> go.Figure:
     return fig
 
 
-def rotors(runs: Runs, scenario: str, presets=None) -> go.Figure:
+def rotors(runs: Runs, scenario: str, presets=None) -> go.Figure | None:
     """The rotor speeds (rad/s) of ``presets`` (default all), one panel each:
-    the commands, and the plant's own speeds where it has a rotor lag."""
-    chosen = ordered(presets or runs)
+    the commands, and the plant's own speeds where it has a rotor lag; None
+    when no run recorded the four commands."""
+    chosen = [p for p in ordered(runs) if (presets is None or p in presets)
+              and all(f"Omega{i}" in runs[p].series for i in range(1, 5))]
+    if not chosen:
+        return None
     fig = _stacked(len(chosen), [f"Rotor speeds, {LABELS.get(p, p)} (rad/s)" for p in chosen],
                    260 * len(chosen) + 120)
     palette = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728")
     for row, p in enumerate(chosen, start=1):
         series = runs[p].series
-        actual = "Omega1_actual" in series
+        actual = all(f"Omega{i}_actual" in series for i in range(1, 5))
         for i in range(1, 5):
             t, w = series[f"Omega{i}"]
             style = {"color": palette[i - 1], "width": 1.0}
@@ -156,11 +181,13 @@ def rotors(runs: Runs, scenario: str, presets=None) -> go.Figure:
 
 
 def altitude_error(runs: Runs, scenario: str, tolerance: float,
-                   changes: list[float]) -> go.Figure:
+                   changes: list[float]) -> go.Figure | None:
     """z_ref - z (m) of every preset, the tolerance band shaded and the load
-    changes (s) marked."""
+    changes (s) marked; None when no run recorded z and z_ref."""
+    if not _drawn(runs, ["e_z"]):
+        return None
     fig = go.Figure()
-    for p in ordered(runs):
+    for p in _drawn(runs, ["e_z"]):
         t, e = runs[p].series["e_z"]
         fig.add_trace(go.Scatter(x=t, y=e, mode="lines", name=_label(p, runs[p]),
                                  line=_line(p)))

@@ -65,14 +65,12 @@ def _run_figures(page: Page, folder: Path, runs: dict[str, Any], scenario: str,
                  max_points: int, main_only: bool) -> None:
     """The figures of one scenario's runs (``runs``: preset -> its summary)."""
     drawn = {p: load_run(folder, p, scenario, e["status"], max_points) for p, e in runs.items()}
-    page.figure(figures.trajectory_3d(drawn, scenario))
-    page.figure(figures.errors(drawn, scenario))
-    g = figures.gains(drawn, scenario)
-    if g is not None:
-        page.figure(g)
     chosen = [p for p in figures.MAIN if p in drawn] if main_only else None
-    page.figure(figures.inputs(drawn, scenario, chosen or None))
-    page.figure(figures.rotors(drawn, scenario, chosen or None))
+    for fig in (figures.trajectory_3d(drawn, scenario), figures.errors(drawn, scenario),
+                figures.gains(drawn, scenario), figures.inputs(drawn, scenario, chosen or None),
+                figures.rotors(drawn, scenario, chosen or None)):
+        if fig is not None:  # None: its signals were not recorded
+            page.figure(fig)
 
 
 def _run_page(folder: Path, summary: dict[str, Any], max_points: int) -> Page:
@@ -106,7 +104,9 @@ def _compare_page(folder: Path, summary: dict[str, Any], max_points: int) -> Pag
             page.html(t)
             drawn = {p: load_run(folder, p, s, e["status"], max_points) for p, e in runs.items()}
             changes = [c["time"] for c in next(iter(runs.values()))["altitude"]["changes"]]
-            page.figure(figures.altitude_error(drawn, s, rob["altitude_tolerance"], changes))
+            fig = figures.altitude_error(drawn, s, rob["altitude_tolerance"], changes)
+            if fig is not None:
+                page.figure(fig)
     seeds = summary.get("seeds")
     if seeds:
         page.section(f"Robustness: {seeds['seeds']} disturbance seeds")

@@ -24,18 +24,20 @@ class Drawn:
     """What the figures draw of one run, each trace already reduced.
 
     ``path`` and ``reference`` hold the 3D path (x, y, z, m) and the
-    reference's; ``series`` maps a drawn signal's name to its (time (s),
-    values) pair: ``e_x e_y e_z`` (the reference minus the position, m),
-    the gains, ``U1_applied``.., ``U1_cmd``.., ``Omega1``.. and, with a
-    rotor lag, ``Omega1_actual``...
+    reference's (None when the run file lacks one of their columns: a run
+    that recorded only some signals); ``series`` maps a drawn signal's name
+    to its (time (s), values) pair, for the signals the file has: ``e_x
+    e_y e_z`` (the reference minus the position, m), the gains,
+    ``U1_applied``.., ``U1_cmd``.., ``Omega1``.. and, with a rotor lag,
+    ``Omega1_actual``...
     """
 
     preset: str
     scenario: str
     file: str
     status: str
-    path: list[np.ndarray]
-    reference: list[np.ndarray]
+    path: list[np.ndarray] | None
+    reference: list[np.ndarray] | None
     series: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
@@ -78,12 +80,18 @@ def load_run(folder: Path, preset: str, scenario: str, status: str = "complete",
     path = run_file(folder, preset, scenario)
     data = read_run(path)
     t = data["time"]
-    drawn = Drawn(preset, scenario, path.name, status,
-                  path=reduced(*(data[a] for a in AXES), max_points=max_points),
-                  reference=reduced(*(data[f"{a}_ref"] for a in AXES), max_points=max_points))
+
+    def path3d(names: list[str]) -> list[np.ndarray] | None:
+        if not all(n in data for n in names):
+            return None
+        return reduced(*(data[n] for n in names), max_points=max_points)
+
+    drawn = Drawn(preset, scenario, path.name, status, path=path3d(list(AXES)),
+                  reference=path3d([f"{a}_ref" for a in AXES]))
     for a in AXES:
-        drawn.series[f"e_{a}"] = tuple(reduced(data[f"{a}_ref"] - data[a], time=t,
-                                               max_points=max_points))
+        if a in data and f"{a}_ref" in data:
+            drawn.series[f"e_{a}"] = tuple(reduced(data[f"{a}_ref"] - data[a], time=t,
+                                                   max_points=max_points))
     for name in _drawn_names(data):
         drawn.series[name] = tuple(reduced(data[name], time=t, max_points=max_points))
     return drawn

@@ -30,3 +30,16 @@ def test_the_altitude_error_marks_the_load_changes():
     assert sorted(s.x0 for s in lines) == [0.3, 0.6]
     band, = [s for s in fig.layout.shapes if s.type == "rect"]
     assert (band.y0, band.y1) == (-0.05, 0.05)
+
+
+def test_only_the_recorded_signals_are_drawn():
+    r = drawn("pd", False)  # e_z only, and a path
+    r.path = None
+    runs = {"pd": r}
+    assert figures.trajectory_3d(runs, "payload") is None
+    fig = figures.errors(runs, "payload")
+    assert len(fig.data) == 1 and fig.data[0].yaxis == "y3"  # the z panel
+    assert figures.inputs(runs, "payload") is None and figures.rotors(runs, "payload") is None
+    nothing = Drawn("pd", "payload", "pd-payload.csv", "complete", None, None, {})
+    assert figures.errors({"pd": nothing}, "payload") is None
+    assert figures.altitude_error({"pd": nothing}, "payload", 0.05, []) is None

@@ -91,6 +91,25 @@ def test_a_diverged_run_is_drawn_and_marked(diverged_folder):
     assert {t["name"] for t in figs["figure-2"]} == {"PD-SMC-HSMC [3] (diverged)"}
 
 
+def test_a_run_file_with_some_signals_gets_the_figures_it_can(run_folder, tmp_path):
+    from cosim.recorder import SimulationResult
+    from cosim.results import write_parquet
+    folder = tmp_path / "run"
+    shutil.copytree(run_folder, folder, ignore=shutil.ignore_patterns(REPORT))
+    path = next(folder.glob("fuzzy-realistic.*"))
+    data = read_run(path)
+    path.unlink()
+    keep = ["time", "x", "z", "x_ref", "y_ref", "z_ref", "U1_applied", "Omega1"]
+    write_parquet(folder / "fuzzy-realistic.parquet",
+                  SimulationResult(keep, np.column_stack([data[k] for k in keep])))
+    figs = figures_of(written(folder, "run"))
+    # the errors in x and z, the inputs (U1 applied alone); no 3D path (no
+    # y), no gains, no rotor speeds (one of four)
+    assert len(figs) == 2
+    assert [t["yaxis"] for t in figs["figure-1"]] == ["y", "y3"]
+    assert [t["name"] for t in figs["figure-2"]] == ["Fuzzy-PD-SMC-HSMC applied"]
+
+
 def test_long_traces_stay_within_their_budget(run_folder, tmp_path):
     folder = tmp_path / "run"
     shutil.copytree(run_folder, folder, ignore=shutil.ignore_patterns(REPORT))

@@ -109,6 +109,10 @@ def main(args: argparse.Namespace) -> int:
     result = run_ensemble(spec, out=store, force=args.force, resume=resume,
                           scheduler=args.scheduler, workers=args.workers, fmu_path=fmu_path,
                           engine=args.engine, figures=not args.no_plots, progress=progress)
+    if not args.no_plots:
+        from ..report import write_report_html
+        interrupt.stage("writing report.html")
+        write_report_html(result.path, "ensemble")
     from ..ensemble.statistics import format_statistics
     print(format_statistics(result.statistics))
     overall = result.statistics["overall"]

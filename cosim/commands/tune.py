@@ -117,6 +117,11 @@ def main(args: argparse.Namespace) -> int:
                   figures=not args.no_plots,
                   progress=_Progress() if sys.stderr.isatty() else None,
                   stage=interrupt.stage)
+    if not args.no_plots:
+        from ..report import write_report_html
+        interrupt.stage("writing report.html")
+        write_report_html(out, "tune")
     print(format_tables(result.summary))
-    print(f"\nthe tuned parameters: {out / 'best.toml'}; report: {out / 'report.md'}")
+    print(f"\nthe tuned parameters: {out / 'best.toml'}; report: {out / 'report.md'}"
+          + ("" if args.no_plots else f" and {out / 'report.html'}"))
     return 0

@@ -250,9 +250,11 @@ def test_a_short_ensemble_from_the_command_line_with_runs_and_progress(tmp_path,
     assert "6 runs in" in printed and f"results in {out}" in printed
     t = pq.read_table(out / "runs.parquet").to_pydict()
     assert sorted(set(t["sample"])) == [0, 1, 2] and set(t["preset"]) == {"fuzzy", "pd"}
-    # resuming the complete ensemble reads it, runs nothing
+    assert not (out / "report.html").exists()  # --no-plots: no figures, no page
+    # resuming the complete ensemble reads it, runs nothing, and writes its page
     assert cli.main(["ensemble", "--resume", str(out)]) == 0
     assert "6 runs in" in capsys.readouterr().out
+    assert "plotly" in (out / "report.html").read_text(encoding="utf-8")[:20000].lower()
 
 
 def test_the_progress_line_says_runs_rate_and_time_left():

@@ -187,6 +187,8 @@ def test_sigint_keeps_the_finished_trials_and_the_same_command_continues(tmp_pat
     assert len(complete) == len(kept) + 2
     assert [t.value for t in complete[:len(kept)]] == [t.value for t in kept]
     assert "tuned against tuned" not in stdout and "pd" in stdout
+    assert f"and {out / 'report.html'}" in stdout
+    assert "plotly" in (out / "report.html").read_text(encoding="utf-8")[:20000].lower()
     assert load_config(out / "best.toml")["presets"]["pd"]["kp"] == \
         optuna.load_study(study_name="quadcosim-pd", storage=storage).best_params["kp"]
 

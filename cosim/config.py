@@ -14,6 +14,7 @@ its key.
 from __future__ import annotations
 
 import copy
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -25,9 +26,10 @@ from controllers.presets import PRESETS
 
 from .checks import ConfigError, check_distinct, read_text
 from .scenario import controller_blocks, disturbance_duration, noise_duration
-from .schema import (BOOLEAN, DEFAULTS, FREE_TABLES, H_INTERNAL_DEFAULT, INTEGER,
+from .schema import (ALL_SIGNALS, BOOLEAN, DEFAULTS, FREE_TABLES, H_INTERNAL_DEFAULT, INTEGER,
                      LIST_OF_NUMBERS, LIST_OF_STRINGS, MAX_FREQUENCIES, MAX_FUZZY_RANGE,
-                     MAX_HELD_SAMPLES, MAX_STEPS, MAX_SUBSTEPS, NUMBER, POINTS, SCENARIOS, STRING,
+                     MAX_HELD_SAMPLES, MAX_STEPS, MAX_SUBSTEPS, NUMBER, POINTS, SCENARIOS, SIGNALS,
+                     STRING,
                      TIME_RESOLUTION, TRAJECTORY_KINDS, TURBULENCE, TYPES, WIND_ALTITUDES,
                      check_preset, check_scenario, fuzzy_message)
 
@@ -231,6 +233,7 @@ def _validate(data: dict) -> None:
     _validate_disturbance(data["disturbance"], sim)
     _validate_noise(data["noise"], sim)
     _validate_compare(data["compare"])
+    _validate_output(data["output"])
     _validate_load(data)
     if data["fuzzy"]:
         _check_rule_bases(data["fuzzy"], "fuzzy")
@@ -348,6 +351,34 @@ def _validate_compare(cmp_: dict) -> None:
     for i, name in enumerate(cmp_["scenarios"]):
         check_scenario(name, f"compare.scenarios[{i}]")
     check_distinct("compare.scenarios", cmp_["scenarios"])
+    _record_every(cmp_, "compare")
+
+
+def _record_every(table: dict, key: str) -> None:
+    if table["record_every"] < 1:
+        raise ConfigError(f"{key}.record_every", table["record_every"],
+                          "must be >= 1 (1 keeps every communication step, k every k-th)")
+
+
+def _validate_output(out: dict) -> None:
+    """``[output]``: the signals a run's file keeps (known names, or ``all``
+    alone) and its ``record_every``."""
+    signals = out["signals"]
+    if not signals:
+        raise ConfigError("output.signals", signals,
+                          f"must name at least one signal, or be [{ALL_SIGNALS!r}]")
+    if ALL_SIGNALS in signals and len(signals) > 1:
+        raise ConfigError("output.signals", signals, f"{ALL_SIGNALS!r} keeps every signal: "
+                                                     "give it alone, or list the signals")
+    known = ("time", *SIGNALS)
+    for i, name in enumerate(signals):
+        if name != ALL_SIGNALS and name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ConfigError(f"output.signals[{i}]", name,
+                              f"unknown signal ({hint}known: {', '.join(known)})")
+    check_distinct("output.signals", signals)
+    _record_every(out, "output")
 
 
 def _validate_presets(data: dict) -> None:

@@ -33,8 +33,13 @@ The tables:
                   parts it has (``disturbance``, ``wind``, ``noise``,
                   ``payload``, ``mismatch``), each configured by the table
                   of that name.
-``[compare]``     presets and scenarios of ``quadcosim compare``, and its
-                  robustness table (scenarios, altitude tolerance, settle time).
+``[compare]``     presets and scenarios of ``quadcosim compare``, its
+                  robustness table (scenarios, altitude tolerance, settle time)
+                  and the rows its runs' files keep (``record_every``, default
+                  10: 100 Hz at the 1 ms step).
+``[output]``      what a run's signals file keeps: ``signals`` (the names of
+                  :data:`SIGNALS`, or ``["all"]``; ``time`` is always kept)
+                  and ``record_every`` (every k-th row, of ``quadcosim run``).
 ``[fuzzy]``       the fuzzy rule bases (schema of
                   ``controllers.fuzzy.load_rule_bases``).
 ``[presets]``     one table per preset (``[presets.<name>]``, declared in
@@ -78,6 +83,8 @@ __all__ = [
     "ATTITUDE_GAINS",
     "THRUST_GAINS",
     "TRAJECTORY_KINDS",
+    "SIGNALS",
+    "ALL_SIGNALS",
     "check_preset",
     "check_scenario",
     "fuzzy_message",
@@ -130,6 +137,24 @@ THRUST_GAINS = ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max",
 DERIVATIVE_FILTER = ("omega_f",)
 ADAPTIVE_GAINS = ("omega_a", "zeta_a", "mass_min_ratio", "mass_max_ratio")
 TRAJECTORY_KINDS = ("spiral", "figure_eight", "square", "hover")
+#: Every column a run can record besides ``time``, in the diagram's order
+#: (docs/cosim.md, "Recorded signals"; which ones a run has depends on its
+#: preset and scenario): the names ``[output] signals`` chooses from.
+SIGNALS = tuple("""
+    x_ref y_ref z_ref vx_ref vy_ref vz_ref ax_ref ay_ref az_ref psi_ref psi_ref_dot psi_ref_ddot
+    dU1 dU2 dU3 dU4
+    x_meas y_meas z_meas phi_meas theta_meas psi_meas
+    vx_meas vy_meas vz_meas phi_dot_meas theta_dot_meas psi_dot_meas
+    kp_x kd_x e_x e_dot_x kp_y kd_y e_y e_dot_y
+    phi_ref theta_ref phi_ref_dot phi_ref_ddot theta_ref_dot theta_ref_ddot
+    U2_cmd U3_cmd U4_cmd s_phi s_theta s_psi U1_cmd S3 guarded
+    Omega1 Omega2 Omega3 Omega4 saturated
+    x y z phi theta psi vx vy vz phi_dot theta_dot psi_dot
+    U1_applied U2_applied U3_applied U4_applied m_payload wind_x wind_y wind_z
+    Omega1_actual Omega2_actual Omega3_actual Omega4_actual p q r m_hat sigma
+""".split())
+#: ``[output] signals`` that keeps every recorded signal (the default).
+ALL_SIGNALS = "all"
 
 
 def _preset_table(name: str) -> dict[str, Any]:
@@ -257,6 +282,11 @@ DEFAULTS: dict[str, Any] = {
         "robustness": ["payload", "mismatch"],
         "altitude_tolerance": 0.05,
         "settle_time": 10.0,
+        "record_every": 10,
+    },
+    "output": {
+        "signals": [ALL_SIGNALS],
+        "record_every": 1,
     },
     "fuzzy": {},
     "wind": {
@@ -324,6 +354,9 @@ TYPES: dict[str, str] = {
     "compare.robustness": LIST_OF_STRINGS,
     "compare.altitude_tolerance": NUMBER,
     "compare.settle_time": NUMBER,
+    "compare.record_every": INTEGER,
+    "output.signals": LIST_OF_STRINGS,
+    "output.record_every": INTEGER,
     "wind.mean": LIST_OF_NUMBERS,
     "wind.turbulence": STRING,
     "wind.altitude": NUMBER,

@@ -81,11 +81,12 @@ def trajectory_yaw(cfg) -> float:
 
 def operating_point_from_run(path: str | Path, time: float, parameters: dict,
                              data: dict | None = None):
-    """State, rotor speeds and references at the row of a recorded run (CSV
-    written by ``quadcosim run``) nearest to ``time``. Returns
-    ``(OperatingPoint, refs)``. ``data``: the CSV's columns, if already read."""
-    from ..results import read_csv
-    data = read_csv(path) if data is None else data
+    """State, rotor speeds and references at the row of a recorded run (its
+    signals file, Parquet or CSV, written by ``quadcosim run`` or ``compare``)
+    nearest to ``time``. Returns ``(OperatingPoint, refs)``. ``data``: the
+    file's columns, if already read."""
+    from ..results import read_run
+    data = read_run(path) if data is None else data
     if "time" not in data:
         raise ValueError(f"{path}: no 'time' column")
     t = data["time"]

@@ -36,6 +36,7 @@ COMMANDS = {
     "run": ("cosim.commands.run", "co-simulate one preset in one scenario"),
     "compare": ("cosim.commands.compare", "reproduce the paper's comparison (the main job)"),
     "linearize": ("cosim.commands.linearize", "linearisation and stability report"),
+    "export": ("cosim.commands.export", "a run's Parquet signals file as CSV"),
     "ensemble": ("cosim.commands.ensemble", "many runs over sampled configurations, on Dask"),
     "tune": ("cosim.commands.tune", "tune the structures on equal terms (optuna, Dask)"),
     "bench": ("cosim.commands.bench", "time the project against the peers (source checkout)"),

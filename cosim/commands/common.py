@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-__all__ = ["fail", "add_common_arguments", "add_engine_argument", "add_cluster_arguments",
-           "check_cluster", "report_partial", "MAX_WORKERS"]
+__all__ = ["fail", "add_common_arguments", "add_engine_argument", "add_format_argument",
+           "add_cluster_arguments", "check_cluster", "report_partial", "MAX_WORKERS"]
 
 #: Most worker processes of a local Dask cluster.
 MAX_WORKERS = 256
@@ -26,6 +26,15 @@ def add_engine_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--engine", choices=("auto", "python", "compiled"), default="auto",
                         help="auto (default): the compiled engine when every block has a "
                              "compiled form, else the Python master")
+
+
+def add_format_argument(parser: argparse.ArgumentParser) -> None:
+    """``--format parquet|csv``: the format of each run's signals file
+    (``cosim.results.runs``; ``quadcosim export`` turns a Parquet run into CSV)."""
+    from ..results import FORMATS
+    parser.add_argument("--format", choices=FORMATS, default=FORMATS[0],
+                        help="each run's signals file: parquet (default: float64, compressed, "
+                             "the units and the configuration's digest inside) or csv")
 
 
 def add_cluster_arguments(parser: argparse.ArgumentParser) -> None:
@@ -70,7 +79,7 @@ def report_partial(command: str, label: str, result) -> None:
     log = err.get("fmu_log") or []
     if result.status == "diverged":
         print(f"quadcosim {command}: {label} {err.get('message', 'diverged')} "
-              "(all rows kept in the .diverged.csv)", file=sys.stderr)
+              "(its rows kept in the .diverged file)", file=sys.stderr)
         return
     print(f"quadcosim {command}: {label} stopped at t = {err.get('time', float('nan')):.6g} s: "
           f"{err.get('message', '?')}", file=sys.stderr)

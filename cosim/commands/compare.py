@@ -1,6 +1,7 @@
 """``quadcosim compare``: the paper's experiment, the main job.
 
     quadcosim compare [--config FILE] [--out DIR] [--force] [--jobs N] [--seeds N]
+                      [--format parquet|csv] [--record-every K]
 
 Builds the FMU if needed, runs every preset of ``[compare] presets``
 (default: ``fuzzy``, ``pd``, the ablations ``pd_error_rate``,
@@ -14,9 +15,12 @@ table, runs every preset in the scenarios of ``[compare] robustness``
 (default ``payload``, ``mismatch``) and prints their altitude-error figures;
 then runs the ensemble of ``--seeds`` disturbance seeds (default 200:
 :mod:`cosim.experiment.seeds`, the claim's share of seeds with confidence
-intervals); writes ``summary.json``, one CSV per run, the figures and
-``report.md`` into the output folder. The experiment itself is
-:func:`cosim.experiment.run_experiment`.
+intervals); writes ``summary.json``, one signals file per run (Parquet, or
+CSV with ``--format csv``), the figures and ``report.md`` into the output
+folder. The files keep every ``[compare] record_every``-th row (default 10:
+100 Hz at the 1 ms step; ``--record-every 1``: every step), their columns
+those of ``[output] signals``; the tables' figures are over every step
+whatever is kept. The experiment itself is :func:`cosim.experiment.run_experiment`.
 """
 from __future__ import annotations
 
@@ -24,8 +28,9 @@ import argparse
 import sys
 import time
 
+from ..schema import MAX_STEPS
 from . import inputs, interrupt
-from .common import add_common_arguments, report_partial
+from .common import add_common_arguments, add_format_argument, report_partial
 
 __all__ = ["configure", "main"]
 
@@ -46,6 +51,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=DEFAULT_SEEDS, metavar="N",
                         help=f"the claim over N disturbance seeds, an ensemble in seeds/ "
                              f"(default {DEFAULT_SEEDS}; 0 leaves it out)")
+    add_format_argument(parser)
+    parser.add_argument("--record-every", type=int, default=None, metavar="K",
+                        help="keep every K-th row of each run in its file (default: "
+                             "[compare] record_every, 10: 100 Hz at the 1 ms step; 1: every "
+                             "step); the tables are over every step either way")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -55,6 +65,9 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs is not None:
         inputs.bounded("--jobs", args.jobs, 1, MAX_JOBS, "one process each, about 100 MB")
     inputs.bounded("--seeds", args.seeds, 0, MAX_SEEDS)
+    if args.record_every is not None:
+        inputs.bounded("--record-every", args.record_every, 1, MAX_STEPS, "a run's steps at most")
+        cfg = cfg.replace(compare__record_every=args.record_every)
     out = inputs.output_folder("compare", args.out, args.force,
                                {"--config": args.config, "--fmu": args.fmu})
     fmu_path = inputs.fmu(args.fmu, cfg, scenarios=tuple(all_scenarios(cfg)))
@@ -64,7 +77,8 @@ def main(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     with out:
         results, summary = run_experiment(
-            cfg, fmu_path, out.tmp, jobs=args.jobs, engine=args.engine, seeds=args.seeds,
+            cfg, fmu_path, out.tmp, jobs=args.jobs, engine=args.engine, fmt=args.format,
+            seeds=args.seeds,
             figures=not args.no_plots, linearize=not args.no_linearize, log=log,
             stage=interrupt.stage, initializer=interrupt.worker_signals)
     print(format_table(summary))

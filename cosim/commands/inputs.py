@@ -12,7 +12,8 @@ and exits with status 2):
   ``[plant]`` values, so that an FMU that cannot be used is reported with
   its own reason (the XML error, the missing platform folder, its log line)
   before anything is written;
-* :func:`recorded_run`: ``--run``, a CSV written by ``quadcosim run``;
+* :func:`recorded_run`: ``--run``, a run's signals file (Parquet or CSV)
+  written by ``quadcosim run`` or ``compare``;
 * :func:`bounded`: an integer argument within its bounds, the bound named;
 * :func:`requires`: a flag that means nothing without another is an error;
 * :func:`output_folder`: ``--out`` and ``--force``: the folder can be
@@ -31,7 +32,7 @@ from typing import Any, Mapping
 
 from ..config import Config, load_config
 from ..checks import ConfigError
-from ..results import OutputDir, default_out, read_csv
+from ..results import OutputDir, default_out, read_run
 from . import interrupt
 
 __all__ = ["FMUBuildFailed", "input_file", "config", "fmu", "recorded_run", "bounded",
@@ -121,10 +122,11 @@ def _probe(path: Path, cfg: Config, scenario: str = "ideal") -> None:
 
 
 def recorded_run(path: str | Path, flag: str = "--run") -> dict:
-    """The columns of a CSV written by ``quadcosim run`` (``--run FILE``)."""
+    """The columns of a run's signals file, Parquet or CSV, written by
+    ``quadcosim run`` or ``compare`` (``--run FILE``)."""
     p = input_file(flag, path)
     try:
-        return read_csv(p)
+        return read_run(p)
     except ValueError as exc:
         raise ConfigError(flag, str(path), str(exc).removeprefix(f"{p}: ")) from None
 

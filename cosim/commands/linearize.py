@@ -1,6 +1,6 @@
 """``quadcosim linearize``: the linearisation report of a configuration.
 
-    quadcosim linearize [--config FILE] [--out DIR] [--force] [--run CSV [--time T]] [--grid N]
+    quadcosim linearize [--config FILE] [--out DIR] [--force] [--run FILE [--time T]] [--grid N]
                         [--scenario NAME]
 
 Writes ``linearization.md``, ``linearization.json`` and the figures into
@@ -31,7 +31,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", metavar="FILE", help="TOML configuration (default: built-in)")
     parser.add_argument("--out", metavar="DIR", help="output folder (default results/linearize-<timestamp>)")
     parser.add_argument("--force", action="store_true", help="replace an existing output folder")
-    parser.add_argument("--run", metavar="CSV", help="linearise at a row of a recorded run instead of hover")
+    parser.add_argument("--run", metavar="FILE",
+                        help="linearise at a row of a recorded run (its .parquet or .csv, of "
+                             "quadcosim run or compare) instead of hover")
     parser.add_argument("--time", type=float, default=None, metavar="T",
                         help="time of the row of --run (s; default: the last row)")
     parser.add_argument("--grid", type=int, default=11, metavar="N",

@@ -1,10 +1,13 @@
 """``quadcosim run``: co-simulate one preset in one scenario.
 
     quadcosim run --preset fuzzy --scenario disturbed [--config FILE] [--out DIR] [--force]
+                  [--format parquet|csv]
 
-Writes ``DIR/<preset>-<scenario>.csv`` (``.partial.csv`` if the run stopped
-early), ``DIR/summary.json`` and, unless ``--no-plots``, the trajectory and
-error figures. Exit status: 0 success, 2 bad input, 1 a failed run (stopped
+Writes ``DIR/<preset>-<scenario>.parquet`` (``.csv`` with ``--format csv``;
+``.partial.parquet`` if the run stopped early, ``.diverged.parquet`` if it
+diverged: the signals and rows of the configuration's ``[output]`` table),
+``DIR/summary.json`` and, unless ``--no-plots``, the trajectory and error
+figures. Exit status: 0 success, 2 bad input, 1 a failed run (stopped
 early, or diverged: ``cosim.simulation.divergence``).
 """
 from __future__ import annotations
@@ -13,9 +16,9 @@ import argparse
 from typing import Any
 
 from ..schema import check_preset, check_scenario
-from ..results import run_file_name, run_summary, versions, write_csv, write_json
+from ..results import config_digest, run_summary, save_run, versions, write_json
 from . import inputs, interrupt
-from .common import add_common_arguments, report_partial
+from .common import add_common_arguments, add_format_argument, report_partial
 
 __all__ = ["configure", "main"]
 
@@ -26,6 +29,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", required=True, metavar="NAME",
                         help="ideal, disturbed (the paper's), wind or realistic (docs/cosim.md)")
     add_common_arguments(parser)
+    add_format_argument(parser)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -42,19 +46,20 @@ def main(args: argparse.Namespace) -> int:
     label = f"{args.preset}/{args.scenario}"
     interrupt.stage(f"simulating {label}")
     result = simulate(cfg, args.preset, args.scenario, fmu_path=fmu_path,
-                      progress=tty_progress(label), engine=args.engine)
+                      progress=tty_progress(label), engine=args.engine,
+                      record_every=cfg["output"]["record_every"])
     interrupt.stage("writing the results")
     with out:
-        stem = f"{args.preset}-{args.scenario}"
-        csv = write_csv(out.tmp / run_file_name(result, stem, "csv"), result)
+        file = save_run(out.tmp, result, f"{args.preset}-{args.scenario}", cfg, args.format)
         summary: dict[str, Any] = {
             "command": "run",
             "status": result.status,
             "engine": result.meta["engine"],
-            "results": {args.scenario: {args.preset: {**run_summary(result), "csv": csv.name}}},
+            "results": {args.scenario: {args.preset: {**run_summary(result), "file": file.name}}},
             "fmu": str(fmu_path),
             "versions": versions(),
             "config": cfg.to_dict(),
+            "config_sha256": config_digest(cfg.data),
         }
         if result.error is not None:
             summary["error"] = result.error

@@ -16,8 +16,10 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+import numpy as np
+
 from ..config import Config
-from ..results import run_file_name, run_summary, versions, write_csv
+from ..results import config_digest, run_summary, save_run, versions
 from .claim import claim, improvement
 
 __all__ = ["PAPER", "DESCRIPTIONS", "run_comparison", "all_scenarios", "default_jobs",
@@ -49,35 +51,49 @@ def default_jobs() -> int:
     return min(4, os.cpu_count() or 1)
 
 
-def _one(cfg: Config, preset: str, scenario: str, fmu_path: str, csv_dir: str | None,
-         engine: str = "auto"):
+def _one(cfg: Config, preset: str, scenario: str, fmu_path: str, out_dir: str | None,
+         engine: str = "auto", record_every: int = 1, fmt: str = "parquet"):
+    """One run in a worker: its figures over every step, then its rows kept
+    (every ``record_every``-th) and written to ``out_dir`` (None: not written)."""
+    from ..metrics import summarize
     from ..simulation import simulate
     r = simulate(cfg, preset, scenario, fmu_path=fmu_path, engine=engine)
-    if csv_dir is not None:  # written by the worker: CSV formatting is the slow part
-        name = run_file_name(r, f"{preset}-{scenario}", "csv")
-        r.meta["csv"] = write_csv(Path(csv_dir) / name, r).name
+    if scenario in cfg["compare"]["robustness"]:  # the robustness table's, from every row
+        r.meta["altitude"] = _altitude(cfg, scenario, r)
+    if record_every > 1:  # the figures from every row, then the rows kept
+        r.summary = summarize(r, cfg["simulation"]["max_position_error"])
+        r.data = np.ascontiguousarray(r.data[::record_every])
+        r.meta["record_every"] = record_every
+    if out_dir is not None:  # written by the worker: formatting a CSV is slow
+        r.meta["file"] = save_run(out_dir, r, f"{preset}-{scenario}", cfg, fmt).name
     return preset, scenario, r
 
 
 def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
-                   log=None, csv_dir: str | Path | None = None,
-                   engine: str = "auto",
+                   log=None, out_dir: str | Path | None = None,
+                   engine: str = "auto", record_every: int = 1, fmt: str = "parquet",
                    initializer: Callable[[], None] | None = None) -> dict[str, dict[str, Any]]:
     """Run every (scenario, preset) of the configuration; ``results[scenario][preset]``.
 
     Parameters
     ----------
-    cfg : the configuration (``[compare]``: presets, scenarios, robustness)
+    cfg : the configuration (``[compare]``: presets, scenarios, robustness;
+        ``[output] signals``: the columns of the files)
     fmu_path : the plant FMU
     jobs : worker processes (default :func:`default_jobs`; 1 runs here)
     log : called with one line per finished run
-    csv_dir : each run's CSV is written there by the worker that ran it (its
-        name is then in ``result.meta["csv"]``)
+    out_dir : each run's signals file is written there by the worker that
+        ran it (its name is then in ``result.meta["file"]``)
     engine : as in :func:`cosim.simulate`
+    record_every : keep every k-th row (k >= 1) in the results and their
+        files; every figure (``result.metrics()``, and the altitude figures
+        of a robustness scenario in ``result.meta["altitude"]``) is over
+        every step
+    fmt : the files' format, ``"parquet"`` or ``"csv"``
     initializer : called first in each worker process (the command's signal
         handling)
     """
-    csv_dir = None if csv_dir is None else str(csv_dir)
+    out_dir = None if out_dir is None else str(out_dir)
     scenarios = all_scenarios(cfg)
     pairs = [(s, p) for s in scenarios for p in cfg["compare"]["presets"]]
     jobs = jobs or default_jobs()
@@ -96,17 +112,17 @@ def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
     from ..scenario import controller_blocks
     for p in cfg["compare"]["presets"]:
         controller_blocks(cfg, p)
+    task = (str(fmu_path), out_dir, engine, record_every, fmt)
     if jobs == 1:
         for i, (s, p) in enumerate(pairs, start=1):
-            done(i, *_one(cfg, p, s, str(fmu_path), csv_dir, engine))
+            done(i, *_one(cfg, p, s, *task))
     else:
         # A multiprocessing pool, which (unlike concurrent.futures) can end its
         # workers at once when the parent is interrupted; the command's
         # initializer has the workers ignore SIGINT themselves.
         pool = multiprocessing.get_context().Pool(jobs, initializer=initializer)
         try:
-            pending = [pool.apply_async(_one, (cfg, p, s, str(fmu_path), csv_dir, engine))
-                       for s, p in pairs]
+            pending = [pool.apply_async(_one, (cfg, p, s, *task)) for s, p in pairs]
             for i, f in enumerate(pending, start=1):
                 done(i, *f.get())
             pool.close()
@@ -143,17 +159,18 @@ def _rmse_table(results) -> dict[str, dict[str, dict[str, float]]]:
 
 
 def _run_entry(r, files: dict[str, str] | None, scenario: str, preset: str) -> dict[str, Any]:
-    """A run's summary in ``summary.json``, with its CSV from ``files["scenario/preset"]``."""
+    """A run's summary in ``summary.json``, with its signals file from
+    ``files["scenario/preset"]`` (``file``)."""
     entry = run_summary(r)
     if files:
-        entry["csv"] = files.get(f"{scenario}/{preset}")
+        entry["file"] = files.get(f"{scenario}/{preset}")
     return entry
 
 
 def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | None = None,
                        figures: dict[str, str] | None = None, wall: float | None = None) -> dict:
     """``summary.json`` of the main scenarios' ``results[scenario][preset]``:
-    each run's summary (with its CSV from ``files["scenario/preset"]``), the
+    each run's summary (with its file from ``files["scenario/preset"]``), the
     improvement of fuzzy over pd (%), the claim, the paper's tables and our
     ratio to them, the ``figures`` (key -> file name), ``wall`` (s)."""
     rm = _rmse_table(results)
@@ -176,6 +193,7 @@ def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | N
         "versions": versions(),
         "figures": figures or {},
         "config": cfg.to_dict(),
+        "config_sha256": config_digest(cfg.data),
     }
     for s, runs in results.items():
         summary["results"][s] = {p: _run_entry(r, files, s, p) for p, r in runs.items()}
@@ -200,10 +218,20 @@ def load_changes(cfg: Config, scenario: str) -> list[float]:
     return list(cfg["payload"]["times"]) if cfg["scenarios"][scenario]["payload"] else []
 
 
-def robustness_summary(cfg: Config, results, files: dict[str, str] | None = None) -> dict:
-    """``summary.json``'s ``robustness``: per scenario and preset the run's
-    summary and its altitude figures (:func:`cosim.metrics.altitude_figures`)."""
+def _altitude(cfg: Config, scenario: str, r) -> dict[str, Any]:
+    """The altitude figures of a run of a robustness scenario, from its rows
+    (:func:`cosim.metrics.altitude_figures`)."""
     from ..metrics import altitude_figures
+    cmp_ = cfg["compare"]
+    return altitude_figures(r, cmp_["settle_time"], cmp_["altitude_tolerance"],
+                            load_changes(cfg, scenario))
+
+
+def robustness_summary(cfg: Config, results, files: dict[str, str] | None = None,
+                       altitude: dict[str, dict] | None = None) -> dict:
+    """``summary.json``'s ``robustness``: per scenario and preset the run's
+    summary and its altitude figures: ``altitude["scenario/preset"]`` (those
+    of :func:`run_comparison`, over every step), else from the run's rows."""
     cmp_ = cfg["compare"]
     out: dict[str, Any] = {"altitude_tolerance": cmp_["altitude_tolerance"],
                            "settle_time": cmp_["settle_time"], "scenarios": {}}
@@ -211,8 +239,7 @@ def robustness_summary(cfg: Config, results, files: dict[str, str] | None = None
         out["scenarios"][s] = {}
         for p, r in runs.items():
             entry = _run_entry(r, files, s, p)
-            entry["altitude"] = altitude_figures(r, cmp_["settle_time"], cmp_["altitude_tolerance"],
-                                                 load_changes(cfg, s))
+            entry["altitude"] = altitude[f"{s}/{p}"] if altitude else _altitude(cfg, s, r)
             out["scenarios"][s][p] = entry
     return out
 

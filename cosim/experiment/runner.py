@@ -1,7 +1,8 @@
 """The whole experiment into one folder: :func:`run_experiment`.
 
-The runs of :func:`cosim.experiment.comparison.run_comparison` (one CSV
-each), the figures (:mod:`cosim.experiment.figures`), ``summary.json`` with
+The runs of :func:`cosim.experiment.comparison.run_comparison` (one
+signals file each, Parquet or CSV, every ``[compare] record_every``-th row),
+the figures (:mod:`cosim.experiment.figures`), ``summary.json`` with
 the robustness rows, the ensemble of disturbance seeds in ``seeds/``
 (:mod:`cosim.experiment.seeds`), the linearisation reports
 (:func:`cosim.analysis.report.linearization_report`) and ``report.md``
@@ -47,7 +48,8 @@ def _linearization(cfg: Config, out: Path, fmu_path, summary: dict[str, Any]) ->
 
 
 def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | None = None,
-                   engine: str = "auto", seeds: int = 0, figures: bool = True,
+                   engine: str = "auto", fmt: str = "parquet", seeds: int = 0,
+                   figures: bool = True,
                    linearize: bool = True, log: Callable[[str], None] | None = None,
                    stage: Callable[[str], None] | None = None,
                    initializer: Callable[[], None] | None = None) -> tuple[dict, dict[str, Any]]:
@@ -61,6 +63,9 @@ def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | 
     jobs : worker processes of the runs and of the seeds' ensemble (default
         :func:`cosim.experiment.comparison.default_jobs`)
     engine : as in :func:`cosim.simulate`
+    fmt : the runs' signals files, ``"parquet"`` or ``"csv"`` (their rows:
+        every ``[compare] record_every``-th; the figures of the tables over
+        every step)
     seeds : disturbance seeds of the ensemble in ``seeds/`` (0: none)
     figures : write the figures
     linearize : write the linearisation reports (``linearization/``)
@@ -78,18 +83,21 @@ def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | 
     stage = stage or (lambda text: None)
     t0 = time.perf_counter()
     stage(f"running {len(cfg['compare']['presets']) * len(all_scenarios(cfg))} runs")
-    results = run_comparison(cfg, fmu_path, jobs=jobs, log=log, csv_dir=out, engine=engine,
+    results = run_comparison(cfg, fmu_path, jobs=jobs, log=log, out_dir=out, engine=engine,
+                             record_every=cfg["compare"]["record_every"], fmt=fmt,
                              initializer=initializer)
     stage("writing the figures and the report")
     wall = time.perf_counter() - t0
-    files = {f"{s}/{p}": r.meta.pop("csv") for s, runs in results.items()
+    files = {f"{s}/{p}": r.meta.pop("file") for s, runs in results.items()
              for p, r in runs.items()}
     main_runs = {s: results[s] for s in cfg["compare"]["scenarios"]}
     robust_runs = {s: results[s] for s in cfg["compare"]["robustness"]}
+    altitude = {f"{s}/{p}": r.meta.pop("altitude") for s, runs in robust_runs.items()
+                for p, r in runs.items()}
     figs = _figures(cfg, main_runs, robust_runs, out) if figures else {}
     summary = comparison_summary(cfg, main_runs, fmu_path, files, figs, wall)
     if robust_runs:
-        summary["robustness"] = robustness_summary(cfg, robust_runs, files)
+        summary["robustness"] = robustness_summary(cfg, robust_runs, files, altitude)
         summary["status"] = overall_status(results)
     if seeds:
         stage(f"running the ensemble of {seeds} disturbance seeds")

@@ -1,7 +1,9 @@
-"""The recorded signals of a run as files: Parquet or CSV (``run`` and
-``compare`` write CSV until the outputs issue switches them).
+"""The recorded signals of a run as files: Parquet (the default of ``run``
+and ``compare``) or CSV.
 
-One file per run, one float64 column per signal, every row. The Parquet file
+One file per run, one float64 column per signal, every row recorded
+(:func:`save_run`: the signals and rows a configuration's ``[output]``
+table keeps). The Parquet file
 is compressed (each column's bytes split by stream, then zstd: a quarter of
 the CSV's size, written twenty times faster) and carries each column's unit
 and the run's description in its metadata; both formats read back bit for
@@ -10,6 +12,7 @@ as ``<stem>.partial.<ext>``, a run that diverged as ``<stem>.diverged.<ext>``.
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -20,10 +23,12 @@ from typing import Any
 import numpy as np
 
 from ..recorder import SimulationResult
+from ..schema import ALL_SIGNALS
 from ..signals import unit_of
 
-__all__ = ["FORMATS", "run_file_name", "write_run", "write_csv", "write_parquet", "read_run",
-           "read_csv", "read_parquet", "run_description", "run_summary"]
+__all__ = ["FORMATS", "run_file_name", "config_digest", "kept_signals", "save_run", "write_run",
+           "write_csv", "write_parquet", "read_run", "read_csv", "read_parquet",
+           "is_run_csv", "run_description", "run_summary"]
 
 #: The formats of a run's signals file, by extension.
 FORMATS = ("parquet", "csv")
@@ -36,6 +41,41 @@ def run_file_name(result: SimulationResult, stem: str, fmt: str = "parquet") -> 
     if result.complete:
         return f"{stem}.{fmt}"
     return f"{stem}.diverged.{fmt}" if result.status == "diverged" else f"{stem}.partial.{fmt}"
+
+
+def config_digest(data: dict[str, Any]) -> str:
+    """The SHA-256 (hex) of a configuration's tables (``Config.data``, the
+    ``config`` of ``summary.json``) as canonical JSON: keys sorted, the form
+    of the ensembles' and the tuning studies' fingerprints."""
+    text = json.dumps(data, sort_keys=True, default=repr, allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def kept_signals(result: SimulationResult, signals: list[str]) -> SimulationResult:
+    """The run with only the columns of ``signals`` (``[output] signals``:
+    ``["all"]`` keeps every one), ``time`` always first, in the run's order; a
+    listed signal that this run does not record is left out."""
+    if signals == [ALL_SIGNALS]:
+        return result
+    keep = [0] + [i for i, n in enumerate(result.names) if i and n in signals]
+    return SimulationResult(names=[result.names[i] for i in keep], data=result.data[:, keep],
+                            status=result.status, error=result.error, meta=result.meta,
+                            summary=result.summary)
+
+
+def save_run(folder: str | Path, result: SimulationResult, stem: str, config: Any,
+             fmt: str = "parquet") -> Path:
+    """Write a run of ``config`` into ``folder`` as ``stem.<fmt>`` (or
+    :func:`run_file_name`'s ``.partial``/``.diverged``), with the signals of
+    its ``[output] signals``; a Parquet file's description holds the preset,
+    the scenario, the configuration's :func:`config_digest` (``config_sha256``),
+    the communication step (s) and ``record_every`` (the rows kept: every
+    k-th)."""
+    description = {"preset": result.meta.get("preset"), "scenario": result.meta.get("scenario"),
+                   "config_sha256": config_digest(config.data), "step": config.step,
+                   "record_every": result.meta.get("record_every", 1)}
+    path = Path(folder) / run_file_name(result, stem, fmt)
+    return write_run(path, kept_signals(result, config["output"]["signals"]), description)
 
 
 def write_run(path: str | Path, result: SimulationResult,
@@ -166,6 +206,18 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
 _HEADER = re.compile(r"^\S+ \[[^\]]*\]$")
 
 
+def is_run_csv(path: str | Path) -> bool:
+    """Does the file at ``path`` start with the header of :func:`write_csv`
+    (columns ``name [unit]``, ``time`` first)? Its rows are not read."""
+    try:
+        with open(path, encoding="utf-8", newline="") as fh:
+            line = fh.readline(1 << 16)
+    except (OSError, UnicodeDecodeError):
+        return False
+    header = line.rstrip("\r\n").split(",")
+    return header[0] == "time [s]" and all(_HEADER.match(h) for h in header)
+
+
 def _bad_row(lines: list[str], n: int) -> str:
     """What is wrong with the first bad row of a CSV's ``lines`` (header first)."""
     for k, line in enumerate(lines[1:-1], start=1):
@@ -182,7 +234,8 @@ def _bad_row(lines: list[str], n: int) -> str:
 
 
 def run_summary(result: SimulationResult) -> dict[str, Any]:
-    """The JSON-able summary of one run."""
+    """The JSON-able summary of one run: its figures over every communication
+    point (:meth:`SimulationResult.metrics`), ``rows`` those recorded."""
     meta = dict(result.meta)
     out: dict[str, Any] = {
         "status": result.status,
@@ -193,9 +246,10 @@ def run_summary(result: SimulationResult) -> dict[str, Any]:
         "simulated_time": float(result.time[-1] - result.time[0]) if len(result.data) else 0.0,
     }
     if len(result.data):
-        out["max_abs_error"] = {a: float(np.max(np.abs(e))) for a, e in result.errors().items()}
+        figures = result.metrics()
+        out["max_abs_error"] = dict(figures["max_abs_error"])
         if "saturated" in result:
-            out["saturated_fraction"] = float(np.mean(result["saturated"] > 0.5))
+            out["saturated_fraction"] = figures["saturated_steps"] / figures["rows"]
     if result.error is not None:
         out["error"] = result.error
     meta.pop("order", None)

@@ -158,10 +158,10 @@ def test_operating_point_from_a_realistic_run_takes_the_actual_rotor_speeds(tmp_
     out = tmp_path / "run"
     assert cli.main(["run", "--preset", "fuzzy", "--scenario", "realistic", "--config", str(cfg),
                      "--out", str(out), "--no-plots"]) == 0
-    csv = out / "fuzzy-realistic.csv"
-    point, _ = operating_point_from_run(csv, 0.02, {})
-    from cosim.results import read_csv
-    data = read_csv(csv)
+    run = out / "fuzzy-realistic.parquet"
+    point, _ = operating_point_from_run(run, 0.02, {})
+    from cosim.results import read_run
+    data = read_run(run)
     k = int(np.argmin(np.abs(data["time"] - 0.02)))
     assert point.rotor.tolist() == [data[f"Omega{i}_actual"][k] for i in range(1, 5)]
     assert point.rotor.tolist() != point.omega.tolist()  # the lag: actual behind commanded

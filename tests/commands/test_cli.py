@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from cosim.commands import cli
-from cosim.results import read_csv
+from cosim.results import read_run, run_description
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -27,14 +27,14 @@ def run_cli(argv, capsys):
     return status, out, err
 
 
-def test_run_writes_csv_summary_and_figures(tmp_path, short_cfg, capsys):
+def test_run_writes_parquet_summary_and_figures(tmp_path, short_cfg, capsys):
     out = tmp_path / "out"
     status, stdout, err = run_cli(["run", "--preset", "fuzzy", "--scenario", "disturbed",
                                    "--config", str(short_cfg), "--out", str(out)], capsys)
     assert status == 0, err
     assert "RMSE x =" in stdout
     files = {p.name for p in out.iterdir()}
-    assert {"fuzzy-disturbed.csv", "summary.json", "trajectory_3d_disturbed.png",
+    assert {"fuzzy-disturbed.parquet", "summary.json", "trajectory_3d_disturbed.png",
             "error_x_disturbed.png", "disturbances.png"} <= files
     assert not any(".tmp" in f for f in files)
     assert not list(tmp_path.glob("*.tmp-*"))
@@ -43,10 +43,11 @@ def test_run_writes_csv_summary_and_figures(tmp_path, short_cfg, capsys):
     rm = s["results"]["disturbed"]["fuzzy"]["rmse"]
     assert set(rm) == {"x", "y", "z"} and all(v > 0 for v in rm.values())
     assert s["config"]["simulation"]["stop_time"] == 0.5
-    data = read_csv(out / "fuzzy-disturbed.csv")
+    assert s["results"]["disturbed"]["fuzzy"]["file"] == "fuzzy-disturbed.parquet"
+    data = read_run(out / "fuzzy-disturbed.parquet")
     assert len(data["time"]) == 501
-    header = (out / "fuzzy-disturbed.csv").read_text().splitlines()[0]
-    assert "x [m]" in header and "U1_applied [N]" in header and "kp_x [rad/m]" in header
+    units = run_description(out / "fuzzy-disturbed.parquet")["units"]
+    assert (units["x"], units["U1_applied"], units["kp_x"]) == ("m", "N", "rad/m")
     assert math.sqrt(((data["x_ref"] - data["x"]) ** 2).mean()) == pytest.approx(rm["x"], rel=1e-12)
 
 
@@ -73,7 +74,7 @@ def test_existing_output_folder_is_not_overwritten(tmp_path, short_cfg, capsys):
     (out / "old.txt").write_text("from before")
     status, _, err = run_cli(argv + ["--force"], capsys)
     assert status == 0, err
-    assert not (out / "old.txt").exists() and (out / "pd-ideal.csv").exists()
+    assert not (out / "old.txt").exists() and (out / "pd-ideal.parquet").exists()
 
 
 @pytest.mark.parametrize("lookalike", ["summary.json", "linearization.json", "surfaces.json"])
@@ -123,7 +124,7 @@ def test_out_dot_and_dotdot_name_the_resolved_folder(tmp_path, short_cfg, capsys
     status, stdout, err = run_cli(["run", "--preset", "pd", "--scenario", "ideal", "--config",
                                    str(short_cfg), "--out", ".", "--no-plots"], capsys)
     assert status == 0, err
-    assert (work / "pd-ideal.csv").exists() and (work / "summary.json").exists()
+    assert (work / "pd-ideal.parquet").exists() and (work / "summary.json").exists()
     assert f"results in {work}" in stdout
     assert os.path.samefile(os.getcwd(), work)  # the current folder itself was filled, not replaced
     status, _, err = run_cli(["run", "--preset", "pd", "--scenario", "ideal", "--config",
@@ -141,6 +142,15 @@ BAD_CONFIGS = [
     ("[trajectory]\nkind = 'circle'\n", "trajectory.kind", "unknown trajectory"),
     ("[plant]\nmass = 2.0\n", "plant.mass", "unknown key"),
     ("[simulation\n", "--config", "not valid TOML"),
+    ("[output]\nsignals = ['x', 'x_rf']\n", "output.signals[1]", "unknown signal (did you mean 'x_ref'?"),
+    ("[output]\nsignals = ['all', 'x']\n", "output.signals", "'all' keeps every signal"),
+    ("[output]\nsignals = []\n", "output.signals", "must name at least one signal"),
+    ("[output]\nsignals = ['x', 'x']\n", "output.signals[1]", "listed twice"),
+    ("[output]\nsignals = 'x'\n", "output.signals", "must be a list of strings"),
+    ("[output]\nrecord_every = 0\n", "output.record_every", "must be >= 1"),
+    ("[output]\nrecord_every = 2.5\n", "output.record_every", "must be an integer"),
+    ("[output]\nformat = 'csv'\n", "output.format", "unknown key"),
+    ("[compare]\nrecord_every = 0\n", "compare.record_every", "must be >= 1"),
 ]
 
 
@@ -188,13 +198,14 @@ def test_fmu_error_mid_run_exit_1_and_partial_files(tmp_path, short_cfg, capsys,
                               "--config", str(short_cfg), "--out", str(out)], capsys)
     assert status == 1
     assert "stopped at t = 0.25 s" in err and "not finite" in err and "FMU:" in err
-    assert (out / "fuzzy-disturbed.partial.csv").exists()
-    assert not (out / "fuzzy-disturbed.csv").exists()
+    assert (out / "fuzzy-disturbed.partial.parquet").exists()
+    assert not (out / "fuzzy-disturbed.parquet").exists()
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "partial"
     assert s["error"]["time"] == pytest.approx(0.25)
     assert "not finite" in s["error"]["message"]
-    assert len(read_csv(out / "fuzzy-disturbed.partial.csv")["time"]) == 251
+    assert len(read_run(out / "fuzzy-disturbed.partial.parquet")["time"]) == 251
+    assert run_description(out / "fuzzy-disturbed.partial.parquet")["status"] == "partial"
 
 
 def test_diverged_run_exit_1_with_message_and_files(tmp_path, capsys):
@@ -211,9 +222,9 @@ def test_diverged_run_exit_1_with_message_and_files(tmp_path, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "diverged"
     entry = s["results"]["disturbed"]["pd"]
-    assert entry["status"] == "diverged" and entry["csv"] == "pd-disturbed.diverged.csv"
+    assert entry["status"] == "diverged" and entry["file"] == "pd-disturbed.diverged.parquet"
     assert 3.0 < s["error"]["time"] < 4.5 and s["error"]["message"].startswith("diverged at t =")
-    assert len(read_csv(out / "pd-disturbed.diverged.csv")["time"]) == 5001
+    assert len(read_run(out / "pd-disturbed.diverged.parquet")["time"]) == 5001
 
 
 @pytest.mark.parametrize("command", ["run", "compare", "linearize"])

@@ -30,7 +30,7 @@ def test_compare_exit_status_and_files(compared):
     names = {p.name for p in out.iterdir()}
     for s in ("ideal", "disturbed"):
         for p in ("fuzzy", "pd", "fixed_mid"):
-            assert f"{p}-{s}.csv" in names
+            assert f"{p}-{s}.parquet" in names
         assert f"trajectory_3d_{s}.png" in names
         for a in "xyz":
             assert f"error_{a}_{s}.png" in names
@@ -46,7 +46,7 @@ def test_summary_schema(compared):
         for p in ("fuzzy", "pd", "fixed_mid"):
             rm = s["results"][scen][p]["rmse"]
             assert set(rm) == {"x", "y", "z"} and all(v > 0 for v in rm.values())
-            assert s["results"][scen][p]["csv"] == f"{p}-{scen}.csv"
+            assert s["results"][scen][p]["file"] == f"{p}-{scen}.parquet"
         assert set(s["improvement_percent"][scen]) == {"x", "y", "z"}
     # the paper's Tables 4 (ideal) and 5 (disturbed), typed in from the paper
     assert s["paper"]["rmse"] == {

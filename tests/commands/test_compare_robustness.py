@@ -1,5 +1,6 @@
 """quadcosim compare's robustness table (issue 13): every preset in the load
-scenarios, with altitude figures recomputed here from the CSV files."""
+scenarios, with altitude figures recomputed here from the files recorded at
+every step (``--record-every 1``)."""
 import json
 import math
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 
 from cosim.commands import cli
-from cosim.results import read_csv
+from cosim.results import read_run
 
 CONFIG = """
 [simulation]
@@ -28,7 +29,7 @@ def compared(tmp_path_factory):
     (tmp / "c.toml").write_text(CONFIG)
     out = tmp / "out"
     status = cli.main(["compare", "--config", str(tmp / "c.toml"), "--out", str(out), "--seeds", "0",
-                       "--jobs", "2", "--no-linearize"])
+                       "--jobs", "2", "--no-linearize", "--record-every", "1"])
     return status, out
 
 
@@ -44,8 +45,8 @@ def test_every_preset_runs_in_every_load_scenario(compared, capsys):
         assert set(runs) == {"fuzzy", "fuzzy_adaptive"}
         for preset, entry in runs.items():
             assert entry["status"] == "complete"
-            assert entry["csv"] == f"{preset}-{scenario}.csv"
-            assert (out / entry["csv"]).is_file()
+            assert entry["file"] == f"{preset}-{scenario}.parquet"
+            assert (out / entry["file"]).is_file()
         assert (out / f"robustness_error_z_{scenario}.png").stat().st_size > 1000
 
 
@@ -54,7 +55,8 @@ def test_the_altitude_figures_match_the_recorded_rows(compared):
     rob = json.loads((out / "summary.json").read_text())["robustness"]
     for scenario, runs in rob["scenarios"].items():
         for preset, entry in runs.items():
-            data = read_csv(out / entry["csv"])
+            data = read_run(out / entry["file"])
+            assert len(data["time"]) == 14001  # every step
             t, e = data["time"], np.abs(data["z_ref"] - data["z"])
             a = entry["altitude"]
             assert a["rmse_z"] == pytest.approx(math.sqrt(np.mean(e ** 2)), rel=1e-12)

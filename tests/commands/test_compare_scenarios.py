@@ -10,6 +10,7 @@ import pytest
 
 from cosim.commands import cli
 from cosim.experiment.claim import claim
+from cosim.results import run_description
 from tests.commands.test_compare import compare_short
 
 
@@ -23,14 +24,15 @@ def test_every_preset_runs_in_the_new_scenario_with_its_figures(compared):
     assert status == 0
     names = {p.name for p in out.iterdir()}
     for p in ("fuzzy", "pd", "fixed_mid"):
-        assert f"{p}-realistic.csv" in names
+        assert f"{p}-realistic.parquet" in names
     for f in ("trajectory_3d_realistic.png", "error_x_realistic.png", "rotors_realistic.png",
               "ablation_error_x_realistic.png", "wind.png"):
         assert f in names, f
     assert "disturbances.png" not in names  # no disturbed scenario here
-    header = (out / "fuzzy-realistic.csv").read_text().splitlines()[0]
-    for column in ("wind_x [m/s]", "Omega1_actual [rad/s]", "p [rad/s]", "x_meas [m]"):
-        assert column in header, column
+    units = run_description(out / "fuzzy-realistic.parquet")["units"]
+    for column, unit in (("wind_x", "m/s"), ("Omega1_actual", "rad/s"), ("p", "rad/s"),
+                         ("x_meas", "m")):
+        assert units[column] == unit, column
 
 
 def test_summary_and_report_describe_the_new_scenario(compared):

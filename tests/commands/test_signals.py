@@ -8,7 +8,7 @@ complete files, each listed in its ``incomplete.json``.
 
 "Mid-way" is observed, not guessed: ``run`` is started on a pseudo-terminal
 and signalled once its progress line shows; ``compare`` once its first run's
-CSV is in the temporary folder.
+signals file is in the temporary folder.
 """
 import json
 import os
@@ -24,14 +24,15 @@ from pathlib import Path
 import pytest
 
 from cosim.config import config_from_dict
-from cosim.results import read_csv
+from cosim.results import read_run
 
 ROOT = Path(__file__).resolve().parents[2]
-# 30 s at 1 ms with 500 RK4 substeps a step: a few seconds a run, 30001 rows.
+# 30 s at 1 ms with 500 RK4 substeps a step: a few seconds a run, 30001 steps of
+# which compare's files keep every 10th ([compare] record_every): 3001 rows.
 SLOW = ("[simulation]\nstop_time = 30.0\n[plant]\nh_internal = 2e-6\n"
         "[compare]\npresets = [\"fuzzy\", \"pd\", \"pd_error_rate\", \"fixed_mid\", \"fuzzy_velocity\"]\n"
         "robustness = []\n")
-ROWS = 30001
+ROWS = 3001
 
 
 def _start(argv, cwd: Path, stderr=subprocess.PIPE) -> subprocess.Popen:
@@ -113,7 +114,7 @@ def _compare(tmp_path, sig, *, group: bool, force: bool):
             "--no-plots", "--no-linearize", "--seeds", "0"] + (["--force"] if force else [])
     proc = _start(argv, tmp_path)
     tmp = out.with_name(f"out.tmp-{proc.pid}")
-    _wait_for(lambda: tmp.is_dir() and any(p.suffix == ".csv" for p in tmp.iterdir()), proc)
+    _wait_for(lambda: tmp.is_dir() and any(p.suffix == ".parquet" for p in tmp.iterdir()), proc)
     assert len(_alive_with(str(tmp_path))) == 3  # the parent and its two workers
     if group:  # as a terminal sends Ctrl-C: to the parent and its workers
         os.killpg(proc.pid, sig)
@@ -131,7 +132,7 @@ def _check_marked(tmp: Path) -> list[str]:
     assert marker["status"] == "incomplete" and marker["complete_files"] == files
     assert files and not any(f.endswith(".tmp") for f in files)
     for f in files:
-        data = read_csv(tmp / f)  # complete: every row of the 30 s run
+        data = read_run(tmp / f)  # complete: every kept row of the 30 s run
         assert len(data["time"]) == ROWS and data["time"][-1] == pytest.approx(30.0)
     return files
 

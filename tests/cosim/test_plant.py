@@ -117,5 +117,5 @@ def test_run_command_takes_an_fmi3_fmu(fmus, tmp_path, capsys):
         run["run"].pop("wall_time")  # the only figure that may differ
         run["run"].pop("engine", None)
     assert runs[3] == runs[2] and runs[3]["status"] == "complete"
-    csv = "fuzzy-ideal.csv"
-    assert (out[3] / csv).read_bytes() == (out[2] / csv).read_bytes()
+    signals = "fuzzy-ideal.parquet"
+    assert (out[3] / signals).read_bytes() == (out[2] / signals).read_bytes()

@@ -137,9 +137,9 @@ THRUST_GAINS = ("c_x", "c_y", "c_z", "lambda1", "lambda2", "K", "eta", "U1_max",
 DERIVATIVE_FILTER = ("omega_f",)
 ADAPTIVE_GAINS = ("omega_a", "zeta_a", "mass_min_ratio", "mass_max_ratio")
 TRAJECTORY_KINDS = ("spiral", "figure_eight", "square", "hover")
-#: Every column a run can record besides ``time``, in the diagram's order
-#: (docs/cosim.md, "Recorded signals"; which ones a run has depends on its
-#: preset and scenario): the names ``[output] signals`` chooses from.
+#: Every column a run can record besides ``time`` (docs/cosim.md, "Recorded
+#: signals"; which ones a run has, and their order, depend on its preset and
+#: scenario): the names ``[output] signals`` chooses from.
 SIGNALS = tuple("""
     x_ref y_ref z_ref vx_ref vy_ref vz_ref ax_ref ay_ref az_ref psi_ref psi_ref_dot psi_ref_ddot
     dU1 dU2 dU3 dU4

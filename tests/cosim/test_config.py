@@ -259,3 +259,19 @@ def test_values_refused_by_the_controller_blocks_name_their_key(data, key):
     with pytest.raises(ConfigError) as info:
         config_from_dict(data)
     assert info.value.key == key, str(info.value)
+
+
+def test_output_signals_are_the_columns_the_diagrams_record(fmu_path):
+    """``cosim.schema.SIGNALS`` (the names ``[output] signals`` takes) is every
+    column of every preset's diagram in every scenario, noise included."""
+    from cosim.schema import PRESET_NAMES, SCENARIOS, SIGNALS
+    from cosim.simulation import build_diagram
+    cfg = default_config().replace(noise__enabled=True)
+    recorded = set()
+    for preset in PRESET_NAMES:
+        for scenario in SCENARIOS:
+            recorded.update(c for _, _, c in build_diagram(cfg, preset, scenario,
+                                                           fmu_path=fmu_path).column_names())
+    assert recorded == set(SIGNALS) and len(SIGNALS) == len(set(SIGNALS)) == 85
+    assert default_config()["output"] == {"signals": ["all"], "record_every": 1}
+    assert default_config()["compare"]["record_every"] == 10

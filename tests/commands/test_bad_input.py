@@ -398,7 +398,7 @@ def test_the_checks_pass_the_good_inputs(world, capsys, fmus):
                      "--out", "lin"]) == 0
     world.file("prev/.quadcosim-output", "{}\n")
     assert cli.main(RUN + ["--config", cfg, "--out", "prev", "--force"]) == 0
-    assert (world.root / "prev" / "fuzzy-ideal.csv").is_file()
+    assert (world.root / "prev" / "fuzzy-ideal.parquet").is_file()
     assert (world.root / cfg).is_file() and (world.root / run).is_file()
 
 

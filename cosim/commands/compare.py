@@ -81,6 +81,10 @@ def main(args: argparse.Namespace) -> int:
             seeds=args.seeds,
             figures=not args.no_plots, linearize=not args.no_linearize, log=log,
             stage=interrupt.stage, initializer=interrupt.worker_signals)
+        if not args.no_plots:
+            from ..report import write_report_html
+            interrupt.stage("writing report.html")
+            write_report_html(out.tmp, "compare")
     print(format_table(summary))
     if "robustness" in summary:
         print("\n" + format_robustness(summary["robustness"]))

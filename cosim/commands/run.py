@@ -66,7 +66,9 @@ def main(args: argparse.Namespace) -> int:
         write_json(out.tmp / "summary.json", summary)
         if not args.no_plots and len(result.data) > 1:
             from ..experiment.figures import run_figures
+            from ..report import write_report_html
             run_figures({args.scenario: {args.preset: result}}, out.tmp)
+            write_report_html(out.tmp, "run")
     r = result.rmse()
     print(f"{label}: RMSE x = {r['x']:.4f} m, y = {r['y']:.4f} m, z = {r['z']:.4f} m "
           f"({result.meta['wall_time']:.2f} s wall); results in {out.path}")

@@ -35,7 +35,9 @@ def test_run_writes_parquet_summary_and_figures(tmp_path, short_cfg, capsys):
     assert "RMSE x =" in stdout
     files = {p.name for p in out.iterdir()}
     assert {"fuzzy-disturbed.parquet", "summary.json", "trajectory_3d_disturbed.png",
-            "error_x_disturbed.png", "disturbances.png"} <= files
+            "error_x_disturbed.png", "disturbances.png", "report.html"} <= files
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert "fuzzy" in page and page.count('class="plotly-graph-div"') >= 3
     assert not any(".tmp" in f for f in files)
     assert not list(tmp_path.glob("*.tmp-*"))
     s = json.loads((out / "summary.json").read_text())

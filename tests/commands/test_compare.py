@@ -35,7 +35,10 @@ def test_compare_exit_status_and_files(compared):
         for a in "xyz":
             assert f"error_{a}_{s}.png" in names
         assert f"inputs_{s}.png" in names and f"rotors_{s}.png" in names
-    assert {"disturbances.png", "fuzzy_gains.png", "summary.json", "report.md"} <= names
+    assert {"disturbances.png", "fuzzy_gains.png", "summary.json", "report.md",
+            "report.html"} <= names
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert all(f"{p}" in page for p in ("fuzzy", "pd", "fixed_mid"))
 
 
 def test_summary_schema(compared):

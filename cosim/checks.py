@@ -21,16 +21,20 @@ class ConfigError(ValueError):
     """A configuration value is invalid; the message names the key and value.
 
     A ``key`` starting with ``-`` is a command-line argument (``--jobs``,
-    ``--config``): the message then says ``argument '--jobs': ...``; one in
-    upper case is an environment variable (``QUADCOSIM_WORKER_TIMEOUT``).
+    ``--config``) and one in upper case a positional argument (``RUN_FILE``):
+    the message then says ``argument '--jobs': ...``; one starting with ``$``
+    is an environment variable (``$QUADCOSIM_WORKER_TIMEOUT``: ``environment
+    variable 'QUADCOSIM_WORKER_TIMEOUT': ...``).
     """
 
     def __init__(self, key: str, value: Any, problem: str):
         self.key = key
         self.value = value
         self.problem = problem
-        what = ("argument" if key.startswith("-") else
-                "environment variable" if key.isupper() else "configuration key")
+        if key.startswith("$"):
+            what, key = "environment variable", key[1:]
+        else:
+            what = "argument" if key.startswith("-") or key.isupper() else "configuration key"
         super().__init__(f"{what} '{key}': {problem} (got {value!r})")
 
 

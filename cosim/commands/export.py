@@ -19,7 +19,6 @@ import numpy as np
 
 from ..checks import ConfigError
 from . import inputs
-from .common import fail
 
 __all__ = ["configure", "main"]
 
@@ -59,21 +58,13 @@ def _checked(args: argparse.Namespace) -> tuple[Path, Path]:
 def main(args: argparse.Namespace) -> int:
     from ..recorder import SimulationResult
     from ..results import read_parquet, write_csv
+    run, out = _checked(args)
     try:
-        run, out = _checked(args)
-        try:
-            columns = read_parquet(run)
-        except ValueError as exc:
-            raise ConfigError("RUN_FILE", args.run_file,
-                              str(exc).removeprefix(f"{run}: ")) from None
-        if list(columns)[:1] != ["time"]:
-            raise ConfigError("RUN_FILE", args.run_file, "not a run: its first column is not "
-                                                         "'time'")
-    except ConfigError as exc:
-        if exc.key != "RUN_FILE":
-            raise
-        # a positional argument: named as one (a ConfigError says "configuration key")
-        return fail("export", f"argument 'RUN_FILE': {exc.problem} (got {exc.value!r})", 2)
+        columns = read_parquet(run)
+    except ValueError as exc:
+        raise ConfigError("RUN_FILE", args.run_file, str(exc).removeprefix(f"{run}: ")) from None
+    if list(columns)[:1] != ["time"]:
+        raise ConfigError("RUN_FILE", args.run_file, "not a run: its first column is not 'time'")
     names = list(columns)
     data = np.column_stack([columns[n] for n in names])
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -54,7 +54,7 @@ def worker_timeout() -> float:
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
-        raise ConfigError("QUADCOSIM_WORKER_TIMEOUT", given, "must be a number of seconds > 0")
+        raise ConfigError("$QUADCOSIM_WORKER_TIMEOUT", given, "must be a number of seconds > 0")
     return value
 
 

@@ -8,10 +8,13 @@ project. The CLI turns a :class:`ConfigError` into exit status 2.
 from __future__ import annotations
 
 import codecs
+import hashlib
+import json
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ConfigError", "MAX_FILE_BYTES", "check_distinct", "check_integer", "read_text"]
+__all__ = ["ConfigError", "MAX_FILE_BYTES", "check_distinct", "check_integer", "fingerprint",
+           "read_text"]
 
 #: Largest configuration file read (bytes).
 MAX_FILE_BYTES = 16 * 1024 * 1024
@@ -61,6 +64,14 @@ def check_distinct(key: str, names: list) -> list:
                                                    "each entry runs once: remove the duplicate")
         first[name] = i
     return names
+
+
+def fingerprint(data: Any) -> str:
+    """The SHA-256 (hex) of ``data`` as canonical JSON (keys sorted, other
+    objects by their ``repr``): the digest of a configuration (``summary.json``'s
+    ``config_sha256``), an ensemble spec and a tuning objective alike."""
+    text = json.dumps(data, sort_keys=True, default=repr, allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 _BOMS = ((codecs.BOM_UTF32_LE, "UTF-32"), (codecs.BOM_UTF32_BE, "UTF-32"),

@@ -16,7 +16,8 @@ import argparse
 from typing import Any
 
 from ..schema import check_preset, check_scenario
-from ..results import config_digest, run_summary, save_run, versions, write_json
+from ..checks import fingerprint
+from ..results import run_summary, save_run, versions, write_json
 from . import inputs, interrupt
 from .common import add_common_arguments, add_format_argument, report_partial
 
@@ -59,7 +60,7 @@ def main(args: argparse.Namespace) -> int:
             "fmu": str(fmu_path),
             "versions": versions(),
             "config": cfg.to_dict(),
-            "config_sha256": config_digest(cfg.data),
+            "config_sha256": fingerprint(cfg.data),
         }
         if result.error is not None:
             summary["error"] = result.error

@@ -47,9 +47,7 @@ key cannot take is refused naming the key, the distribution and the sample.
 from __future__ import annotations
 
 import copy
-import hashlib
 import itertools
-import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -60,7 +58,7 @@ import numpy as np
 
 from ..config import Config, config_from_dict
 from ..schema import FREE_TABLES, TYPES, check_preset, check_scenario
-from ..checks import ConfigError, check_distinct, check_integer, read_text
+from ..checks import ConfigError, check_distinct, check_integer, fingerprint, read_text
 
 __all__ = ["EnsembleSpec", "load_spec", "spec_from_dict", "SAMPLINGS", "DISTRIBUTIONS",
            "MAX_RUNS"]
@@ -302,8 +300,7 @@ class EnsembleSpec:
         configuration, the spec and the sample points."""
         data = {"base": self.base.data, **self.describe(), "samples": self.samples}
         data.pop("source")
-        text = json.dumps(data, sort_keys=True, default=repr, allow_nan=True)
-        return hashlib.sha256(text.encode()).hexdigest()
+        return fingerprint(data)
 
     def config_of(self, sample: int) -> Config:
         """The configuration of one sample point."""

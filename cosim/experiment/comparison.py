@@ -19,7 +19,8 @@ from typing import Any, Callable
 import numpy as np
 
 from ..config import Config
-from ..results import config_digest, run_summary, save_run, versions
+from ..checks import fingerprint
+from ..results import run_summary, save_run, versions
 from .claim import claim, improvement
 
 __all__ = ["PAPER", "DESCRIPTIONS", "run_comparison", "all_scenarios", "default_jobs",
@@ -193,7 +194,7 @@ def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | N
         "versions": versions(),
         "figures": figures or {},
         "config": cfg.to_dict(),
-        "config_sha256": config_digest(cfg.data),
+        "config_sha256": fingerprint(cfg.data),
     }
     for s, runs in results.items():
         summary["results"][s] = {p: _run_entry(r, files, s, p) for p, r in runs.items()}

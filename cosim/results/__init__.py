@@ -10,13 +10,13 @@ from __future__ import annotations
 from .files import save_figure, toml_text, versions, write_json, write_text, write_toml
 from .folders import (INCOMPLETE_MARKER, MARKER, OutputDir, OutputError, check_replaceable, critical,
                       default_out, looks_like_output, mark, swap_in)
-from .runs import (FORMATS, config_digest, is_run_csv, kept_signals, read_csv, read_parquet,
+from .runs import (FORMATS, is_run_csv, kept_signals, read_csv, read_parquet,
                    read_run, run_description, run_file_name, run_summary, save_run, write_csv,
                    write_parquet, write_run)
 
 __all__ = ["OutputError", "OutputDir", "default_out", "MARKER", "mark", "looks_like_output",
            "critical", "INCOMPLETE_MARKER", "swap_in", "check_replaceable",
            "write_text", "write_json", "write_toml", "toml_text", "save_figure", "versions",
-           "FORMATS", "run_file_name", "config_digest", "kept_signals", "save_run", "write_run",
+           "FORMATS", "run_file_name", "kept_signals", "save_run", "write_run",
            "write_csv", "write_parquet", "read_run", "read_csv", "read_parquet", "is_run_csv",
            "run_description", "run_summary"]

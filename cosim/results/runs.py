@@ -12,7 +12,6 @@ as ``<stem>.partial.<ext>``, a run that diverged as ``<stem>.diverged.<ext>``.
 """
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import os
@@ -22,11 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from ..checks import fingerprint
 from ..recorder import SimulationResult
 from ..schema import ALL_SIGNALS
 from ..signals import unit_of
 
-__all__ = ["FORMATS", "run_file_name", "config_digest", "kept_signals", "save_run", "write_run",
+__all__ = ["FORMATS", "run_file_name", "kept_signals", "save_run", "write_run",
            "write_csv", "write_parquet", "read_run", "read_csv", "read_parquet",
            "is_run_csv", "run_description", "run_summary"]
 
@@ -41,14 +41,6 @@ def run_file_name(result: SimulationResult, stem: str, fmt: str = "parquet") -> 
     if result.complete:
         return f"{stem}.{fmt}"
     return f"{stem}.diverged.{fmt}" if result.status == "diverged" else f"{stem}.partial.{fmt}"
-
-
-def config_digest(data: dict[str, Any]) -> str:
-    """The SHA-256 (hex) of a configuration's tables (``Config.data``, the
-    ``config`` of ``summary.json``) as canonical JSON: keys sorted, the form
-    of the ensembles' and the tuning studies' fingerprints."""
-    text = json.dumps(data, sort_keys=True, default=repr, allow_nan=True)
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def kept_signals(result: SimulationResult, signals: list[str]) -> SimulationResult:
@@ -68,11 +60,11 @@ def save_run(folder: str | Path, result: SimulationResult, stem: str, config: An
     """Write a run of ``config`` into ``folder`` as ``stem.<fmt>`` (or
     :func:`run_file_name`'s ``.partial``/``.diverged``), with the signals of
     its ``[output] signals``; a Parquet file's description holds the preset,
-    the scenario, the configuration's :func:`config_digest` (``config_sha256``),
+    the scenario, the configuration's :func:`cosim.checks.fingerprint` (``config_sha256``),
     the communication step (s) and ``record_every`` (the rows kept: every
     k-th)."""
     description = {"preset": result.meta.get("preset"), "scenario": result.meta.get("scenario"),
-                   "config_sha256": config_digest(config.data), "step": config.step,
+                   "config_sha256": fingerprint(config.data), "step": config.step,
                    "record_every": result.meta.get("record_every", 1)}
     path = Path(folder) / run_file_name(result, stem, fmt)
     return write_run(path, kept_signals(result, config["output"]["signals"]), description)

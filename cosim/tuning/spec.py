@@ -36,7 +36,6 @@ equal to a training one is refused, so the test set is held out.
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
 import math
 import tomllib
@@ -46,7 +45,7 @@ from typing import Any
 
 from ..config import Config
 from ..schema import check_scenario
-from ..checks import ConfigError, check_distinct, check_integer, read_text
+from ..checks import ConfigError, check_distinct, check_integer, fingerprint, read_text
 from ..ensemble.spec import EnsembleSpec, spec_from_dict
 from .structures import STRUCTURES, Structure, structure
 
@@ -116,8 +115,7 @@ class TuneSpec:
                 "scenario": self.scenario, "chattering_weight": self.chattering_weight,
                 "divergence_penalty": self.divergence_penalty, "structure": s.name,
                 "parameters": [(p.name, p.low, p.high, p.log, p.choices) for p in s.parameters]}
-        text = json.dumps(data, sort_keys=True, default=repr, allow_nan=True)
-        return hashlib.sha256(text.encode()).hexdigest()
+        return fingerprint(data)
 
     def trial_spec(self, s: Structure, changes: dict[str, Any]) -> EnsembleSpec:
         """The training ensemble of one trial: ``s``'s preset, the base with ``changes``."""

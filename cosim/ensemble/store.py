@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ..checks import ConfigError
-from ..results import OutputError, check_replaceable, mark, write_json
+from ..results import OutputError, check_replaceable, critical, mark, write_json
 from .statistics import METRICS
 
 __all__ = ["Store", "table_of", "COLUMNS", "METRIC_COLUMNS", "chunk_plan", "PARTIAL"]
@@ -151,8 +151,9 @@ class Store:
         import pyarrow.parquet as pq
         path = self.chunk_file(index)
         tmp = path.with_name(path.name + ".tmp")
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
+        with critical():  # a signal waits for the rename: no half-written chunk is left
+            pq.write_table(table, tmp)
+            os.replace(tmp, path)
 
     def read_chunks(self, n: int):
         """Every chunk's table, in the plan's order, as one Table."""
@@ -162,7 +163,7 @@ class Store:
 
     def commit(self) -> Path:
         """``DIR.partial`` becomes ``DIR`` (an old ``DIR`` removed after)."""
-        from ..results import critical, swap_in
+        from ..results import swap_in
         with critical():
             swap_in(self.work, self.path)
             self.committed = True

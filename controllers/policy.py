@@ -27,13 +27,19 @@ import numpy as np
 
 from .block import LawBlock, NonFiniteInput
 
-__all__ = ["MLPPolicy", "load_policy", "POLICY_INPUTS", "POLICY_OUTPUTS", "WEIGHTS"]
+__all__ = ["MLPPolicy", "PolicyObservation", "load_policy", "POLICY_INPUTS", "POLICY_OUTPUTS",
+           "WEIGHTS", "LOOKAHEAD", "ERRORS"]
 
 #: the observation's entries, in order (m, m/s, rad, rad/s; the three points ahead last)
 POLICY_INPUTS = ("e_x", "e_y", "e_z", "vx", "vy", "vz", "phi", "theta", "psi",
                  "phi_dot", "theta_dot", "psi_dot",
                  "e_x1", "e_y1", "e_z1", "e_x2", "e_y2", "e_z2", "e_x3", "e_y3", "e_z3")
 POLICY_OUTPUTS = ("phi_ref", "theta_ref", "U1")
+#: the position errors of the observation: now, then at each of the three points ahead
+ERRORS = ("e_x", "e_y", "e_z", "e_x1", "e_y1", "e_z1", "e_x2", "e_y2", "e_z2",
+          "e_x3", "e_y3", "e_z3")
+#: the times ahead (s) of the three reference points (``cosim.gym.env.TrackEnv``'s default)
+LOOKAHEAD = (0.1, 0.2, 0.3)
 #: the arrays of a policy file
 WEIGHTS = ("W0", "b0", "W1", "b1", "W2", "b2", "low", "high")
 _N_IN = len(POLICY_INPUTS)
@@ -77,6 +83,43 @@ def mlp_policy(c, s, t, e_x, e_y, e_z, vx, vy, vz, phi, theta, psi, phi_dot, the
     out = n_in + n1 + n2
     return (mid[0] + half[0] * _tanh(s[out]), mid[1] + half[1] * _tanh(s[out + 1]),
             mid[2] + half[2] * _tanh(s[out + 2]))
+
+
+def lookahead_errors(c, s, t, x_ref, y_ref, z_ref, vx_ref, vy_ref, vz_ref, ax_ref, ay_ref, az_ref,
+                     x, y, z):
+    """The law of :class:`PolicyObservation`."""
+    tau1, tau2, tau3 = c
+    if not _isfinite(x_ref + y_ref + z_ref + vx_ref + vy_ref + vz_ref + ax_ref + ay_ref + az_ref
+                     + x + y + z):
+        raise NonFiniteInput("PolicyObservation", x_ref, y_ref, z_ref, vx_ref, vy_ref, vz_ref,
+                             ax_ref, ay_ref, az_ref, x, y, z)
+    h1 = 0.5 * tau1 * tau1
+    h2 = 0.5 * tau2 * tau2
+    h3 = 0.5 * tau3 * tau3
+    return (x_ref - x, y_ref - y, z_ref - z,
+            x_ref + tau1 * vx_ref + h1 * ax_ref - x, y_ref + tau1 * vy_ref + h1 * ay_ref - y,
+            z_ref + tau1 * vz_ref + h1 * az_ref - z,
+            x_ref + tau2 * vx_ref + h2 * ax_ref - x, y_ref + tau2 * vy_ref + h2 * ay_ref - y,
+            z_ref + tau2 * vz_ref + h2 * az_ref - z,
+            x_ref + tau3 * vx_ref + h3 * ax_ref - x, y_ref + tau3 * vy_ref + h3 * ay_ref - y,
+            z_ref + tau3 * vz_ref + h3 * az_ref - z)
+
+
+class PolicyObservation(LawBlock):
+    """The position errors a policy observes (:data:`ERRORS`, m): to the
+    reference now and to the reference's second-order extrapolation
+    ``p_ref + tau v_ref + tau² a_ref / 2`` at each time ahead ``tau``
+    (:data:`LOOKAHEAD`), from the trajectory's outputs and the (measured)
+    position. ``cosim.gym.env.TrackEnv`` computes its observation by the
+    same operations."""
+
+    inputs = ("x_ref", "y_ref", "z_ref", "vx_ref", "vy_ref", "vz_ref", "ax_ref", "ay_ref",
+              "az_ref", "x", "y", "z")
+    outputs = ERRORS
+    law = staticmethod(lookahead_errors)
+
+    def __init__(self) -> None:
+        self.bind(LOOKAHEAD, ())
 
 
 class MLPPolicy(LawBlock):

@@ -24,13 +24,13 @@ from controllers.fuzzy import load_rule_bases
 from controllers.presets import PRESETS
 
 from .checks import ConfigError, check_distinct, read_toml
-from .diagram import check_block_fmus, check_block_tables
+from .diagram import check_block_fmus, check_block_tables, check_policy_files
 from .estimation.spec import check_estimation
 from .scenario import controller_blocks, disturbance_duration, noise_duration
 from .schema import (ALL_SIGNALS, BOOLEAN, DEFAULTS, FREE_TABLES, H_INTERNAL_DEFAULT, INTEGER,
                      LIST_OF_NUMBERS, LIST_OF_STRINGS, MAX_FREQUENCIES, MAX_FUZZY_RANGE,
                      MAX_HELD_SAMPLES, MAX_STEPS, MAX_SUBSTEPS, NUMBER, PLANT_MAXIMA, POINTS,
-                     SCENARIOS, SIGNALS, STRING,
+                     POLICY_KEY, SCENARIOS, SIGNALS, STRING,
                      TIME_RESOLUTION, TRAJECTORY_KINDS, TURBULENCE, TYPES, WIND_ALTITUDES,
                      check_preset, check_scenario, fuzzy_message)
 
@@ -96,6 +96,8 @@ def _merge(key: str, default: dict, given: Any) -> dict:
         full = f"{key}.{name}" if key else name
         if full in FREE_TABLES:  # the given keys on top of the default ones
             out[name] = {**default.get(name, {}), **_free_table(full, value)}
+        elif key == "presets" and isinstance(value, dict) and POLICY_KEY in value:
+            out[name] = _policy_table(full, value)
         elif name not in default:
             raise ConfigError(full, value, _unknown_key(key, name, default))
         elif isinstance(default[name], dict):
@@ -108,7 +110,8 @@ def _merge(key: str, default: dict, given: Any) -> dict:
 def _unknown_key(key: str, name: str, default: dict) -> str:
     """Why ``name`` is no key of the table ``key`` (whose defaults are ``default``)."""
     if key == "presets":
-        return f"unknown preset (known: {', '.join(PRESETS)})"
+        return (f"unknown preset (known: {', '.join(PRESETS)}; a table with {POLICY_KEY} = "
+                "\"file.npz\" declares a learned policy)")
     preset = PRESETS.get(key.removeprefix("presets.")) if key.startswith("presets.") else None
     if preset is not None and name in ("kp", "kd", "fuzzy"):
         kinds = {g: ", ".join(n for n, p in PRESETS.items() if p.gains == g)
@@ -119,6 +122,19 @@ def _unknown_key(key: str, name: str, default: dict) -> str:
         return (f"preset {preset.name} schedules its gains with its rule bases ({key}.fuzzy, "
                 f"else [fuzzy]); {name} applies to the fixed-gain presets ({kinds['fixed']})")
     return f"unknown key (allowed here: {', '.join(sorted(default)) or 'none'})"
+
+
+def _policy_table(key: str, value: dict) -> dict:
+    """A policy preset's table (``cosim.schema.POLICY_KEY``): its file alone
+    (:func:`cosim.diagram.check_policy_files` reads it)."""
+    for k, v in value.items():
+        if k != POLICY_KEY:
+            raise ConfigError(f"{key}.{k}", v, f"unknown key (a policy preset has {POLICY_KEY} "
+                                               "only: the inner loops are fuzzy's)")
+    if not isinstance(value[POLICY_KEY], str) or not value[POLICY_KEY]:
+        raise ConfigError(f"{key}.{POLICY_KEY}", value[POLICY_KEY],
+                          "must be the path of a policy file (.npz)")
+    return dict(value)
 
 
 def _free_table(key: str, value: Any) -> dict:
@@ -238,7 +254,7 @@ def _validate(data: dict) -> None:
     _validate_disturbance(data["disturbance"], sim)
     _validate_noise(data["noise"], sim)
     check_estimation(data["sensors"], data["estimator"], data["scenarios"])
-    _validate_compare(data["compare"])
+    _validate_compare(data["compare"], data["presets"])
     _validate_output(data["output"])
     _validate_load(data)
     check_block_tables(data["blocks"])
@@ -345,13 +361,14 @@ def _validate_noise(noise: dict, sim: dict) -> None:
     _seed_or_derived(noise, "noise")
 
 
-def _validate_compare(cmp_: dict) -> None:
-    """The presets and scenarios of ``[compare]`` (its robustness keys:
+def _validate_compare(cmp_: dict, presets: dict) -> None:
+    """The presets (``presets``: the ``[presets]`` table, for its policy
+    presets) and scenarios of ``[compare]`` (its robustness keys:
     :func:`_validate_load`)."""
     if not cmp_["presets"]:
         raise ConfigError("compare.presets", cmp_["presets"], "must name at least one preset")
     for i, name in enumerate(cmp_["presets"]):
-        check_preset(name, f"compare.presets[{i}]")
+        check_preset(name, f"compare.presets[{i}]", presets)
     check_distinct("compare.presets", cmp_["presets"])
     if not cmp_["scenarios"]:
         raise ConfigError("compare.scenarios", cmp_["scenarios"], "must name at least one scenario")
@@ -392,6 +409,8 @@ def _validate_presets(data: dict) -> None:
     """``[presets]``: each preset's gains and its own rule bases."""
     for name, table in data["presets"].items():
         key = f"presets.{name}"
+        if POLICY_KEY in table:  # its file: check_policy_files
+            continue
         for gain in ("kp", "kd"):
             if gain in table:
                 _positive(table, key, gain, strict=False)
@@ -533,6 +552,7 @@ def _config(data: dict[str, Any], source: str | None, controllers_checked: str |
     if controllers_checked is None or _controller_inputs(merged) != controllers_checked:
         _validate_controllers(cfg)
     check_block_fmus(cfg)
+    check_policy_files(cfg)
     return cfg
 
 

@@ -24,14 +24,15 @@ from typing import Any
 from controllers.presets import PRESETS
 
 from .checks import ConfigError, check_distinct
-from .scenario import (Scenario, controller_blocks, disturbance_block, estimator_block,
-                       fmu_blocks, noise_block, payload_block, plant_block, scenario_of,
-                       sensor_blocks, trajectory_block, wind_block)
-from .schema import BLOCK_KEYS, check_preset
+from .scenario import (Scenario, block_fmu_path, controller_blocks, disturbance_block,
+                       estimator_block, fmu_blocks, noise_block, payload_block, plant_block,
+                       scenario_of, sensor_blocks, trajectory_block, wind_block)
+from .schema import BLOCK_KEYS, POLICY_KEY, check_preset, policy_presets
 from .signals import APPLIED, ESTIMATED, STATES
 
 __all__ = ["Diagram", "paper_diagram", "fmu_block", "check_block_tables", "check_block_fmus",
-           "CONTROLLERS", "CONTROLLER_SIDE"]
+           "check_policy_files", "CONTROLLERS", "CONTROLLER_SIDE", "OUTER_LOOP", "SETPOINTS",
+           "POLICY_INNER"]
 
 
 def _split(ref: str) -> tuple[str, str]:
@@ -145,6 +146,13 @@ CONTROLLERS = ("scheduler_x", "scheduler_y", "reference_attitude", "reference_de
 CONTROLLER_SIDE = "controller"
 #: The rotor-speed commands, the controller side's outputs that the plant takes.
 ROTOR_COMMANDS = ("Omega1", "Omega2", "Omega3", "Omega4")
+#: The blocks of Fig. 3 that a policy replaces (the outer loop).
+OUTER_LOOP = ("scheduler_x", "scheduler_y", "reference_attitude", "thrust_hsmc")
+#: The outer loop's outputs that the inner loops take -> the policy's output port.
+SETPOINTS = {"reference_attitude.phi_ref": "phi_ref", "reference_attitude.theta_ref": "theta_ref",
+             "thrust_hsmc.U1": "U1"}
+#: The preset whose inner loops (and sources, plant) a policy preset drives.
+POLICY_INNER = "fuzzy"
 
 
 def paper_diagram(cfg, preset: str, scenario: str | Scenario, fmu_path: str | Path | None = None,
@@ -172,8 +180,11 @@ def paper_diagram(cfg, preset: str, scenario: str | Scenario, fmu_path: str | Pa
     FMU for the seven, fed the measured states and the references by name,
     its outputs recorded by their port names) or a block of its own name.
     """
-    check_preset(preset)
+    check_preset(preset, tables=cfg["presets"])
     sc = scenario_of(cfg, scenario)
+    if preset in policy_presets(cfg["presets"]):
+        return _policy_diagram(cfg, preset, sc, paper_diagram(cfg, POLICY_INNER, sc, fmu_path,
+                                                              plant))
     d = Diagram()
     period = cfg["simulation"]["controller_period"]
     d.add("trajectory", trajectory_block(cfg), rate=period)
@@ -308,6 +319,58 @@ def check_block_fmus(cfg) -> None:
             if (tuple(builtin.inputs), tuple(builtin.outputs)) not in ports:
                 ports.add((tuple(builtin.inputs), tuple(builtin.outputs)))
                 fmu_block(cfg, name, table, builtin)
+
+
+def check_policy_files(cfg) -> None:
+    """Every policy preset's file is a policy (:func:`controllers.policy.load_policy`):
+    a ConfigError naming the key and the file otherwise."""
+    for name in policy_presets(cfg["presets"]):
+        _policy_block(cfg, name)
+
+
+def _policy_block(cfg, name: str) -> Any:
+    from controllers.policy import load_policy
+    value = cfg["presets"][name][POLICY_KEY]
+    path = block_fmu_path(cfg.source, value)
+    try:
+        return load_policy(path)
+    except ValueError as exc:
+        raise ConfigError(f"presets.{name}.{POLICY_KEY}", value, str(exc)) from None
+
+
+def _policy_diagram(cfg, preset: str, sc: Scenario, inner: Diagram) -> Diagram:
+    """The policy preset ``preset``: :data:`POLICY_INNER`'s diagram ``inner``
+    with its outer loop (:data:`OUTER_LOOP`) replaced by the blocks
+    ``observation`` (``controllers.policy.PolicyObservation``) and ``policy``
+    (the preset's ``MLPPolicy``), which feed the inner loops' set points
+    (:data:`SETPOINTS`) and see what the outer loop saw (the measured states)."""
+    from controllers.policy import PolicyObservation
+    if CONTROLLER_SIDE in inner.blocks:
+        raise ConfigError(f"presets.{preset}", cfg["presets"][preset], f"a policy replaces the "
+                          f"outer loop of {POLICY_INNER}'s diagram, which [blocks."
+                          f"{CONTROLLER_SIDE}] stands for")
+    feeds = {dst: src for src, dst in inner.connections}
+    d = Diagram(plant=inner.plant)
+    policy = _policy_block(cfg, preset)
+    for name, block in inner.blocks.items():
+        if name == OUTER_LOOP[0]:
+            d.add("observation", PolicyObservation(), rate=inner.rates[name])
+            d.add("policy", policy, rate=inner.rates[name])
+        if name not in OUTER_LOOP:
+            d.add(name, block, rate=inner.rates[name])
+    for src, dst in inner.connections:
+        if _split(dst)[0] not in OUTER_LOOP:
+            d.connect(f"policy.{SETPOINTS[src]}" if src in SETPOINTS else src, dst)
+    for p in d.blocks["observation"].inputs:  # the references, and the states the HSMC saw
+        d.connect(f"trajectory.{p}" if p.endswith("_ref") else feeds[f"thrust_hsmc.{p}"],
+                  f"observation.{p}")
+    for p in policy.inputs:
+        d.connect(f"observation.{p}" if p.startswith("e_") else
+                  feeds.get(f"thrust_hsmc.{p}", feeds.get(f"attitude_smc.{p}")), f"policy.{p}")
+    d.aliases = {ref: col for ref, col in inner.aliases.items() if _split(ref)[0] not in OUTER_LOOP}
+    d.aliases["policy.U1"] = inner.aliases["thrust_hsmc.U1"]
+    d.lead = set(inner.lead)
+    return d
 
 
 def _connect_side(d: Diagram, src: str, meas: dict[str, str]) -> None:

@@ -57,7 +57,10 @@ The tables:
                   ``kp``, ``kd`` (the fixed-gain presets), ``attitude`` and
                   ``thrust`` (over ``[controller.attitude]`` and
                   ``[controller.thrust]``), ``fuzzy`` (the fuzzy presets: when
-                  not empty, it replaces ``[fuzzy]``).
+                  not empty, it replaces ``[fuzzy]``). A table of another
+                  name with the one key ``policy = "file.npz"`` declares a
+                  learned policy as a preset of that name (not from the
+                  paper: ``controllers.policy``, ``cosim.diagram``).
 
 The tables are data: :data:`DEFAULTS` (every key's default), :data:`TYPES`
 (the type of every leaf), :data:`FREE_TABLES` (the tables whose names are
@@ -97,7 +100,9 @@ __all__ = [
     "TRAJECTORY_KINDS",
     "SIGNALS",
     "ALL_SIGNALS",
+    "POLICY_KEY",
     "check_preset",
+    "policy_presets",
     "check_scenario",
     "fuzzy_message",
 ]
@@ -451,9 +456,22 @@ FREE_TABLES: dict[str, tuple[str, ...] | None] = {
 }
 
 
-def check_preset(name: Any, key: str = "preset") -> str:
-    if not isinstance(name, str) or name not in PRESETS:
-        raise ConfigError(key, name, f"unknown preset (known: {', '.join(PRESETS)})")
+#: The key of a ``[presets.<name>]`` table that declares a learned policy (its ``.npz`` file).
+POLICY_KEY = "policy"
+
+
+def policy_presets(tables: dict | None) -> dict[str, str]:
+    """The policy presets of a merged ``[presets]`` table: name -> its file
+    as written (relative to the configuration file)."""
+    return {name: t[POLICY_KEY] for name, t in (tables or {}).items() if POLICY_KEY in t}
+
+
+def check_preset(name: Any, key: str = "preset", tables: dict | None = None) -> str:
+    """``name`` if it is a preset of ``controllers.presets`` or a policy
+    preset of the merged ``[presets]`` table ``tables``, else a ConfigError."""
+    known = [*PRESETS, *policy_presets(tables)]
+    if not isinstance(name, str) or name not in known:
+        raise ConfigError(key, name, f"unknown preset (known: {', '.join(known)})")
     return name
 
 

@@ -152,7 +152,7 @@ def simulate(config: Config | str | Path | Mapping[str, Any] | None = None, pres
     kept.
     """
     cfg = as_config(config)
-    check_preset(preset)
+    check_preset(preset, tables=cfg["presets"])
     check_scenario(scenario)
     _check_recording(record, record_every)
     if engine not in ENGINES:
@@ -230,7 +230,7 @@ def simulate_many(configs: Iterable[Config | str | Path | Mapping[str, Any]] | N
     else:
         b = as_config(base)
         cfgs = [b.with_values(c) for c in changes]
-    check_preset(preset)
+    check_preset(preset, tables=cfgs[0]["presets"] if cfgs else None)
     check_scenario(scenario)
     _check_recording(record, 1)
     if engine not in ENGINES:

@@ -2,12 +2,17 @@
 
 Needs the optional extra ``rl`` (``pip install .[rl]``: stable-baselines3,
 which brings torch). PPO trains a 64-64 tanh network through
-:class:`cosim.gym.wrappers.TanhAction`; its mean action is exported as a
-policy file (``controllers.policy.MLPPolicy``'s ``.npz``) and run by the
-policy block beside the fuzzy preset's own outer loop on the same
-scenario and seed, each episode's position RMSE printed::
+:class:`cosim.gym.wrappers.TanhAction` on ``--envs`` environments, on the
+reward ``exp(r)`` of the environment's reward ``r`` (in (0, 1]: a step
+survived is worth more than a divergence) and observations normalised by
+``VecNormalize``, whose mean and spread are folded into the first layer on
+export. The actor's mean is saved as a policy file
+(``controllers.policy.MLPPolicy``'s ``.npz``, a ``[presets.<name>] policy``
+of a configuration) and run by the policy block beside the fuzzy preset's
+own outer loop on the same scenario and seed, each episode's position RMSE
+printed::
 
-    python examples/train_policy.py --steps 200000 --out build/policy.npz
+    python examples/train_policy.py --steps 2000000 --out configs/policies/ppo_spiral.npz
 
 docs/gym.md gives the measured result of that command.
 """
@@ -24,24 +29,30 @@ def parse(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=200_000, help="PPO's environment steps")
     p.add_argument("--scenario", default="ideal")
-    p.add_argument("--stop-time", type=float, default=5.0, help="an episode's horizon (s)")
+    p.add_argument("--stop-time", type=float, default=10.0, help="an episode's horizon (s)")
     p.add_argument("--controller-period", type=int, default=10,
                    help="communication steps per environment step (10: 100 Hz)")
-    p.add_argument("--n-steps", type=int, default=2048, help="PPO's rollout length")
+    p.add_argument("--envs", type=int, default=8, help="environments stepped together")
+    p.add_argument("--n-steps", type=int, default=512, help="PPO's rollout length per env")
+    p.add_argument("--threads", type=int, default=1, help="torch's threads")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("build/policy.npz"))
     return p.parse_args(argv)
 
 
-def export(model, env, path: Path) -> None:
-    """The actor's mean (policy_net, action_net) and the set points' box as a policy file."""
+def export(model, normalize, box, path: Path) -> None:
+    """The actor's mean (policy_net, action_net) with the observation's
+    normalisation ``(x - mean) / sqrt(var + eps)`` folded into the first
+    layer, and the set points' box, as a policy file."""
     net = model.policy.mlp_extractor.policy_net
     linear = [m for m in net if hasattr(m, "weight")] + [model.policy.action_net]
     arrays = {}
     for i, layer in enumerate(linear):
         arrays[f"W{i}"] = layer.weight.detach().cpu().numpy().astype(np.float64)
         arrays[f"b{i}"] = layer.bias.detach().cpu().numpy().astype(np.float64)
-    box = env.unwrapped.action_space
+    scale = 1.0 / np.sqrt(normalize.obs_rms.var + normalize.epsilon)
+    arrays["b0"] = arrays["b0"] - arrays["W0"] @ (normalize.obs_rms.mean * scale)
+    arrays["W0"] = arrays["W0"] * scale[None, :]
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savez(path, low=box.low, high=box.high, **arrays)
 
@@ -60,8 +71,10 @@ def episode_rmse(env, act, seed: int) -> list[float]:
 
 def main(argv=None) -> dict[str, list[float]]:
     args = parse(argv)
+    import gymnasium as gym
     import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from controllers.policy import load_policy
     from cosim import load_config
@@ -69,23 +82,29 @@ def main(argv=None) -> dict[str, list[float]]:
     from cosim.gym.preset_policy import PresetPolicy
     from cosim.gym.wrappers import TanhAction
 
+    torch.set_num_threads(args.threads)
     cfg = load_config(None).with_values({
         "simulation.stop_time": args.stop_time,
         "simulation.controller_period": args.controller_period})
-    env = TanhAction(TrackEnv(cfg, scenario=args.scenario, preset="fuzzy"))
-    model = PPO("MlpPolicy", env, n_steps=args.n_steps, batch_size=min(64, args.n_steps),
-                seed=args.seed, verbose=0,
-                policy_kwargs={"net_arch": {"pi": [64, 64], "vf": [64, 64]},
-                               "activation_fn": torch.nn.Tanh})
+
+    def make():
+        env = TanhAction(TrackEnv(cfg, scenario=args.scenario, preset="fuzzy"))
+        return gym.wrappers.TransformReward(env, math.exp)
+
+    venv = VecNormalize(DummyVecEnv([make] * args.envs), norm_reward=False, clip_obs=1e9)
+    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=256, seed=args.seed,
+                verbose=0, policy_kwargs={"net_arch": {"pi": [64, 64], "vf": [64, 64]},
+                                          "activation_fn": torch.nn.Tanh})
     model.learn(total_timesteps=args.steps)
-    export(model, env, args.out)
+    base = TrackEnv(cfg, scenario=args.scenario, preset="fuzzy")
+    export(model, venv, base.action_space, args.out)
+    venv.close()
     policy = load_policy(args.out)
-    base = env.unwrapped
-    fuzzy = PresetPolicy(base)  # the fuzzy preset's own outer loop
     learned = episode_rmse(base, policy.act, args.seed)
+    fuzzy = PresetPolicy(base)  # the fuzzy preset's own outer loop
     fuzzy.reset()
     reference = episode_rmse(base, fuzzy, args.seed)
-    env.close()
+    base.close()
     for name, rmse in (("learned (not from the paper)", learned), ("fuzzy", reference)):
         print(f"{name:30s} RMSE x {rmse[0]:.4f} m  y {rmse[1]:.4f} m  z {rmse[2]:.4f} m")
     return {"learned": learned, "fuzzy": reference}

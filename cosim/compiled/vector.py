@@ -7,16 +7,15 @@ for each active instance ``i``, ``period`` communication steps from its own
 step ``k[i]``, each the blocks after the set points (``back``), the plant's
 three FMI calls through instance ``i``'s C function pointers, then the
 sources of the next step (``front``) and the divergence criterion of
-``cosim.metrics`` on the plant's states; then the trajectory's law at the
-lookahead times. No Python runs per instance or per step.
+``cosim.metrics`` on the plant's states. No Python runs per instance or
+per step.
 
 The generated ``loop(n, period, t0, h, max_err, arrays, active, status,
 blocks)`` takes in ``arrays`` ``(values, k, info, fvals, calls, vr_in, u,
-vr_out, y, step_out, ahead, taus)``: ``values`` (N x slots, the master's slots), ``k`` (N,
+vr_out, y, step_out)``: ``values`` (N x slots, the master's slots), ``k`` (N,
 each instance's step), ``calls`` (N x 4: set, doStep, get, the instance, as
 addresses), the value references, the FMU buffers ``u``, ``y``,
-``step_out`` (N rows each), ``ahead`` (N x points x 3, the reference
-positions written at the times ``t + taus``); in ``blocks``, ``(c0, s0, c1,
+``step_out`` (N rows each); in ``blocks``, ``(c0, s0, c1,
 s1, ...)``, per block its constants (one tuple, or a typed list with one
 tuple per instance: the seeded sources) and its states (N x state). It writes ``status[i]``: 0 ran
 through, 1 diverged (``info[i, 0]`` the signal: 0 phi, 1 theta, 2 x, 3 y,
@@ -48,8 +47,6 @@ class VectorKernel:
         The blocks before and after the set points, in execution order.
     per_instance : set of str
         The blocks whose constants differ between instances.
-    trajectory : str
-        The block whose law gives the lookahead points (its first three outputs).
     divergence : tuple of int
         The slots of the plant's ``phi theta x y z`` and the trajectory's
         ``x_ref y_ref z_ref``.
@@ -58,12 +55,11 @@ class VectorKernel:
     """
 
     def __init__(self, schedule, front: list[str], back: list[str], per_instance: set[str],
-                 trajectory: str, divergence: tuple[int, ...], fmi_version: int):
+                 divergence: tuple[int, ...], fmi_version: int):
         self.schedule = schedule
         self.blocks = list(back) + list(front)  # the law arguments c<j>, s<j>, in this order
         self.front, self.back = front, back
         self.per_instance = per_instance
-        self.trajectory = self.blocks.index(trajectory)
         self.divergence = divergence
         self.fmi_version = fmi_version
         self.lines: list[str] = []
@@ -88,8 +84,7 @@ class VectorKernel:
         self.emit(0, "")
         self.emit(0, "@njit(cache=True, nogil=True)")
         self.emit(0, "def one(i, period, t0, h, max_err, arrays, blocks):")
-        self.emit(1, "(values, k, info, fvals, calls, vr_in, u, vr_out, y, step_out, ahead, "
-                     "taus) = arrays")
+        self.emit(1, "(values, k, info, fvals, calls, vr_in, u, vr_out, y, step_out) = arrays")
         self._begin()
         self.emit(1, "kk = k[i]")
         self.emit(1, "end = kk + period")
@@ -178,12 +173,6 @@ class VectorKernel:
         self.emit(1, "k[i] = kk")
         for j in range(1, self.schedule.n_values):
             self.emit(1, f"values[i, {j}] = v{j}")
-        j = self.trajectory
-        self.emit(1, "tt = t0 + kk * h")
-        self.emit(1, "for p in range(taus.shape[0]):")
-        self.emit(2, f"r = law{j}(cc{j}, ss{j}, tt + taus[p])")
-        for m in range(3):
-            self.emit(2, f"ahead[i, p, {m}] = r[{m}]")
         self.emit(1, "return code")
 
     def __call__(self, *args: Any) -> None:

@@ -44,7 +44,7 @@ class CompiledBatch:
         div = tuple(st.slot[(plant, s)] for s in DIVERGENCE_SIGNALS) + tuple(
             st.slot[("trajectory", f"{a}_ref")] for a in AXES)
         self.kernel = VectorKernel(st.schedule, st.front_names, st.back_names, per_instance,
-                                   "trajectory", div, st.plant.fmi.version)
+                                   div, st.plant.fmi.version)
         blocks = self.kernel.blocks
         self.values = np.zeros((n, st.schedule.n_values))
         self.k = np.zeros(n, dtype=np.int64)
@@ -57,8 +57,8 @@ class CompiledBatch:
         self.u = np.zeros((n, len(self.vr_in)))
         self.y = np.zeros((n, len(self.vr_out)))
         self.step_out = np.zeros((n, 16), dtype=np.uint8)
-        self.taus = np.array(first.lookahead)
-        self.ahead = np.zeros((n, len(self.taus), 3))
+        self.taus = np.array(first.lookahead)[None, :, None]
+        self.halves = 0.5 * self.taus * self.taus
         self.states = [np.zeros((n, len(d.blocks[b].state))) for b in blocks]
         self.constants = []
         for b in blocks:
@@ -70,6 +70,8 @@ class CompiledBatch:
         self._sensed_xyz = sensed[:3]
         self._sensed_rest = [sensed[STATES.index(s)] for s in OBSERVATION[3:]]
         self._ref = [st.slot[("trajectory", f"{a}_ref")] for a in AXES]
+        self._vel = [st.slot[("trajectory", f"v{a}_ref")] for a in AXES]
+        self._acc = [st.slot[("trajectory", f"a{a}_ref")] for a in AXES]
         self._true_xyz = [st.slot[(plant, a)] for a in AXES]
         self.max_err = first.max_position_error
 
@@ -94,7 +96,7 @@ class CompiledBatch:
         self.states[self.action_slot][:] = actions
         self.status[:] = 0
         arrays = (self.values, self.k, self.info, self.fvals, self.calls, self.vr_in, self.u,
-                  self.vr_out, self.y, self.step_out, self.ahead, self.taus)
+                  self.vr_out, self.y, self.step_out)
         blocks = tuple(x for pair in zip(self.constants, self.states) for x in pair)
         self.kernel(len(self.envs), self.period, self.t0, self.h, self.max_err, arrays, active,
                     self.status, blocks)
@@ -107,8 +109,10 @@ class CompiledBatch:
         """Every instance's observation (TrackEnv's, entry by entry)."""
         v = self.values
         xyz = v[:, self._sensed_xyz]
-        parts = [v[:, self._ref] - xyz, v[:, self._sensed_rest],
-                 (self.ahead - xyz[:, None, :]).reshape(len(v), -1)]
+        ref = v[:, self._ref][:, None, :]
+        ahead = (ref + self.taus * v[:, self._vel][:, None, :]
+                 + self.halves * v[:, self._acc][:, None, :] - xyz[:, None, :])
+        parts = [v[:, self._ref] - xyz, v[:, self._sensed_rest], ahead.reshape(len(v), -1)]
         return np.concatenate(parts, axis=1)
 
     def rewards(self, a: np.ndarray) -> np.ndarray:

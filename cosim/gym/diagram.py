@@ -2,10 +2,10 @@
 
 :func:`policy_diagram` takes the paper's diagram of a preset and scenario
 (``cosim.diagram.paper_diagram``) and removes the blocks that a policy
-replaces (:data:`REPLACED`: the two gain schedulers, the reference attitude
+replaces (``cosim.diagram.OUTER_LOOP``: the two gain schedulers, the reference attitude
 of eq. 5-6 and the thrust HSMC of eq. 17-27). In their place a
 :class:`Setpoints` block holds the policy's action, the set points of the
-inner loops (:data:`SETPOINTS`: ``phi_ref``, ``theta_ref`` in rad, ``U1``
+inner loops (``cosim.diagram.SETPOINTS``: ``phi_ref``, ``theta_ref`` in rad, ``U1``
 in N), and feeds the ports those blocks fed: the reference derivatives, the
 attitude SMC (eq. 8-16) and the allocation (eq. 2 inverted). Everything else
 (the sources, the inner loops, the plant FMU, the recorded names) is the
@@ -16,16 +16,10 @@ from __future__ import annotations
 
 from controllers.block import LawBlock
 
-from ..diagram import Diagram, _split, paper_diagram
+from ..diagram import OUTER_LOOP, SETPOINTS, Diagram, _split, paper_diagram
 
-__all__ = ["Setpoints", "PolicyDiagram", "policy_diagram", "REPLACED", "SETPOINTS"]
+__all__ = ["Setpoints", "PolicyDiagram", "policy_diagram"]
 
-#: the blocks of Fig. 3 that the policy replaces (the outer loop)
-REPLACED = ("scheduler_x", "scheduler_y", "reference_attitude", "thrust_hsmc")
-#: the removed blocks' outputs that the inner loops take -> the Setpoints port
-SETPOINTS = {"reference_attitude.phi_ref": "phi_ref",
-             "reference_attitude.theta_ref": "theta_ref",
-             "thrust_hsmc.U1": "U1"}
 #: the block that holds the action
 POLICY = "policy"
 
@@ -58,7 +52,7 @@ class PolicyDiagram:
     Attributes
     ----------
     diagram : Diagram
-        Fig. 3 with :data:`REPLACED` removed and the block ``policy``
+        Fig. 3 with ``OUTER_LOOP`` removed and the block ``policy``
         (:class:`Setpoints`) in their place.
     setpoints : Setpoints
         The block ``policy``.
@@ -92,9 +86,10 @@ def policy_diagram(cfg, preset: str, scenario, fmu_path=None) -> PolicyDiagram:
         has an FMU block (``[blocks.<name>]``).
     """
     paper = paper_diagram(cfg, preset, scenario, fmu_path=fmu_path)
-    missing = [name for name in REPLACED if name not in paper.blocks]
+    missing = [name for name in OUTER_LOOP if name not in paper.blocks]
     if missing:
-        raise ValueError(f"preset {preset!r}: a policy replaces the blocks {', '.join(REPLACED)}, "
+        raise ValueError(f"preset {preset!r}: a policy replaces the blocks "
+                         f"{', '.join(OUTER_LOOP)}, "
                          f"but its diagram has none named {', '.join(missing)} "
                          "(a [blocks.controller] FMU stands for them)")
     fmus = [name for name, b in paper.blocks.items()
@@ -105,18 +100,19 @@ def policy_diagram(cfg, preset: str, scenario, fmu_path=None) -> PolicyDiagram:
     d = Diagram(plant=paper.plant)
     setpoints = Setpoints()
     for name, block in paper.blocks.items():
-        if name == REPLACED[0]:
+        if name == OUTER_LOOP[0]:
             d.add(POLICY, setpoints, rate=paper.rates[name])
-        if name not in REPLACED:
+        if name not in OUTER_LOOP:
             d.add(name, block, rate=paper.rates[name])
     removed_inputs = []
     for src, dst in paper.connections:
-        if _split(dst)[0] in REPLACED:
+        if _split(dst)[0] in OUTER_LOOP:
             removed_inputs.append((src, dst))
         else:
             d.connect(f"{POLICY}.{SETPOINTS[src]}" if src in SETPOINTS else src, dst)
-    d.aliases = {ref: col for ref, col in paper.aliases.items() if _split(ref)[0] not in REPLACED}
+    d.aliases = {ref: col for ref, col in paper.aliases.items()
+                 if _split(ref)[0] not in OUTER_LOOP}
     d.aliases[f"{POLICY}.U1"] = paper.aliases["thrust_hsmc.U1"]  # U1_cmd, as in the preset's run
     d.lead = set(paper.lead)
-    removed = {name: paper.blocks[name] for name in REPLACED}
+    removed = {name: paper.blocks[name] for name in OUTER_LOOP}
     return PolicyDiagram(d, setpoints, removed, removed_inputs, paper)

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..metrics import AXES, TILT_LIMIT, divergence_message
 from ..scenario import (controller_parameters, disturbance_block, noise_block, scenario_of,
-                        trajectory_block, wind_block)
+                        wind_block)
 from ..signals import STATES
 from ..simulation import as_config
 from .diagram import POLICY, policy_diagram
@@ -92,7 +92,6 @@ class TrackEnv(gym.Env):
                                            np.array([tilt, tilt, self.U1_max]), dtype=np.float64)
         n = len(OBSERVATION) + 3 * len(self.lookahead)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), dtype=np.float64)
-        self._ahead = trajectory_block(cfg)
         self._measured = "noise" if self.scenario.noise else pd.diagram.plant
         self.record = record
         self.rows: list[dict[str, float]] = []
@@ -163,11 +162,14 @@ class TrackEnv(gym.Env):
         st = self.stepper
         m = self._measured
         sensed = {s: st.value(m, f"{s}_meas" if m == "noise" else s) for s in STATES}
-        obs = [st.value("trajectory", f"{a}_ref") - sensed[a] for a in AXES]
+        ref = [st.value("trajectory", f"{a}_ref") for a in AXES]
+        vel = [st.value("trajectory", f"v{a}_ref") for a in AXES]
+        acc = [st.value("trajectory", f"a{a}_ref") for a in AXES]
+        obs = [ref[i] - sensed[a] for i, a in enumerate(AXES)]
         obs += [sensed[s] for s in OBSERVATION[3:]]
-        for tau in self.lookahead:
-            ref = self._ahead.step(st.time + tau)
-            obs += [ref[i] - sensed[a] for i, a in enumerate(AXES)]
+        for tau in self.lookahead:  # controllers.policy.lookahead_errors, by the same operations
+            half = 0.5 * tau * tau
+            obs += [ref[i] + tau * vel[i] + half * acc[i] - sensed[a] for i, a in enumerate(AXES)]
         return np.array(obs, dtype=np.float64)
 
     def _diverged(self) -> str | None:

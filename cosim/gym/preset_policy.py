@@ -1,7 +1,7 @@
 """A preset's own outer loop as a policy of :class:`~cosim.gym.env.TrackEnv`.
 
 :class:`PresetPolicy` runs the blocks that the environment's diagram cut out
-(``cosim.gym.diagram.REPLACED``: the gain schedulers, the reference
+(``cosim.gym.diagram.OUTER_LOOP``: the gain schedulers, the reference
 attitude, the thrust HSMC, the preset's very objects) on the environment's
 current port values, as the paper's diagram wires them, and returns their
 set points as the action. Stepping the environment with it reproduces the
@@ -14,7 +14,7 @@ import numpy as np
 
 from ..diagram import _split
 from ..master import Schedule
-from .diagram import REPLACED, SETPOINTS
+from ..diagram import OUTER_LOOP, SETPOINTS
 
 __all__ = ["PresetPolicy"]
 
@@ -31,7 +31,7 @@ class PresetPolicy:
         self.env = env.unwrapped
         pd = self.env.policy_diagram
         feeds = dict((dst, src) for src, dst in pd.removed_inputs)
-        order = [n for n in Schedule(pd.paper).order if n in REPLACED]
+        order = [n for n in Schedule(pd.paper).order if n in OUTER_LOOP]
         self.blocks = pd.removed
         self.calls = [(name, pd.removed[name].step,
                        [_split(feeds[f"{name}.{p}"]) for p in pd.removed[name].inputs])

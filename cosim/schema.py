@@ -101,6 +101,7 @@ __all__ = [
     "SIGNALS",
     "ALL_SIGNALS",
     "POLICY_KEY",
+    "POLICY_DESCRIPTION",
     "check_preset",
     "policy_presets",
     "check_scenario",
@@ -458,6 +459,9 @@ FREE_TABLES: dict[str, tuple[str, ...] | None] = {
 
 #: The key of a ``[presets.<name>]`` table that declares a learned policy (its ``.npz`` file).
 POLICY_KEY = "policy"
+#: How a policy preset is described wherever presets are listed (``{file}``: its file).
+POLICY_DESCRIPTION = ("NOT FROM THE PAPER: a learned policy ({file}, an MLP) in place of "
+                      "fuzzy's outer loop, on fuzzy's inner loops")
 
 
 def policy_presets(tables: dict | None) -> dict[str, str]:

@@ -381,8 +381,9 @@ def spec_from_dict(data: dict[str, Any], source: str | None = None) -> EnsembleS
                           f"unknown sampling (known: {', '.join(SAMPLINGS)})")
     check_integer("ensemble.seed", spec["seed"], 0, 2**63 - 1)
     check_integer("ensemble.chunk_size", spec["chunk_size"], 1, MAX_CHUNK)
+    base = config_from_dict(data, source)
     presets = _names("ensemble.presets", ens.get("presets"), DEFAULTS["presets"],
-                     lambda v, k: check_preset(v, k))
+                     lambda v, k: check_preset(v, k, base["presets"]))
     scenarios = _names("ensemble.scenarios", ens.get("scenarios"), DEFAULTS["scenarios"],
                        lambda v, k: check_scenario(v, k))
     vary_given = ens.get("vary", {})
@@ -390,7 +391,6 @@ def spec_from_dict(data: dict[str, Any], source: str | None = None) -> EnsembleS
         raise ConfigError("ensemble.vary", vary_given, "must be a table: key = distribution")
     vary = {name: distribution(name, d, spec["sampling"]) for name, d in vary_given.items()}
     drawn = [d for d in vary.values() if d.kind != "per_run"]
-    base = config_from_dict(data, source)
 
     if spec["sampling"] == "grid":
         runs = math.prod(d.grid_size() for d in drawn)  # bounded before a level is built

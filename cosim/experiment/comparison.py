@@ -23,6 +23,8 @@ import numpy as np
 from ..config import Config
 from ..checks import fingerprint
 from ..results import run_summary, save_run, versions
+from ..diagram import POLICY_INNER
+from ..schema import POLICY_DESCRIPTION, POLICY_KEY, policy_presets
 from .claim import claim, improvement
 
 __all__ = ["PAPER", "DESCRIPTIONS", "run_comparison", "all_scenarios", "default_jobs",
@@ -115,8 +117,9 @@ def run_comparison(cfg: Config, fmu_path: str | Path, jobs: int | None = None,
     # Build each preset's blocks once here: the fuzzy lookup tables are cached
     # per process: threads share them, forked workers inherit them, none rebuilds.
     from ..scenario import controller_blocks
+    policies = policy_presets(cfg["presets"])
     for p in cfg["compare"]["presets"]:
-        controller_blocks(cfg, p)
+        controller_blocks(cfg, POLICY_INNER if p in policies else p)
     task = (str(fmu_path), out_dir, engine, record_every, fmt)
     if jobs == 1:
         for i, (s, p) in enumerate(pairs, start=1):
@@ -215,7 +218,8 @@ def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | N
                       s: {a: improvement(PAPER[s]["pd"][a], PAPER[s]["fuzzy"][a]) for a in "xyz"}
                       for s in PAPER}},
         "ratio_to_paper": {},
-        "presets": {p: DESCRIPTIONS.get(p, p) for p in cfg["compare"]["presets"]},
+        "presets": {p: DESCRIPTIONS.get(p) or POLICY_DESCRIPTION.format(
+            file=cfg["presets"][p][POLICY_KEY]) for p in cfg["compare"]["presets"]},
         "engine": sorted({r.meta.get("engine") for runs in results.values()
                           for r in runs.values()}),
         "fmu": str(fmu_path),

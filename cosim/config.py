@@ -125,8 +125,7 @@ def _unknown_key(key: str, name: str, default: dict) -> str:
 
 
 def _policy_table(key: str, value: dict) -> dict:
-    """A policy preset's table (``cosim.schema.POLICY_KEY``): its file alone
-    (:func:`cosim.diagram.check_policy_files` reads it)."""
+    """A policy preset's table: its file alone (``cosim.diagram.check_policy_files``)."""
     for k, v in value.items():
         if k != POLICY_KEY:
             raise ConfigError(f"{key}.{k}", v, f"unknown key (a policy preset has {POLICY_KEY} "

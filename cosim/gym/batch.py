@@ -109,11 +109,14 @@ class CompiledBatch:
         """Every instance's observation (TrackEnv's, entry by entry)."""
         v = self.values
         xyz = v[:, self._sensed_xyz]
-        ref = v[:, self._ref][:, None, :]
-        ahead = (ref + self.taus * v[:, self._vel][:, None, :]
-                 + self.halves * v[:, self._acc][:, None, :] - xyz[:, None, :])
-        parts = [v[:, self._ref] - xyz, v[:, self._sensed_rest], ahead.reshape(len(v), -1)]
-        return np.concatenate(parts, axis=1)
+        ref = v[:, self._ref]
+        out = np.empty((len(v), 12 + 3 * self.taus.shape[1]))
+        out[:, :3] = ref - xyz
+        out[:, 3:12] = v[:, self._sensed_rest]
+        ahead = out[:, 12:].reshape(len(v), -1, 3)  # a view: written in place
+        ahead[:] = (ref[:, None, :] + self.taus * v[:, self._vel][:, None, :]
+                    + self.halves * v[:, self._acc][:, None, :] - xyz[:, None, :])
+        return out
 
     def rewards(self, a: np.ndarray) -> np.ndarray:
         """Every instance's reward (TrackEnv's, by the same operations)."""

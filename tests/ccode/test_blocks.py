@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from controllers.block import LawBlock, NonFiniteInput
-from controllers.policy import MLPPolicy
+from controllers.policy import MLPPolicy, PolicyObservation
 from controllers.fuzzy.blocks import FuzzyGainScheduler
 from cosim.ccode.build import BlockLibrary
 from cosim.ccode.ssp import UnitDelay, ZeroStart
@@ -100,6 +100,7 @@ def test_every_law_compiles_without_a_warning(distinct, precision):
     small["no_noise"] = MeasurementNoise(enabled=False)
     small["delay"], small["zero_start"] = UnitDelay(), ZeroStart()  # the SSP twin's blocks
     small["setpoints"], small["mlp"] = Setpoints(), MLPPolicy(_tiny_mlp())  # cosim.gym's
+    small["observation"] = PolicyObservation()
     lib = BlockLibrary({**small, **SOURCES}, precision)
     laws = {b.law.__name__ for b in [*small.values(), *SOURCES.values()]}
     assert laws == every_law() | {"measurement_noise", "no_noise"}
@@ -118,13 +119,15 @@ def _tiny_mlp() -> dict:
 
 
 def test_the_policy_laws_in_c_equal_python():
-    """cosim.gym's set points and the MLP policy (no preset runs them): C
-    against the Python law bit for bit on random observations."""
-    blocks = {"setpoints": Setpoints(), "mlp": MLPPolicy(_tiny_mlp())}
+    """cosim.gym's set points, the MLP policy and its observation (no
+    paper preset runs them): C against the Python law bit for bit on random
+    inputs."""
+    blocks = {"setpoints": Setpoints(), "mlp": MLPPolicy(_tiny_mlp()),
+              "observation": PolicyObservation()}
     lib = BlockLibrary(blocks)
     x = np.random.default_rng(2).normal(0, 1, (40, 21))
     t = np.arange(40) * 1e-3
-    for name, inputs in (("setpoints", x[:, :0]), ("mlp", x)):
+    for name, inputs in (("setpoints", x[:, :0]), ("mlp", x), ("observation", x[:, :12])):
         b = blocks[name]
         expected = [b.step(ti, *row) for ti, row in zip(t, inputs)]
         done, out, states = lib.run(name, t, inputs)

@@ -72,9 +72,14 @@ def test_the_spaces_and_the_observation(env, short_cfg):
     assert list(env.action_space.high) == [math.pi / 2, math.pi / 2, 50.0]
     obs, info = env.reset(seed=0)
     assert info == {"time": 0.0, "seed": 0}
-    # errors of the start point 0.01 m from the reference; the lookahead from the trajectory
-    ahead = env._ahead.step(0.2)
-    assert obs[15] == ahead[0] - 0.01 and obs[17] == ahead[2] - 0.01
+    # errors of the start point 0.01 m from the reference; the lookahead: the reference's
+    # second-order extrapolation (a spiral: within r w^3 tau^3 / 6 of the trajectory ahead)
+    now = env.policy_diagram.diagram.blocks["trajectory"].step(0.0)
+    ref, vel, acc = now[0:3], now[3:6], now[6:9]
+    assert obs[15] == ref[0] + 0.2 * vel[0] + 0.5 * 0.2 * 0.2 * acc[0] - 0.01
+    assert obs[17] == ref[2] + 0.2 * vel[2] + 0.5 * 0.2 * 0.2 * acc[2] - 0.01
+    exact = env.policy_diagram.diagram.blocks["trajectory"].step(0.2)
+    assert abs(obs[15] - (exact[0] - 0.01)) < 1e-3 and obs[15] != exact[0] - 0.01
     np.testing.assert_array_equal(obs[3:12], 0.01)
 
 

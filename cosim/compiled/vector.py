@@ -10,12 +10,20 @@ sources of the next step (``front``) and the divergence criterion of
 ``cosim.metrics`` on the plant's states. No Python runs per instance or
 per step.
 
-The generated ``loop(n, period, t0, h, max_err, arrays, active, status,
-blocks)`` takes in ``arrays`` ``(values, k, info, fvals, calls, vr_in, u,
-vr_out, y, step_out)``: ``values`` (N x slots, the master's slots), ``k`` (N,
+Then, where the step ran through or diverged, the instance's observation
+and reward (``cosim.gym.env.TrackEnv``'s, by the same operations:
+:class:`Observe` names the slots).
+
+The generated ``loop(lo, hi, period, t0, h, max_err, arrays, active, status,
+blocks)`` steps the instances ``lo`` to ``hi - 1`` (it releases the GIL:
+threads may step disjoint ranges at once) and takes in ``arrays``
+``(values, k, info, fvals, calls, vr_in, u, vr_out, y, step_out, obs,
+reward, taus, weights)``: ``values`` (N x slots, the master's slots), ``k`` (N,
 each instance's step), ``calls`` (N x 4: set, doStep, get, the instance, as
 addresses), the value references, the FMU buffers ``u``, ``y``,
-``step_out`` (N rows each); in ``blocks``, ``(c0, s0, c1,
+``step_out`` (N rows each), ``obs`` (N x observation) and ``reward`` (N)
+written, ``taus`` the lookahead times (s), ``weights`` ``(hover thrust (N),
+effort weight)``; in ``blocks``, ``(c0, s0, c1,
 s1, ...)``, per block its constants (one tuple, or a typed list with one
 tuple per instance: the seeded sources) and its states (N x state). It writes ``status[i]``: 0 ran
 through, 1 diverged (``info[i, 0]`` the signal: 0 phi, 1 theta, 2 x, 3 y,
@@ -25,15 +33,33 @@ input).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from ..metrics import TILT_LIMIT
 from .codegen import load_loop
 
-__all__ = ["VectorKernel", "DIVERGENCE_SIGNALS"]
+__all__ = ["VectorKernel", "Observe", "DIVERGENCE_SIGNALS"]
 
 #: the signals of ``info[i, 0]`` when ``status[i]`` is 1
 DIVERGENCE_SIGNALS = ("phi", "theta", "x", "y", "z")
+
+
+@dataclass(frozen=True)
+class Observe:
+    """The slots of the observation and the reward: the references' position,
+    velocity and acceleration (x y z each), the sensed position and the
+    other nine sensed states of the observation, the plant's position, and
+    the block (an index of :attr:`VectorKernel.blocks`) whose state holds
+    the action."""
+
+    ref: tuple[int, ...]
+    vel: tuple[int, ...]
+    acc: tuple[int, ...]
+    sensed_xyz: tuple[int, ...]
+    sensed_rest: tuple[int, ...]
+    true_xyz: tuple[int, ...]
+    action_block: str
 
 
 class VectorKernel:
@@ -52,16 +78,19 @@ class VectorKernel:
         ``x_ref y_ref z_ref``.
     fmi_version : int
         The plant's FMI version (2 or 3).
+    observe : Observe
+        The slots of the observation and the reward.
     """
 
     def __init__(self, schedule, front: list[str], back: list[str], per_instance: set[str],
-                 divergence: tuple[int, ...], fmi_version: int):
+                 divergence: tuple[int, ...], fmi_version: int, observe: Observe):
         self.schedule = schedule
         self.blocks = list(back) + list(front)  # the law arguments c<j>, s<j>, in this order
         self.front, self.back = front, back
         self.per_instance = per_instance
         self.divergence = divergence
         self.fmi_version = fmi_version
+        self.observe = observe
         self.lines: list[str] = []
         d = schedule.diagram
         self.source = self._source()
@@ -72,8 +101,8 @@ class VectorKernel:
 
     def _source(self) -> str:
         # few arguments: CPython passes more than about 30 through a list numba refuses
-        self.emit(0, "def loop(n, period, t0, h, max_err, arrays, active, status, blocks):")
-        self.emit(1, "for i in range(n):")
+        self.emit(0, "def loop(lo, hi, period, t0, h, max_err, arrays, active, status, blocks):")
+        self.emit(1, "for i in range(lo, hi):")
         self.emit(2, "if active[i]:")
         self.emit(3, "try:")
         self.emit(4, "status[i] = one(i, period, t0, h, max_err, arrays, blocks)")
@@ -84,7 +113,8 @@ class VectorKernel:
         self.emit(0, "")
         self.emit(0, "@njit(cache=True, nogil=True)")
         self.emit(0, "def one(i, period, t0, h, max_err, arrays, blocks):")
-        self.emit(1, "(values, k, info, fvals, calls, vr_in, u, vr_out, y, step_out) = arrays")
+        self.emit(1, "(values, k, info, fvals, calls, vr_in, u, vr_out, y, step_out, obs, reward, "
+                     "taus, weights) = arrays")
         self._begin()
         self.emit(1, "kk = k[i]")
         self.emit(1, "end = kk + period")
@@ -173,7 +203,29 @@ class VectorKernel:
         self.emit(1, "k[i] = kk")
         for j in range(1, self.schedule.n_values):
             self.emit(1, f"values[i, {j}] = v{j}")
+        self._observation()
         self.emit(1, "return code")
+
+    def _observation(self) -> None:
+        """TrackEnv's observation and reward, operation by operation."""
+        ob = self.observe
+        self.emit(1, "o = obs[i]")
+        for m in range(3):
+            self.emit(1, f"o[{m}] = v{ob.ref[m]} - v{ob.sensed_xyz[m]}")
+        for m, j in enumerate(ob.sensed_rest):
+            self.emit(1, f"o[{3 + m}] = v{j}")
+        self.emit(1, "for p in range(taus.shape[0]):")
+        self.emit(2, "tau = taus[p]")
+        self.emit(2, "half = 0.5 * tau * tau")
+        for m in range(3):
+            self.emit(2, f"o[12 + 3 * p + {m}] = (v{ob.ref[m]} + tau * v{ob.vel[m]} + half * "
+                         f"v{ob.acc[m]} - v{ob.sensed_xyz[m]})")
+        for m in range(3):
+            self.emit(1, f"e{m} = v{ob.ref[m]} - v{ob.true_xyz[m]}")
+        a = f"ss{self.blocks.index(ob.action_block)}"
+        self.emit(1, f"thrust = ({a}[2] - weights[0]) / weights[0]")
+        self.emit(1, f"effort = {a}[0] * {a}[0] + {a}[1] * {a}[1] + thrust * thrust")
+        self.emit(1, "reward[i] = -(e0 * e0 + e1 * e1 + e2 * e2) - weights[1] * effort")
 
     def __call__(self, *args: Any) -> None:
         self.loop(*args)

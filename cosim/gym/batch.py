@@ -2,27 +2,35 @@
 
 :class:`CompiledBatch` holds what :class:`cosim.compiled.vector.VectorKernel`
 steps (every instance's slots, step, block states, constants and FMU
-calls) and computes the observations and rewards of all instances at once
-with NumPy, by the same operations as :class:`~cosim.gym.env.TrackEnv`, so
-that the numbers are the single environments'. A reset goes through the
+calls, the observations and rewards it writes), in disjoint ranges of
+instances on threads of their own (the compiled loop releases the GIL).
+The kernel computes the observations and rewards by the same operations
+as :class:`~cosim.gym.env.TrackEnv`, so that the numbers are the single
+environments'; NumPy does, from the slots, for an instance whose law
+raised (the step's start). A reset goes through the
 instance's own :class:`~cosim.gym.env.TrackEnv` (a fresh FMU instance, its
 sources rebuilt from the seed), whose state is then copied in.
 """
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
 
 from ..compiled.laws import numba_constants
-from ..compiled.vector import DIVERGENCE_SIGNALS, VectorKernel
+from ..compiled.vector import DIVERGENCE_SIGNALS, Observe, VectorKernel
 from ..fmi.instance import FMUError
 from ..metrics import AXES, divergence_message
 from ..signals import STATES
 from .diagram import POLICY
 from .env import _SEEDED, OBSERVATION, TrackEnv
 
-__all__ = ["CompiledBatch"]
+__all__ = ["CompiledBatch", "MIN_PER_THREAD"]
+
+#: the fewest instances a thread steps (fewer: one thread)
+MIN_PER_THREAD = 32
 
 
 class CompiledBatch:
@@ -43,8 +51,19 @@ class CompiledBatch:
         plant = d.plant
         div = tuple(st.slot[(plant, s)] for s in DIVERGENCE_SIGNALS) + tuple(
             st.slot[("trajectory", f"{a}_ref")] for a in AXES)
+        m = first._measured
+        sensed = [st.slot[(m, f"{s}_meas" if m == "noise" else s)] for s in STATES]
+        self._sensed_xyz = sensed[:3]
+        self._sensed_rest = [sensed[STATES.index(s)] for s in OBSERVATION[3:]]
+        self._ref = [st.slot[("trajectory", f"{a}_ref")] for a in AXES]
+        self._vel = [st.slot[("trajectory", f"v{a}_ref")] for a in AXES]
+        self._acc = [st.slot[("trajectory", f"a{a}_ref")] for a in AXES]
+        self._true_xyz = [st.slot[(plant, a)] for a in AXES]
+        observe = Observe(tuple(self._ref), tuple(self._vel), tuple(self._acc),
+                          tuple(self._sensed_xyz), tuple(self._sensed_rest),
+                          tuple(self._true_xyz), POLICY)
         self.kernel = VectorKernel(st.schedule, st.front_names, st.back_names, per_instance,
-                                   div, st.plant.fmi.version)
+                                   div, st.plant.fmi.version, observe)
         blocks = self.kernel.blocks
         self.values = np.zeros((n, st.schedule.n_values))
         self.k = np.zeros(n, dtype=np.int64)
@@ -65,15 +84,15 @@ class CompiledBatch:
             c = numba_constants(d.blocks[b])
             self.constants.append(List([c] * n) if b in per_instance else c)
         self.action_slot = blocks.index(POLICY)
-        m = first._measured
-        sensed = [st.slot[(m, f"{s}_meas" if m == "noise" else s)] for s in STATES]
-        self._sensed_xyz = sensed[:3]
-        self._sensed_rest = [sensed[STATES.index(s)] for s in OBSERVATION[3:]]
-        self._ref = [st.slot[("trajectory", f"{a}_ref")] for a in AXES]
-        self._vel = [st.slot[("trajectory", f"v{a}_ref")] for a in AXES]
-        self._acc = [st.slot[("trajectory", f"a{a}_ref")] for a in AXES]
-        self._true_xyz = [st.slot[(plant, a)] for a in AXES]
         self.max_err = first.max_position_error
+        self.obs = np.zeros((n, first.observation_space.shape[0]))
+        self.reward = np.zeros(n)
+        self.weights = np.array([first.U1_hover, first.effort_weight])
+        #: the instances' ranges stepped at once, one thread each (the loop releases the GIL)
+        threads = max(1, min(os.cpu_count() or 1, n // MIN_PER_THREAD))
+        edges = np.linspace(0, n, threads + 1).round().astype(int)
+        self.ranges = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
+        self.pool = ThreadPoolExecutor(threads) if threads > 1 else None
 
     def load(self, i: int) -> None:
         """Copy instance ``i``'s state from its environment (after its reset)."""
@@ -96,18 +115,33 @@ class CompiledBatch:
         self.states[self.action_slot][:] = actions
         self.status[:] = 0
         arrays = (self.values, self.k, self.info, self.fvals, self.calls, self.vr_in, self.u,
-                  self.vr_out, self.y, self.step_out)
+                  self.vr_out, self.y, self.step_out, self.obs, self.reward, self.taus.ravel(),
+                  self.weights)
         blocks = tuple(x for pair in zip(self.constants, self.states) for x in pair)
-        self.kernel(len(self.envs), self.period, self.t0, self.h, self.max_err, arrays, active,
-                    self.status, blocks)
+        args = (self.period, self.t0, self.h, self.max_err, arrays, active, self.status, blocks)
+        if self.pool is None:
+            self.kernel(0, len(self.envs), *args)
+        else:
+            list(self.pool.map(lambda r: self.kernel(*r, *args), self.ranges))
         terminated = active & (self.status != 0)
         truncated = active & ~terminated & (self.k + self.period > self.n_steps)
         messages = {int(i): self.message(int(i)) for i in np.flatnonzero(terminated)}
-        return self.observations(), self.rewards(actions), terminated, truncated, messages
+        obs, reward = self.obs.copy(), self.reward.copy()
+        raised = np.flatnonzero(self.status == 3)  # the law raised: the step's start
+        if raised.size:
+            obs[raised] = self.observations(raised)
+            reward[raised] = self.rewards(actions[raised], raised)
+        return obs, reward, terminated, truncated, messages
 
-    def observations(self) -> np.ndarray:
-        """Every instance's observation (TrackEnv's, entry by entry)."""
-        v = self.values
+    def close(self) -> None:
+        """Stop the threads (safe twice)."""
+        if self.pool is not None:
+            self.pool.shutdown()
+
+    def observations(self, rows: np.ndarray) -> np.ndarray:
+        """The observations of the instances ``rows`` from their slots
+        (TrackEnv's, entry by entry)."""
+        v = self.values[rows]
         xyz = v[:, self._sensed_xyz]
         ref = v[:, self._ref]
         out = np.empty((len(v), 12 + 3 * self.taus.shape[1]))
@@ -118,9 +152,10 @@ class CompiledBatch:
                     + self.halves * v[:, self._acc][:, None, :] - xyz[:, None, :])
         return out
 
-    def rewards(self, a: np.ndarray) -> np.ndarray:
-        """Every instance's reward (TrackEnv's, by the same operations)."""
-        v = self.values
+    def rewards(self, a: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The rewards of the instances ``rows`` for their actions ``a``
+        (TrackEnv's, by the same operations)."""
+        v = self.values[rows]
         e = [v[:, r] - v[:, p] for r, p in zip(self._ref, self._true_xyz)]
         hover = self.envs[0].U1_hover
         thrust = (a[:, 2] - hover) / hover

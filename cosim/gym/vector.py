@@ -114,11 +114,9 @@ class TrackVectorEnv(VectorEnv):
         resetting = self._autoreset
         stepping = ~resetting
         box = self.single_action_space
-        a = actions[stepping]
-        bad = ~(np.isfinite(a).all(axis=1) & (a >= box.low).all(axis=1)
-                & (a <= box.high).all(axis=1))
-        if bad.any():
-            i = int(np.flatnonzero(stepping)[np.flatnonzero(bad)[0]])
+        inside = ((actions >= box.low) & (actions <= box.high)).all(axis=1)  # NaN is not
+        if not inside.all() and not inside[stepping].all():
+            i = int(np.flatnonzero(stepping & ~inside)[0])
             raise ValueError(f"action {actions[i].tolist()!r} of environment {i} is not in the "
                              f"action space: phi_ref and theta_ref in [{box.low[0]:g}, "
                              f"{box.high[0]:g}] rad, U1 in [0, {box.high[2]:g}] N")
@@ -139,6 +137,8 @@ class TrackVectorEnv(VectorEnv):
         return obs, rewards, terminated, truncated, infos
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Free every FMU instance."""
+        """Free every FMU instance (and the compiled engine's threads)."""
+        if self.batch is not None:
+            self.batch.close()
         for env in self.envs:
             env.close()

@@ -2,6 +2,8 @@
 stepped alone, across next-step autoresets; its spaces and its refusals."""
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -54,10 +56,13 @@ def test_the_vector_envs_spaces_and_refusals(short_cfg, fmu_path):
         TrackVectorEnv(0)
 
 
-def test_the_compiled_vector_env_equals_the_python_one(short_cfg, fmu_path):
+def test_the_compiled_vector_env_equals_the_python_one(short_cfg, fmu_path, monkeypatch):
     """One compiled call for every instance (wind, noise: constants per
-    instance), across autoresets and divergences, against the loop over the
-    single environments: observations, rewards, flags and infos bit for bit."""
+    instance; two instances a thread where the machine has two cores),
+    across autoresets and divergences, against the loop over the single
+    environments: observations, rewards, flags and infos bit for bit."""
+    from cosim.gym import batch
+    monkeypatch.setattr(batch, "MIN_PER_THREAD", 2)
     cfg = short_cfg.with_values({"simulation.stop_time": 0.05,
                                  "simulation.controller_period": 2,  # blocks at a rate
                                  "simulation.max_position_error": 0.01,
@@ -66,6 +71,7 @@ def test_the_compiled_vector_env_equals_the_python_one(short_cfg, fmu_path):
     kwargs = dict(config=cfg, scenario="realistic", preset="pd", fmu_path=fmu_path)
     n = 4
     envs = {e: TrackVectorEnv(n, engine=e, **kwargs) for e in ("python", "compiled")}
+    assert len(envs["compiled"].batch.ranges) == min(2, os.cpu_count())
     rng = np.random.default_rng(1)
     actions = np.array([0.0, 0.0, 14.7]) + rng.uniform(-0.05, 0.05, (130, n, 3))
     actions[:, 3, 2] = 50.0  # the fourth climbs away: it diverges, again after each reset

@@ -1,0 +1,1 @@
+"""The Gymnasium environments' figures of ``quadcosim bench`` (benchmarks/gym/steps.py)."""

@@ -75,6 +75,9 @@ TARGETS = (
     ("ensemble_worker_memory", "ensemble worker peak memory <= 300 MB", 300.0, "max"),
     ("tune_trial", "one tuning trial of 20 runs, slowest structure <= 1 s", 1.0, "max"),
     ("tune_study", "200 trials of one structure, slowest <= 300 s", 300.0, "max"),
+    ("gym_steps_1024", "Gymnasium vector env, N = 1024, >= 1 M environment steps/s", 1e6,
+     "min"),
+    ("gym_vs_plain", "vector env N = 1024 / plain Gymnasium env over fmpy >= 100", 100.0, "min"),
 )
 #: the ensembles' figures: runs of ``quadcosim ensemble`` (``--ensemble-runs``)
 ENSEMBLE_RUNS = 1000
@@ -82,6 +85,10 @@ MAX_ENSEMBLE_RUNS = 100_000
 #: the tuning's figures: trials of each structure (``--tune-trials``)
 TUNE_TRIALS = 200
 MAX_TUNE_TRIALS = 10_000
+#: the Gymnasium environments' figures: environment steps of each contender a round
+#: (``benchmarks/gym/steps.py``, ``--gym-steps``)
+GYM_STEPS = 1_000_000
+MAX_GYM_STEPS = 100_000_000
 #: simulate_many's work in the report: summary runs of the disturbed scenario
 MANY_RUNS = 100
 #: the longer horizon of the summary-run memory figure (s)
@@ -152,6 +159,10 @@ def _targets(report: dict[str, Any]) -> list[dict[str, Any]]:
         values["tune_trial"] = max(tun[n]["s_per_trial"] for n in STRUCTURES)
         if tun["trials"] == TUNE_TRIALS:
             values["tune_study"] = max(tun[n]["trials_s"] for n in STRUCTURES)
+    gym = report.get("gym")
+    if gym and gym["steps"] == GYM_STEPS:
+        values["gym_steps_1024"] = gym["1024"]["steps_per_s"]
+        values["gym_vs_plain"] = gym["1024"]["ratio_to_plain"]
     applies = report["work"]["stop_time"] == TARGET_STOP_TIME
     out = []
     for key, text, limit, sense in TARGETS:
@@ -178,8 +189,8 @@ def _machine() -> dict[str, Any]:
 
 def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = PEERS,
             progress=None, engine: str = "auto", many_runs: int = MANY_RUNS,
-            ensemble_runs: int = ENSEMBLE_RUNS, tune_trials: int = TUNE_TRIALS
-            ) -> dict[str, Any]:
+            ensemble_runs: int = ENSEMBLE_RUNS, tune_trials: int = TUNE_TRIALS,
+            gym_steps: int = GYM_STEPS) -> dict[str, Any]:
     """Run the suite and return the report (the JSON structure of benchmarks/README.md).
 
     Parameters
@@ -201,6 +212,9 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
         Runs of the ensembles' figures (``benchmarks/ensemble.py``); 0: none.
     tune_trials : int
         Trials of each structure of the tuning's figures (``benchmarks/tuning.py``); 0: none.
+    gym_steps : int
+        Environment steps of each contender of the Gymnasium figures
+        (``benchmarks/gym/steps.py``); 0: none.
     """
     from benchmarks import fuzzy_costs, project
 
@@ -232,6 +246,10 @@ def measure(stop_time: float = 30.0, repeat: int = 5, peers: tuple[str, ...] = P
     report["single_run"] = single_run.measure(stop_time, repeat, engine)
     say(f"quadcosim run in a fresh process: {report['single_run']['wall_s']:.2f} s")
     _ensemble_and_tuning(report, ensemble_runs, tune_trials, stop_time, say)
+    if gym_steps:
+        from benchmarks.gym import steps
+        report["gym"] = steps.measure(gym_steps)
+        say(f"gym: {report['gym']['1024']['steps_per_s']:,.0f} steps/s at N = 1024")
     report["targets"] = _targets(report)
     # every contender but the reference (mine[0]) is checked against its RMSE
     checked = list(report["peers"].values()) + [report[n] for n in mine[1:]]
@@ -397,7 +415,14 @@ def render(report: dict[str, Any]) -> str:
         from benchmarks.single_run import lines as single_run_lines
         lines += single_run_lines(report["single_run"])
     return "\n".join(lines + _ensemble_lines(report) + _tune_lines(report)
-                     + _tail_lines(report, w))
+                     + _gym_lines(report) + _tail_lines(report, w))
+
+
+def _gym_lines(report: dict[str, Any]) -> list[str]:
+    if not report.get("gym"):
+        return []
+    from benchmarks.gym.steps import lines
+    return lines(report["gym"])
 
 
 def _tune_lines(report: dict[str, Any]) -> list[str]:

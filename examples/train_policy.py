@@ -110,7 +110,7 @@ def clone(model, normalize, box, xs, ys, iterations: int, seed: int) -> float:
         opt.zero_grad()
         loss.backward()
         opt.step()
-    return float(loss)
+    return loss.item()
 
 
 def episode_rmse(env, act, seed: int) -> list[float]:

@@ -76,7 +76,7 @@ def measure(steps: int, rounds: int = 3, fmu_path=None) -> dict[str, Any]:
     for env, _ in envs.values():
         env.close()
     plain.close()
-    out: dict[str, Any] = {"rounds": rounds, "sizes": list(SIZES),
+    out: dict[str, Any] = {"steps": steps, "rounds": rounds, "sizes": list(SIZES),
                            "plain": {"steps": plain_steps,
                                      "steps_per_s": statistics.median(walls["plain"])}}
     for n in SIZES:
@@ -87,9 +87,8 @@ def measure(steps: int, rounds: int = 3, fmu_path=None) -> dict[str, Any]:
     return out
 
 
-def lines(report: dict[str, Any]) -> list[str]:
-    """The figures as the table's lines."""
-    g = report["gym"]
+def lines(g: dict[str, Any]) -> list[str]:
+    """The figures (:func:`measure`'s report) as the table's lines."""
     out = ["", f"Gymnasium vector env (compiled, 1 ms steps, fuzzy's inner loops; median of "
                f"{g['rounds']} rounds), environment steps per second:",
            f"  plain Gymnasium env over fmpy (one FMU, Python inner loops): "

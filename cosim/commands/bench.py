@@ -43,7 +43,7 @@ def _checkout() -> None:
 def configure(parser: argparse.ArgumentParser) -> None:
     _checkout()
     from benchmarks.contenders import ENGINES, PEERS
-    from benchmarks.suite import ENSEMBLE_RUNS, TUNE_TRIALS
+    from benchmarks.suite import ENSEMBLE_RUNS, GYM_STEPS, TUNE_TRIALS
 
     peers = ",".join(PEERS)
     parser.description = ("Time the paper's 30 s run: the project against a plain NumPy "
@@ -67,6 +67,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tune-trials", type=int, default=TUNE_TRIALS, metavar="N",
                         help=f"trials of each structure of the tuning's figures (default "
                              f"{TUNE_TRIALS}; 0: none)")
+    parser.add_argument("--gym-steps", type=int, default=GYM_STEPS, metavar="N",
+                        help=f"environment steps of each contender of the Gymnasium figures "
+                             f"(default {GYM_STEPS}; 0: none)")
 
 
 def _check_out(path: Path, force: bool, schema: str) -> None:
@@ -111,6 +114,9 @@ def _check_bounds(args: argparse.Namespace) -> None:
     if not 0 <= args.tune_trials <= suite.MAX_TUNE_TRIALS:
         raise ValueError(f"--tune-trials must be within 0 .. {suite.MAX_TUNE_TRIALS}, "
                          f"got {args.tune_trials}")
+    if not 0 <= args.gym_steps <= suite.MAX_GYM_STEPS:
+        raise ValueError(f"--gym-steps must be within 0 .. {suite.MAX_GYM_STEPS}, "
+                         f"got {args.gym_steps}")
 
 
 def _parse(args: argparse.Namespace) -> tuple[Path, tuple[str, ...]]:
@@ -162,7 +168,7 @@ def main(args: argparse.Namespace) -> int:
     report = suite.measure(args.stop_time, args.repeat, peers,
                            progress=lambda line: print(line, file=sys.stderr, flush=True),
                            engine=args.engine, ensemble_runs=args.ensemble_runs,
-                           tune_trials=args.tune_trials)
+                           tune_trials=args.tune_trials, gym_steps=args.gym_steps)
     print(suite.render(report))
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

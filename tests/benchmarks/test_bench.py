@@ -21,7 +21,8 @@ REPEAT = 2
 def bench_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench") / "report.json"
     status = cli.main(["bench", "--stop-time", str(STOP), "--repeat", str(REPEAT),
-                       "--out", str(out), "--ensemble-runs", "0", "--tune-trials", "0"])
+                       "--out", str(out), "--ensemble-runs", "0", "--tune-trials", "0",
+                       "--gym-steps", "0"])
     return status, out
 
 
@@ -148,6 +149,7 @@ def test_a_peer_off_by_more_than_the_tolerance_is_void():
     (["--peers", "numpy_loop,numpy_loop"], "listed twice"),
     (["--ensemble-runs", "-1"], "--ensemble-runs must be within 0 .. 100000, got -1"),
     (["--tune-trials", "10001"], "--tune-trials must be within 0 .. 10000, got 10001"),
+    (["--gym-steps", "-1"], "--gym-steps must be within 0 .. 100000000, got -1"),
 ])
 def test_bad_arguments_exit_2_naming_the_value(args, message, tmp_path, capsys):
     out = tmp_path / "r.json"
@@ -271,7 +273,7 @@ def test_engine_compiled_times_only_the_compiled_engine(tmp_path):
     out = tmp_path / "r.json"
     assert cli.main(["bench", "--stop-time", "0.1", "--repeat", "1", "--peers", "c_loop",
                      "--engine", "compiled", "--out", str(out), "--ensemble-runs", "0",
-                     "--tune-trials", "0"]) == 0
+                     "--tune-trials", "0", "--gym-steps", "0"]) == 0
     report = json.loads(out.read_text())
     assert report["engine"] == "compiled" and "project" not in report
     assert "rmse_diff" not in report["compiled"]  # the reference of the RMSE checks

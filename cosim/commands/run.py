@@ -38,7 +38,7 @@ def main(args: argparse.Namespace) -> int:
     from ..simulation import simulate
 
     cfg = inputs.config(args.config)
-    check_preset(args.preset, "--preset")
+    check_preset(args.preset, "--preset", cfg["presets"])
     check_scenario(args.scenario, "--scenario")
     out = inputs.output_folder("run", args.out, args.force,
                                {"--config": args.config, "--fmu": args.fmu})

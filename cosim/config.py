@@ -24,7 +24,7 @@ from controllers.fuzzy import load_rule_bases
 from controllers.presets import PRESETS
 
 from .checks import ConfigError, check_distinct, read_toml
-from .diagram import check_block_fmus, check_block_tables, check_policy_files
+from .diagram import check_block_fmus, check_block_tables, resolve_policy_files
 from .estimation.spec import check_estimation
 from .scenario import controller_blocks, disturbance_duration, noise_duration
 from .schema import (ALL_SIGNALS, BOOLEAN, DEFAULTS, FREE_TABLES, H_INTERNAL_DEFAULT, INTEGER,
@@ -125,7 +125,7 @@ def _unknown_key(key: str, name: str, default: dict) -> str:
 
 
 def _policy_table(key: str, value: dict) -> dict:
-    """A policy preset's table: its file alone (``cosim.diagram.check_policy_files``)."""
+    """A policy preset's table: its file alone (``cosim.diagram.resolve_policy_files``)."""
     for k, v in value.items():
         if k != POLICY_KEY:
             raise ConfigError(f"{key}.{k}", v, f"unknown key (a policy preset has {POLICY_KEY} "
@@ -408,7 +408,7 @@ def _validate_presets(data: dict) -> None:
     """``[presets]``: each preset's gains and its own rule bases."""
     for name, table in data["presets"].items():
         key = f"presets.{name}"
-        if POLICY_KEY in table:  # its file: check_policy_files
+        if POLICY_KEY in table:  # its file: resolve_policy_files
             continue
         for gain in ("kp", "kd"):
             if gain in table:
@@ -551,7 +551,7 @@ def _config(data: dict[str, Any], source: str | None, controllers_checked: str |
     if controllers_checked is None or _controller_inputs(merged) != controllers_checked:
         _validate_controllers(cfg)
     check_block_fmus(cfg)
-    check_policy_files(cfg)
+    resolve_policy_files(cfg)
     return cfg
 
 

@@ -31,7 +31,7 @@ from .schema import BLOCK_KEYS, POLICY_KEY, check_preset, policy_presets
 from .signals import APPLIED, ESTIMATED, STATES
 
 __all__ = ["Diagram", "paper_diagram", "fmu_block", "check_block_tables", "check_block_fmus",
-           "check_policy_files", "CONTROLLERS", "CONTROLLER_SIDE", "OUTER_LOOP", "SETPOINTS",
+           "resolve_policy_files", "CONTROLLERS", "CONTROLLER_SIDE", "OUTER_LOOP", "SETPOINTS",
            "POLICY_INNER"]
 
 
@@ -321,21 +321,26 @@ def check_block_fmus(cfg) -> None:
                 fmu_block(cfg, name, table, builtin)
 
 
-def check_policy_files(cfg) -> None:
-    """Every policy preset's file is a policy (:func:`controllers.policy.load_policy`):
-    a ConfigError naming the key and the file otherwise."""
+def resolve_policy_files(cfg) -> None:
+    """Make every policy preset's file absolute (resolved against the
+    configuration file's folder: a configuration rebuilt from its tables, in
+    an ensemble's worker, finds it) and check it is a policy
+    (:func:`controllers.policy.load_policy`): a ConfigError naming the key
+    and the file otherwise."""
     for name in policy_presets(cfg["presets"]):
-        _policy_block(cfg, name)
+        table = cfg["presets"][name]
+        value = table[POLICY_KEY]
+        table[POLICY_KEY] = str(block_fmu_path(cfg.source, value).absolute())
+        _policy_block(cfg, name, value)
 
 
-def _policy_block(cfg, name: str) -> Any:
+def _policy_block(cfg, name: str, value: str | None = None) -> Any:
     from controllers.policy import load_policy
-    value = cfg["presets"][name][POLICY_KEY]
-    path = block_fmu_path(cfg.source, value)
+    path = cfg["presets"][name][POLICY_KEY]
     try:
         return load_policy(path)
     except ValueError as exc:
-        raise ConfigError(f"presets.{name}.{POLICY_KEY}", value, str(exc)) from None
+        raise ConfigError(f"presets.{name}.{POLICY_KEY}", value or path, str(exc)) from None
 
 
 def _policy_diagram(cfg, preset: str, sc: Scenario, inner: Diagram) -> Diagram:

@@ -104,7 +104,11 @@ def test_its_file_is_relative_to_the_configuration_and_compare_names_it(policy_f
     (tmp_path / "w.npz").write_bytes(policy_file.read_bytes())
     toml.write_text('[presets.learned]\npolicy = "w.npz"\n[compare]\npresets = ["learned"]\n')
     from cosim import load_config
-    assert load_config(toml)["compare"]["presets"] == ["learned"]
+    cfg = load_config(toml)
+    assert cfg["compare"]["presets"] == ["learned"]
+    assert cfg["presets"]["learned"]["policy"] == str((tmp_path / "w.npz").absolute())
+    # rebuilt from its tables elsewhere (an ensemble's worker), it finds the file
+    assert config_from_dict(cfg.to_dict())["presets"] == cfg["presets"]
     with pytest.raises(ConfigError, match=r"compare.presets\[0\].*known: fuzzy.*, learned"):
         config_from_dict({"presets": {"learned": {"policy": str(policy_file)}},
                           "compare": {"presets": ["other"]}})

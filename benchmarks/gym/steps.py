@@ -53,15 +53,16 @@ def _time_plain(env, steps: int) -> float:
 
 
 def measure(steps: int, rounds: int = 3, fmu_path=None) -> dict[str, Any]:
-    """Each contender for about ``steps`` environment steps a round (the
-    vector environment: ``steps // N`` calls, at least 20); the figures of
-    the module docstring."""
+    """Each contender a round: the vector environment ``steps // max(N, 100)``
+    calls (at least 20: ``steps`` environment steps from N = 100 on), the
+    plain environment ``steps // 100`` steps; the figures of the module
+    docstring."""
     from benchmarks.gym.plain_env import PlainTrackEnv
     from fmu import build_fmu
     fmu_path = fmu_path or build_fmu()
     envs = {n: _vector(n, fmu_path) for n in SIZES}
     plain = PlainTrackEnv(fmu_path)
-    calls = {n: max(20, steps // n) for n in SIZES}
+    calls = {n: max(20, steps // max(n, 100)) for n in SIZES}
     plain_steps = max(20, steps // 100)
     for n, (env, actions) in envs.items():  # warm-up
         _time_vector(env, actions, 5)

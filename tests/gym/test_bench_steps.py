@@ -15,10 +15,10 @@ from cosim.gym import TrackEnv
 
 def test_the_figures_pair_each_size_with_the_plain_env(fmu_path, monkeypatch):
     monkeypatch.setattr(steps, "SIZES", (1, 2))
-    report = steps.measure(40, rounds=2, fmu_path=fmu_path)
-    assert report["sizes"] == [1, 2] and report["plain"]["steps"] == 20
+    report = steps.measure(4000, rounds=2, fmu_path=fmu_path)
+    assert report["sizes"] == [1, 2] and report["plain"]["steps"] == 40
     for n in ("1", "2"):
-        assert report[n]["calls"] == {"1": 40, "2": 20}[n] and report[n]["steps_per_s"] > 0
+        assert report[n]["calls"] == 40 and report[n]["steps_per_s"] > 0
         assert report[n]["ratio_to_plain"] > 0
     text = "\n".join(steps.lines(report))
     assert "plain Gymnasium env over fmpy" in text and "TrackVectorEnv N =    2" in text

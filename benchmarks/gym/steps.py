@@ -99,3 +99,7 @@ def lines(g: dict[str, Any]) -> list[str]:
         out.append(f"  TrackVectorEnv N = {n:4d}: {e['steps_per_s']:,.0f} "
                    f"({e['ratio_to_plain']:,.1f} x the plain env)")
     return out
+
+
+if __name__ == "__main__":  # python -m benchmarks.gym.steps
+    print("\n".join(lines(measure(1_000_000))))

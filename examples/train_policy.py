@@ -148,7 +148,8 @@ def main(argv=None) -> dict[str, list[float]]:
         return gym.wrappers.TransformReward(env, math.exp)
 
     venv = VecNormalize(DummyVecEnv([make] * args.envs), norm_reward=False, clip_obs=1e9)
-    model = PPO("MlpPolicy", venv, n_steps=args.n_steps, batch_size=512, n_epochs=5,
+    model = PPO("MlpPolicy", venv, n_steps=args.n_steps,
+                batch_size=min(512, args.n_steps * args.envs), n_epochs=5,
                 learning_rate=args.lr, clip_range=0.1, seed=args.seed, verbose=0,
                 policy_kwargs={"net_arch": {"pi": [64, 64], "vf": [64, 64]},
                                "activation_fn": torch.nn.Tanh, "log_std_init": -2.0})

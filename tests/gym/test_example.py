@@ -1,5 +1,6 @@
 """examples/train_policy.py for a few hundred steps (only with the ``rl``
-extra installed), and the TanhAction map it trains through."""
+extra installed: CI does not install it, so there the test skips, saying
+why), and the TanhAction map it trains through."""
 from __future__ import annotations
 
 import importlib.util
@@ -22,10 +23,12 @@ def test_the_example_trains_exports_and_compares(tmp_path):
     spec = importlib.util.spec_from_file_location("train_policy", EXAMPLE)
     example = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(example)
-    out = example.main(["--steps", "256", "--n-steps", "128", "--stop-time", "0.5",
+    out = example.main(["--steps", "512", "--n-steps", "64", "--envs", "2", "--stop-time", "0.5",
+                        "--demonstrations", "2", "--clone-iterations", "200",
                         "--out", str(tmp_path / "p.npz")])
-    assert (tmp_path / "p.npz").is_file()
+    assert (tmp_path / "p.npz").is_file() and (tmp_path / "p.clone.npz").is_file()
     assert all(math.isfinite(v) for v in out["learned"] + out["fuzzy"])
+    assert max(out["learned"]) < 1.0  # the clone of fuzzy flies (fuzzy: a few cm)
 
 
 def test_tanh_action_is_the_policy_blocks_output_map(short_cfg, fmu_path):

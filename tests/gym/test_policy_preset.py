@@ -134,3 +134,14 @@ def test_a_controller_side_fmu_leaves_no_outer_loop_to_replace(policy_file):
     with pytest.raises(ConfigError, match=r"presets.learned.*\[blocks.controller\] stands for"):
         _policy_diagram(cfg, "learned", None, inner)
     assert isinstance(load_policy(policy_file), MLPPolicy)
+
+
+def test_the_command_line_exits_2_naming_the_key_and_the_file(tmp_path, capsys):
+    from cosim.commands import cli
+    toml = tmp_path / "c.toml"
+    toml.write_text('[presets.ppo]\npolicy = "missing.npz"\n')
+    assert cli.main(["run", "--preset", "ppo", "--scenario", "ideal", "--config", str(toml),
+                     "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "presets.ppo.policy" in err and str(tmp_path / "missing.npz") in err
+    assert not (tmp_path / "out").exists()

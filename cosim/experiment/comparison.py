@@ -219,7 +219,7 @@ def comparison_summary(cfg: Config, results, fmu_path, files: dict[str, str] | N
                       for s in PAPER}},
         "ratio_to_paper": {},
         "presets": {p: DESCRIPTIONS.get(p) or POLICY_DESCRIPTION.format(
-            file=cfg["presets"][p][POLICY_KEY]) for p in cfg["compare"]["presets"]},
+            file=Path(cfg["presets"][p][POLICY_KEY]).name) for p in cfg["compare"]["presets"]},
         "engine": sorted({r.meta.get("engine") for runs in results.values()
                           for r in runs.values()}),
         "fmu": str(fmu_path),

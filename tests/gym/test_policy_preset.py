@@ -118,7 +118,8 @@ def test_compare_and_ensemble_take_it_labelled_as_not_from_the_paper(policy_file
     cfg = policy_cfg(policy_file, compare={"presets": ["learned"], "scenarios": ["ideal"]})
     results = run_comparison(cfg, fmu_path, jobs=1, engine="python")
     summary = comparison_summary(cfg, results, fmu_path)
-    assert summary["presets"]["learned"].startswith("NOT FROM THE PAPER: a learned policy")
+    assert summary["presets"]["learned"].startswith("NOT FROM THE PAPER: a learned policy "
+                                                    "(p.npz, an MLP)")
     assert results["ideal"]["learned"].status == "complete"
     spec = spec_from_dict({**SHORT, "presets": {"learned": {"policy": str(policy_file)}},
                            "ensemble": {"presets": ["fuzzy", "learned"], "runs": 2,

@@ -152,6 +152,25 @@ class Unit:
         cname = c_identifier(name)
         if cname in self.blocks:
             raise ValueError(f"block {name!r}: its C name {cname!r} is taken")
+        fname, shape, state, n_out = self.law(name, block)
+        tag = self.pool.struct_tag(shape)
+        const = f"{self.prefix}_c_{cname}"
+        self._blocks.append(f"static const struct {tag} {const} = "
+                            f"{self.pool.initialiser(shape, block.constants)};")
+        s0 = None
+        if state.n:
+            s0 = f"{self.prefix}_s0_{cname}"
+            values = ", ".join(self.precision.literal(v) for v in block.initial_state)
+            self._blocks.append(f"static const {self.precision.real} {s0}[{state.n}] = "
+                                f"{{{values}}};")
+        b = BlockC(cname, fname, const, s0, len(block.inputs), n_out, state.n)
+        self.blocks[cname] = b
+        return b
+
+    def law(self, name: str, block: Any) -> tuple[str, Struct, State, int]:
+        """Translate ``block``'s law only (its constants and state are the
+        caller's, at run time): ``(C name of the law, the constants' type,
+        the state's, the number of outputs)``."""
         if not has_compiled_form(block):
             raise TranslationError(f"block {name!r} ({type(block).__name__}) has no law to "
                                    f"translate (not a LawBlock bound to a module-level law)")
@@ -166,19 +185,7 @@ class Unit:
         if n_out != len(block.outputs):
             raise TranslationError(f"law `{law.__name__}` of block {name!r} returns {n_out} "
                                    f"values for its {len(block.outputs)} outputs")
-        tag = self.pool.struct_tag(shape)
-        const = f"{self.prefix}_c_{cname}"
-        self._blocks.append(f"static const struct {tag} {const} = "
-                            f"{self.pool.initialiser(shape, block.constants)};")
-        s0 = None
-        if state.n:
-            s0 = f"{self.prefix}_s0_{cname}"
-            values = ", ".join(self.precision.literal(v) for v in block.initial_state)
-            self._blocks.append(f"static const {self.precision.real} {s0}[{state.n}] = "
-                                f"{{{values}}};")
-        b = BlockC(cname, fname, const, s0, len(block.inputs), n_out, state.n)
-        self.blocks[cname] = b
-        return b
+        return fname, shape, state, n_out
 
     def source(self, typedef: bool = True) -> str:
         """The unit's C text (``typedef``: with ``qc_real``'s typedef, else a

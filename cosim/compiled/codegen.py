@@ -37,6 +37,7 @@ It returns the step at which it stopped (``k1`` when it ran through). A law's
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import os
@@ -47,9 +48,9 @@ from typing import Any
 
 from ..master import LoopGenerator, Schedule
 from ..metrics import accumulator_statements
-from .laws import law_digest
+from .laws import law_digest, numba_constants
 
-__all__ = ["NumbaLoop", "loop_source", "load_loop", "cache_dir"]
+__all__ = ["NumbaLoop", "NumbaLibrary", "loop_source", "load_loop", "cache_dir"]
 
 def cache_dir() -> Path:
     """Folder of the generated loops and numba's cache of them:
@@ -260,3 +261,27 @@ def _load(source: str, laws: list[tuple[str, Any]]):
                 setattr(module, f"law{i}", jit_law(fn))
         sys.modules[name] = module
     return module.loop
+
+
+class NumbaLibrary:
+    """The numba target's loop (``dispatcher``, :func:`load_loop`'s) with the
+    C target's interface (``cosim.compiled.cloop.LoopLibrary``): :meth:`bind`
+    one run's FMU calls, blocks and states."""
+
+    target = "numba"
+
+    def __init__(self, dispatcher: Any):
+        self.dispatcher = dispatcher
+
+    def bind(self, calls: tuple, blocks: list, states: list):
+        """The loop of one run, ``(k0, k1, t0, h, last, every, do_acc, values,
+        buf, acc, info)`` -> the step it stopped at (the module docstring):
+        the plant's ``calls``, each block's constants and state (an FMU
+        block's calls and step size where its state is None)."""
+        laws = [a for b, s in zip(blocks, states)
+                for a in ((b.compiled_calls(), b.dt) if s is None else (numba_constants(b), s))]
+        return functools.partial(_call, self.dispatcher, calls, laws)
+
+
+def _call(loop, calls, laws, k0, k1, t0, h, last, every, do_acc, values, buf, acc, info):
+    return loop(k0, k1, t0, h, last, every, do_acc, values, buf, acc, info, calls, *laws)

@@ -1,4 +1,4 @@
-"""The compiled engine: the declared diagram run by a loop that numba compiled.
+"""The compiled engine: the declared diagram run by one generated loop (C or numba).
 
 :func:`run_compiled` has the contract of :func:`cosim.master.run_diagram`
 (the same execution order, rows, columns, partial results and error
@@ -11,6 +11,16 @@ as by the Python master, and the loop calls the instance's set, doStep and
 get functions (FMI 2.0 ``fmi2SetReal`` ..., FMI 3.0 ``fmi3SetFloat64`` ...)
 through their C function pointers.
 
+The loop has two targets generated from the same schedule, giving the
+same numbers bit for bit: C (:mod:`cosim.compiled.cloop`: the laws
+translated by :mod:`cosim.ccode`, built once with the machine's ``cc``,
+called through ctypes; a run imports no numba) and numba
+(:mod:`cosim.compiled.codegen`). :func:`loop_target` says which:
+``$QUADCOSIM_LOOP_TARGET`` ``"c"``, ``"numba"`` or ``"auto"`` (the default:
+C when a C compiler is there and every law translates, else numba, the
+reason in the result's ``meta["engine_target_fallback"]``);
+``meta["engine_target"]`` names the target that ran.
+
 Recording: ``record="full"`` keeps every row (``record_every=k``: every k-th
 communication point, from the first); ``record="summary"`` keeps no row,
 only the figures of :mod:`cosim.metrics` accumulated step by step (memory
@@ -19,6 +29,7 @@ independent of the run's length).
 from __future__ import annotations
 
 import math
+import os
 import time as _time
 from typing import Any, Callable, NamedTuple
 
@@ -33,12 +44,15 @@ from ..master import DiagramError, Schedule, error_record
 from ..metrics import drop_last_interval, new_accumulators, summary_of_accumulators
 from ..plant import FMUPlant
 from ..recorder import SimulationResult
-from .codegen import load_loop, loop_source
-from .laws import has_compiled_form, numba_constants, numba_state
+from .cloop import block_shape, c_compiler, load_c_loop
+from .codegen import NumbaLibrary, cache_dir, load_loop, loop_source
+from .laws import has_compiled_form, numba_state
 
-__all__ = ["missing_compiled_forms", "run_compiled", "RECORD_MODES"]
+__all__ = ["missing_compiled_forms", "run_compiled", "loop_target", "RECORD_MODES", "TARGETS"]
 
 RECORD_MODES = ("full", "summary")
+#: the loop's targets (``$QUADCOSIM_LOOP_TARGET``)
+TARGETS = ("auto", "c", "numba")
 
 
 class _Plan(NamedTuple):
@@ -49,7 +63,8 @@ class _Plan(NamedTuple):
     lead_columns: list[int]
     order: list[str]  # execution order, the plant left out
     columns: dict[str, int]  # column name -> slot
-    loop: Any
+    loop: Any  # cloop.LoopLibrary or codegen.NumbaLibrary: .bind(), .target
+    fallback: str | None  # why "auto" took numba
 
 
 _PLANS: dict[tuple, _Plan] = {}
@@ -59,7 +74,17 @@ def _structure(d: Diagram) -> tuple:
     """A key of everything the schedule and the loop depend on (not the values)."""
     return (tuple((name, type(b), getattr(b, "law", None), tuple(b.inputs), tuple(b.outputs),
                    d.rates.get(name, 1), _fmi_version(b)) for name, b in d.blocks.items()),
-            tuple(d.connections), d.plant, tuple(sorted(d.aliases.items())), tuple(sorted(d.lead)))
+            tuple(d.connections), d.plant, tuple(sorted(d.aliases.items())), tuple(sorted(d.lead)),
+            tuple(block_shape(b) for b in d.blocks.values() if has_compiled_form(b)),
+            loop_target())
+
+
+def loop_target() -> str:
+    """``$QUADCOSIM_LOOP_TARGET`` (``"auto"`` when unset), checked."""
+    target = os.environ.get("QUADCOSIM_LOOP_TARGET", "auto")
+    if target not in TARGETS:
+        raise ValueError(f"QUADCOSIM_LOOP_TARGET must be one of {TARGETS}, got {target!r}")
+    return target
 
 
 def _fmi_version(block) -> int | None:
@@ -79,10 +104,35 @@ def _plan(d: Diagram) -> _Plan:
         laws = [(name, None if name in fmus else d.blocks[name].law) for name in order]
         columns = {name: i for i, name in enumerate(schedule.names) if i > 0}
         version = _fmi_version(d.blocks[d.plant]) if d.plant is not None else None
-        loop = load_loop(loop_source(schedule, version or 2, fmus), laws)
+        loop, fallback = _c_loop(schedule, version or 2, fmus, [d.blocks[b] for b in order])
+        if loop is None:
+            if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+                raise DiagramError("the compiled engine's numba target does not run with "
+                                   "NUMBA_DISABLE_JIT=1" + (f" ({fallback})" if fallback else "")
+                                   + ": unset it, or use engine='python'")
+            loop = NumbaLibrary(load_loop(loop_source(schedule, version or 2, fmus), laws))
         plan = _PLANS[key] = _Plan(list(schedule.names), dict(schedule.slices),
-                                   list(schedule.lead_columns), order, columns, loop)
+                                   list(schedule.lead_columns), order, columns, loop, fallback)
     return plan
+
+
+def _c_loop(schedule: Schedule, version: int, fmus: dict[str, int], blocks: list):
+    """``(the C target's loop or None, why not)`` as :func:`loop_target` says."""
+    from ..ccode.build import CompileError
+    from ..ccode.translate import TranslationError
+
+    target = loop_target()
+    if target == "numba":
+        return None, None
+    why = None if c_compiler() else f"no C compiler ({os.environ.get('CC', 'cc')} not found)"
+    if why is None:
+        try:
+            return load_c_loop(schedule, version, fmus, blocks, cache_dir()), None
+        except (TranslationError, CompileError) as exc:
+            why = f"C target: {str(exc).splitlines()[0]}"
+    if target == "c":
+        raise DiagramError(f"QUADCOSIM_LOOP_TARGET=c: {why}")
+    return None, why
 
 
 def missing_compiled_forms(d: Diagram) -> list[str]:
@@ -138,10 +188,8 @@ def run_compiled(d: Diagram, start_time: float, stop_time: float, step: float, *
         started = run.start_plant(plant, plan.slices[d.plant], start_time, stop_time, step)
     try:
         if run.error is None:
-            laws = [a for b, s in zip(blocks, states)
-                    for a in ((b.compiled_calls(), b.dt) if s is None else
-                              (numba_constants(b), s))]
-            run.steps(plant, blocks, laws, start_time, step, progress, chunk)
+            loop = plan.loop.bind(run.calls, blocks, states)
+            run.steps(plant, blocks, loop, start_time, step, progress, chunk)
     except NonFiniteInput as exc:
         k = int(run.info[0])
         run.error = error_record(exc, start_time + k * step, k)
@@ -160,7 +208,10 @@ def run_compiled(d: Diagram, start_time: float, stop_time: float, step: float, *
                       "n_steps": n_steps, "rows": rows, "wall_time": wall,
                       "order": plan.order + ([d.plant] if d.plant else []),
                       "record": record, "record_every": record_every,
-                      "max_position_error": max_position_error})
+                      "max_position_error": max_position_error,
+                      "engine_target": plan.loop.target})
+    if plan.fallback:
+        info_meta["engine_target_fallback"] = plan.fallback
     result = SimulationResult(names=list(plan.names), data=run.buf[:rows],
                               status="complete" if run.error is None else "partial",
                               error=run.error, meta=info_meta)
@@ -187,7 +238,8 @@ class _Run:
     """The arrays one compiled run fills and its error: ``values`` (the
     slots), ``buf`` (the rows kept: every ``every``-th, none for 0), ``acc``
     (the accumulators of :mod:`cosim.metrics`, when ``do_acc``), ``info``
-    (the loop's step, failed FMI call, its status, rows written)."""
+    (the loop's step, failed FMI call, its status, rows written, whose
+    call, the block whose law met a non-finite input: ``cloop``'s))."""
 
     def __init__(self, plan: _Plan, n_steps: int, every: int, max_position_error: float):
         self.plan = plan
@@ -198,7 +250,7 @@ class _Run:
         self.buf = np.empty((n_rows, len(plan.names)))  # every row is written whole, but
         self.buf[:, plan.lead_columns] = np.nan  # the applied inputs after a step that did not run
         self.acc = new_accumulators(max_position_error)
-        self.info = np.zeros(5, dtype=np.int64)
+        self.info = np.zeros(6, dtype=np.int64)
         self.values = np.zeros(len(plan.names))
         self.calls: tuple = (0,)
         self.error: dict[str, Any] | None = None
@@ -235,18 +287,17 @@ class _Run:
             self.error = error_record(exc, start_time, 0)
         return started
 
-    def steps(self, plant, blocks: list, laws: list, start_time: float, step: float,
+    def steps(self, plant, blocks: list, loop: Callable, start_time: float, step: float,
               progress: Callable[[int, int], None] | None, chunk: int) -> None:
         """Run the loop over every step (in chunks of ``chunk`` with a
-        ``progress`` callback); a failed FMI call (of the plant, or of the
+        ``progress`` callback) with ``loop`` (bound to the run); a failed FMI call (of the plant, or of the
         FMU among ``blocks`` that ``info[4]`` names) becomes the error."""
         n_steps = self.n_steps
         bounds = ([(0, n_steps + 1)] if progress is None else
                   [(k0, min(k0 + chunk, n_steps + 1)) for k0 in range(0, n_steps + 1, chunk)])
         for k0, k1 in bounds:
-            stopped = self.plan.loop(k0, k1, start_time, step, n_steps, self.every, self.do_acc,
-                                     self.values, self.buf, self.acc, self.info, self.calls,
-                                     *laws)
+            stopped = loop(k0, k1, start_time, step, n_steps, self.every, self.do_acc,
+                           self.values, self.buf, self.acc, self.info)
             if stopped < k1:  # an FMI call failed
                 k = int(self.info[0])
                 t = start_time + k * step

@@ -252,7 +252,7 @@ class CLoop(LoopGenerator):
         """The C text of ``qc_loop`` (its locals declared first)."""
         body = c_lines(self.source().splitlines())
         words = set(" ".join(body).replace("(", " ").replace(")", " ").split())
-        temps = sorted((w for w in words if w[:1] == "e" and w[1:].isdigit()), key=len) + ["d"]
+        temps = sorted((w for w in words if w[:1] == "e" and w[1:].isdigit()), key=lambda w: int(w[1:])) + ["d"]
         n_in = max([len(v) for v in self.schedule.input_slots.values()] + [1])
         n_out = max([z - a for a, z in self.schedule.slices.values()] + [1])
         decls = ["int64_t k = 0, row = -1, nrow, next_k;", "int st = 0;",

@@ -184,7 +184,7 @@ class NumbaLoop(LoopGenerator):
             left, right = (of, to) if reverse else (to, of)
             comma = "," if len(self.slots) == 1 else ""
             self.emit(depth, ", ".join(left.format(j) for j in self.slots) + f"{comma} = "
-                      + ", ".join(right.format(j) for j in self.slots) + ("" if reverse else comma))
+                      + ", ".join(right.format(j) for j in self.slots) + comma)
 
     def _accumulate(self, depth: int, per: str) -> None:
         """What one row or interval adds to the figures (when ``do_acc``)."""

@@ -76,7 +76,7 @@ def _structure(d: Diagram) -> tuple:
                    d.rates.get(name, 1), _fmi_version(b)) for name, b in d.blocks.items()),
             tuple(d.connections), d.plant, tuple(sorted(d.aliases.items())), tuple(sorted(d.lead)),
             tuple(block_shape(b) for b in d.blocks.values() if has_compiled_form(b)),
-            loop_target())
+            loop_target(), c_compiler())
 
 
 def loop_target() -> str:

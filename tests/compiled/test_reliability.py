@@ -74,7 +74,8 @@ print(json.dumps({"hits": sum(loop.stats.cache_hits.values()),
 
 
 def test_a_second_process_loads_the_compiled_loop_from_the_disk_cache(tmp_path):
-    env = {**os.environ, "QUADCOSIM_CACHE_DIR": str(tmp_path / "cache")}
+    env = {**os.environ, "QUADCOSIM_CACHE_DIR": str(tmp_path / "cache"),
+           "QUADCOSIM_LOOP_TARGET": "numba"}  # the C target's cache: tests/compiled/test_cloop.py
     runs = []
     for _ in range(2):
         out = subprocess.run([sys.executable, "-c", _CHILD, str(fmu_path())], cwd=ROOT, env=env,

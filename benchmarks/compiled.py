@@ -19,7 +19,8 @@ from cosim.simulation import simulate_many
 from .project import POSITIONS, PRESET, SCENARIO, config
 
 NAME = "compiled"
-DESCRIPTION = "quadcosim: the compiled engine (numba), the same FMU through its C API"
+DESCRIPTION = ("quadcosim: the compiled engine (its loop in C, or numba without a C compiler), "
+               "the same FMU through its C API")
 
 
 def prepare(stop_time: float, step: float = 1e-3,

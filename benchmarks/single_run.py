@@ -15,10 +15,11 @@ tables' module and ``cosim.simulation``, which the command imports anyway),
 configuration and its checks, the FMU probe, the output folder),
 ``tables_s`` (every :class:`~controllers.fuzzy.FastEvaluator` table read or
 built, wherever it happens), ``simulation_s`` (``simulate`` without its
-tables: the diagram, numba's import and the loop's load from its cache, the
-loop), ``writing_s`` (from ``simulate``'s return to the command's end: the
+tables: the diagram, the loop's library loaded from its cache (the C
+target: no numba; the numba target: numba's import too), the loop), ``writing_s`` (from ``simulate``'s return to the command's end: the
 signals file, the summary, the line), and ``reported_s``, the run's own wall
-time (what the command prints, ``meta["wall_time"]``); ``tables_built``, the
+time (what the command prints, ``meta["wall_time"]``) and ``target``, the loop's
+target (``meta["engine_target"]``: ``c`` or ``numba``); ``tables_built``, the
 tables built (not read from a cache); ``imported``, which of :data:`HEAVY`
 the command imported. The timers are a call each a table and a run: nothing
 measurable. (A program in a child, like a user's ``quadcosim``: the
@@ -45,9 +46,10 @@ from benchmarks.project import PRESET, SCENARIO
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the packages reported when the command imported them: those a run without
-#: figures must not import, then numba (the compiled engine, or a table built) and SciPy
-HEAVY = ("dask", "distributed", "optuna", "SALib", "pyarrow.dataset", "matplotlib", "numba",
-         "scipy")
+#: figures must not import (pandas: pyarrow's ``pa.array`` would), then numba (the
+#: compiled engine's numba target, or a table built) and SciPy
+HEAVY = ("dask", "distributed", "optuna", "SALib", "pyarrow.dataset", "matplotlib", "pandas",
+         "numba", "scipy")
 
 DRIVER = f"""
 import importlib, json, runpy, sys, time
@@ -75,6 +77,7 @@ def timed_simulate(*a, **kw):
     marks["start"], marks["tables_before"] = clock(), spent["tables"]
     result = simulate(*a, **kw)
     marks["end"], marks["reported"] = clock(), result.meta["wall_time"]
+    marks["target"] = result.meta.get("engine_target")
     return result
 
 def timed_import(name, *a):  # the dispatcher's import of the command's module only
@@ -100,6 +103,7 @@ print(json.dumps({{
     "tables_s": spent["tables"], "tables_built": spent["built"],
     "simulation_s": marks["end"] - marks["start"] - (spent["tables"] - marks["tables_before"]),
     "writing_s": end - marks["end"], "reported_s": marks["reported"],
+    "target": marks["target"],
     "imported": [m for m in {HEAVY!r} if m in sys.modules]}}))
 """
 
@@ -123,7 +127,7 @@ def measure(stop_time: float = 30.0, repeat: int = 5, engine: str = "auto") -> d
     Returns
     -------
     dict
-        ``stop_time engine wall_s wall_s_all``; ``breakdown`` (the fastest
+        ``stop_time engine target wall_s wall_s_all``; ``breakdown`` (the fastest
         run's: ``interpreter_s imports_s inputs_s tables_s simulation_s
         writing_s``, which add up to ``wall_s``, and ``reported_s``);
         ``tables_built``, ``imported`` (the driver's); ``import_numpy_fmpy_s``,
@@ -147,7 +151,7 @@ def measure(stop_time: float = 30.0, repeat: int = 5, engine: str = "auto") -> d
     floor = min(_timed(["-c", "import numpy, fmpy"])[0] for _ in range(repeat))
     help_s = min(_timed(["-m", "cosim.commands.cli", "--help"])[0] for _ in range(repeat))
     return {"command": f"quadcosim run --preset {PRESET} --scenario {SCENARIO} --no-plots",
-            "stop_time": stop_time, "engine": engine, "wall_s": wall,
+            "stop_time": stop_time, "engine": engine, "target": child["target"], "wall_s": wall,
             "wall_s_all": [w for w, _ in runs], "breakdown": breakdown,
             "tables_built": max(c["tables_built"] for _, c in runs),
             "imported": child["imported"], "import_numpy_fmpy_s": floor, "help_s": help_s,
@@ -161,7 +165,7 @@ def lines(figures: dict[str, Any]) -> list[str]:
         ("interpreter", "interpreter_s"), ("imports", "imports_s"), ("inputs", "inputs_s"),
         ("tables", "tables_s"), ("simulation", "simulation_s"), ("writing", "writing_s")))
     return ["", f"{figures['command']} ({figures['stop_time']:g} s, engine "
-                f"{figures['engine']}), fastest of "
+                f"{figures['engine']}, loop target {figures['target']}), fastest of "
                 f"{len(figures['wall_s_all'])} fresh processes: {figures['wall_s']:.3f} s wall, "
                 f"{figures['ratio_to_import']:.1f}x python -c \"import numpy, fmpy\" "
                 f"({figures['import_numpy_fmpy_s']:.3f} s); the run's own time "

@@ -19,13 +19,14 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cosim.compiled.codegen import cache_dir
 
-from .unit import BlockC, Unit
+if TYPE_CHECKING:  # the translator is imported by what translates (a cached library: not)
+    from .unit import BlockC
 
 __all__ = ["FLAGS", "WARNINGS", "CompileError", "compile_library", "BlockLibrary",
            "ControllerLibrary"]
@@ -120,6 +121,8 @@ class BlockLibrary:
 
     def __init__(self, blocks: dict[str, Any], precision: str = "double",
                  prefix: str = "qc") -> None:
+        from .unit import Unit
+
         unit = Unit(precision, prefix)
         self.blocks = {name: unit.add_block(name, b) for name, b in blocks.items()}
         real = unit.precision.real

@@ -44,7 +44,7 @@ from ..master import DiagramError, Schedule, error_record
 from ..metrics import drop_last_interval, new_accumulators, summary_of_accumulators
 from ..plant import FMUPlant
 from ..recorder import SimulationResult
-from .cloop import block_shape, c_compiler, load_c_loop
+from .cloop import CTargetError, block_shape, c_compiler, load_c_loop
 from .codegen import NumbaLibrary, cache_dir, load_loop, loop_source
 from .laws import has_compiled_form, numba_state
 
@@ -118,9 +118,6 @@ def _plan(d: Diagram) -> _Plan:
 
 def _c_loop(schedule: Schedule, version: int, fmus: dict[str, int], blocks: list):
     """``(the C target's loop or None, why not)`` as :func:`loop_target` says."""
-    from ..ccode.build import CompileError
-    from ..ccode.translate import TranslationError
-
     target = loop_target()
     if target == "numba":
         return None, None
@@ -128,8 +125,8 @@ def _c_loop(schedule: Schedule, version: int, fmus: dict[str, int], blocks: list
     if why is None:
         try:
             return load_c_loop(schedule, version, fmus, blocks, cache_dir()), None
-        except (TranslationError, CompileError) as exc:
-            why = f"C target: {str(exc).splitlines()[0]}"
+        except CTargetError as exc:
+            why = f"C target: {exc}"
     if target == "c":
         raise DiagramError(f"QUADCOSIM_LOOP_TARGET=c: {why}")
     return None, why

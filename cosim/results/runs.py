@@ -98,11 +98,14 @@ def write_parquet(path: str | Path, result: SimulationResult,
     fields = [pa.field(n, pa.float64(), metadata={"unit": unit_of(n)}) for n in result.names]
     about = {"status": result.status, "error": result.error, **(description or {})}
     schema = pa.schema(fields, metadata={"quadcosim": json.dumps(about, default=str)})
-    table = pa.Table.from_arrays([pa.array(c) for c in columns], schema=schema)
+    # each row's buffer as an Arrow array as it is (pa.array would import pandas: 0.5 s)
+    arrays = [pa.Array.from_buffers(pa.float64(), len(c), [None, pa.py_buffer(c)])
+              for c in columns]
+    table = pa.Table.from_arrays(arrays, schema=schema)
     tmp = path.with_name(path.name + ".tmp")
     pq.write_table(table, tmp, compression="zstd", use_dictionary=False,
                    use_byte_stream_split=True, write_statistics=False)
-    del table, columns
+    del table, arrays, columns
     pa.default_memory_pool().release_unused()  # the writer's buffers: back to the system
     os.replace(tmp, path)
     return path

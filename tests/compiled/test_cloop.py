@@ -17,6 +17,7 @@ import pytest
 from controllers.block import LawBlock, NonFiniteInput
 from controllers.presets import PRESETS
 from cosim import default_config, simulate
+from cosim.ccode import build
 from cosim.compiled import cloop, engine
 from cosim.compiled.engine import run_compiled
 from cosim.config import SCENARIOS
@@ -193,6 +194,15 @@ def test_the_target_is_chosen_and_said(monkeypatch):
                                            r"=1 \(no C compiler .*\): unset it"):
         simulate(cfg, "pd", "ideal", fmu_path=fmu_path(), engine="compiled",
                  replace={"disturbance": NaNDisturbance()})  # a plan not made yet
+    monkeypatch.delenv("NUMBA_DISABLE_JIT")
+    monkeypatch.setenv("CC", "false")  # a compiler that fails
+    build._compiler.cache_clear()
+    try:
+        rf = simulate(cfg, "pd", "ideal", fmu_path=fmu_path(), engine="compiled")
+    finally:
+        build._compiler.cache_clear()
+    assert rf.meta["engine_target_fallback"].startswith(
+        "C target: no C compiler: false --version failed")
     monkeypatch.delenv("CC")
     rc = simulate(cfg, "pd", "ideal", fmu_path=fmu_path(), engine="compiled")
     assert rc.meta["engine_target"] == "c" and "engine_target_fallback" not in rc.meta

@@ -53,7 +53,7 @@ from controllers.block import NonFiniteInput
 from ..ccode.values import INT, REAL, Seq, Struct, shape_of
 from ..master import LoopGenerator, Schedule
 from ..metrics import accumulator_statements
-from .laws import law_digest
+from .laws import code_digest
 
 __all__ = ["CLoop", "CTargetError", "c_lines", "constants_struct", "load_c_loop", "BoundLoop",
            "c_compiler", "FMU_FIELDS"]
@@ -410,16 +410,14 @@ class BoundLoop:
             f"and its Python law did not")
 
 
-def _code_digest() -> bytes:
+@functools.cache
+def _translator_digest() -> bytes:
     """The code the C text is made from: the translator's modules and this one."""
     h = hashlib.sha256()
     ccode = Path(__file__).resolve().parents[1] / "ccode"
     for p in sorted(ccode.glob("*.py")) + [Path(__file__).resolve()]:
         h.update(p.name.encode() + b"\0" + p.read_bytes())
     return h.digest()
-
-
-_code_digest = functools.cache(_code_digest)
 
 
 def load_c_loop(schedule: Schedule, fmi_version: int, fmus: dict[str, int],
@@ -433,10 +431,10 @@ def load_c_loop(schedule: Schedule, fmi_version: int, fmus: dict[str, int],
     shapes = [None if name in fmus else block_shape(b) for name, b in zip(order, blocks)]
     n_states = [None if name in fmus else len(b.state) for name, b in zip(order, blocks)]
     loop = CLoop(schedule, fmi_version, fmus, n_states).function()
-    h = hashlib.sha256(loop.encode() + _code_digest())
+    h = hashlib.sha256(loop.encode() + _translator_digest())
     for name, b, shape in zip(order, blocks, shapes):
         if shape is not None:
-            h.update(f"{name}\0{law_digest(b.law)}\0{shape!r}\0{len(b.state)}".encode())
+            h.update(f"{name}\0{code_digest(b.law)}\0{shape!r}\0{len(b.state)}".encode())
     cc = c_compiler()
     h.update(f"{cc}\0{os.stat(cc).st_mtime_ns if cc else 0}\0{' '.join(FLAGS)}".encode())
     index = folder / "cloop" / f"{h.hexdigest()[:24]}.path"

@@ -20,7 +20,8 @@ import numpy as np
 
 from controllers.block import LawBlock
 
-__all__ = ["has_compiled_form", "jit_law", "law_digest", "numba_constants", "numba_state"]
+__all__ = ["has_compiled_form", "jit_law", "law_digest", "code_digest", "numba_constants",
+           "numba_state"]
 
 _JITTED: dict[Any, Any] = {}
 
@@ -80,6 +81,27 @@ def law_digest(fn: types.FunctionType) -> str:
     for name, helper in sorted(_helpers(fn).items()):
         h.update(name.encode() + law_digest(helper).encode())
     return h.hexdigest()
+
+
+@functools.cache
+def code_digest(fn: types.FunctionType) -> str:
+    """SHA-256 of a law's code object (its bytecode, constants, names and
+    file) and of the helpers it calls, recursively: what :func:`law_digest`
+    says without reading and tokenising the source (the C target's key,
+    computed at every process's first run)."""
+    h = hashlib.sha256(_code_text(fn.__code__).encode())
+    for name, helper in sorted(_helpers(fn).items()):
+        h.update(name.encode() + code_digest(helper).encode())
+    return h.hexdigest()
+
+
+def _code_text(co: types.CodeType) -> str:
+    """A code object as text, the same in every process (sets sorted)."""
+    consts = [_code_text(c) if isinstance(c, types.CodeType) else
+              repr(sorted(c, key=repr)) if isinstance(c, frozenset) else repr(c)
+              for c in co.co_consts]
+    return "\0".join([co.co_code.hex(), repr(co.co_names), repr(co.co_varnames), co.co_filename,
+                      co.co_qualname, *consts])
 
 
 def numba_value(value: Any) -> Any:

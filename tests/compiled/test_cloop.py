@@ -262,3 +262,20 @@ def test_a_second_process_loads_the_library_by_its_digest_without_numba(tmp_path
             assert sorted(p.stat().st_mtime_ns for p in (tmp_path / "cache").rglob("*.so")) == built
     assert all(r == {**runs[0], "numba": False, "target": "c"} for r in runs)
     assert len(list((tmp_path / "cache" / "cloop").glob("*.path"))) == 1
+
+
+def test_a_laws_code_digest_is_the_same_in_every_process_and_tells_laws_apart():
+    from cosim.compiled.laws import code_digest
+
+    child = ("import sys; sys.path.insert(0, sys.argv[1]); from tests.compiled.test_cloop import "
+             "in_a_set; from cosim.compiled.laws import code_digest; print(code_digest(in_a_set))")
+    digests = {subprocess.run([sys.executable, "-c", child, str(ROOT)], capture_output=True,
+                              text=True, check=True, env={**os.environ, "PYTHONHASHSEED": seed}
+                              ).stdout.strip() for seed in ("1", "2")}
+    assert digests == {code_digest(in_a_set)}
+    assert len({code_digest(f) for f in (in_a_set, mixed, time_source, late_nan)}) == 4
+
+
+def in_a_set(c, s, t, u):
+    """A law with a set among its code's constants (ordered by the strings' hashes)."""
+    return (1.0 if str(u) in {"nan", "inf", "-inf", "0.0"} else 0.0,)

@@ -19,10 +19,11 @@ The generated function::
 
     int64_t qc_loop(int64_t k0, int64_t k1, double t0, double h, int64_t last,
                     int64_t every, int64_t do_acc, double *values, double *buf,
-                    double *acc, int64_t *info, const qc_fmu *fmus,
+                    int64_t nbuf, double *acc, int64_t *info, const qc_fmu *fmus,
                     const void *const *consts, double *const *states, double *prev);
 
-has the numba loop's arguments and results (``cosim.compiled.codegen``), the
+has the numba loop's arguments and results (``cosim.compiled.codegen``; ``buf``
+column-major, ``nbuf`` rows: ``buf[j * nbuf + row]``), the
 plant's and the FMU blocks' calls in ``fmus`` (``fmus[0]`` the plant's,
 ``fmus[i + 1]`` block ``i``'s), and ``info[5] = i + 1`` when block ``i``'s
 law met a non-finite input (``prev``: its state before the step; the slots
@@ -145,7 +146,6 @@ class CLoop(LoopGenerator):
         self.fmus = dict(fmus)
         self.n_states = n_states
         self.lead = set(schedule.lead_columns)
-        self.width = len(schedule.names)
         self.variable = {name: f"v{j}" for j, name in enumerate(schedule.names) if j > 0}
 
     def begin(self) -> int:
@@ -189,10 +189,10 @@ class CLoop(LoopGenerator):
         self.emit(depth, "row = -1")
         self.emit(depth, "if k == next_k:")
         self.emit(depth + 1, "row = nrow")
-        self.emit(depth + 1, f"buf[row * {self.width}] = t")
+        self.emit(depth + 1, "buf[row] = t")
         for j in self.slots:
             if j not in self.lead:
-                self.emit(depth + 1, f"buf[row * {self.width} + {j}] = v{j}")
+                self.emit(depth + 1, f"buf[{j} * nbuf + row] = v{j}")
         for line in ("nrow += 1", "next_k += every", "info[3] = nrow"):
             self.emit(depth + 1, line)
         self._accumulate(depth, "row")
@@ -206,7 +206,7 @@ class CLoop(LoopGenerator):
         if self.lead:
             self.emit(depth, "if row >= 0:")
             for j in sorted(self.lead):
-                self.emit(depth + 1, f"buf[row * {self.width} + {j}] = v{j}")
+                self.emit(depth + 1, f"buf[{j} * nbuf + row] = v{j}")
         self._accumulate(depth, "interval")
 
     def fmi_calls(self, depth: int, f: str, version: int, ins, outs, h: str, owner: int) -> None:
@@ -267,7 +267,7 @@ class CLoop(LoopGenerator):
             f"const qc_fmu *F{i + 1} = &fmus[{i + 1}];" for i, name in enumerate(self.order)
             if name in self.fmus]
         head = ("int64_t qc_loop(int64_t k0, int64_t k1, double t0, double h, int64_t last, "
-                "int64_t every, int64_t do_acc, double *values, double *buf, double *acc, "
+                "int64_t every, int64_t do_acc, double *values, double *buf, int64_t nbuf, double *acc, "
                 "int64_t *info, const qc_fmu *fmus, const void *const *consts, "
                 "double *const *states, double *prev)")
         unused = "(void)x; (void)y; (void)st; (void)d; (void)prev; (void)consts; (void)F0;"
@@ -334,7 +334,7 @@ class LoopLibrary:
         self.fn = lib.qc_loop
         i64, p = ctypes.c_int64, ctypes.c_void_p
         self.fn.argtypes = (i64, i64, ctypes.c_double, ctypes.c_double, i64, i64, i64,
-                            p, p, p, p, p, p, p, p)
+                            p, p, i64, p, p, p, p, p, p)
         self.fn.restype = i64
 
     def bind(self, calls: tuple, blocks: list, states: list) -> "BoundLoop":
@@ -389,7 +389,8 @@ class BoundLoop:
                  info: np.ndarray) -> int:
         fmus, consts, ptrs, _ = self.held
         stopped = self.library.fn(k0, k1, t0, h, last, every, int(do_acc), values.ctypes.data,
-                                  buf.ctypes.data, acc.ctypes.data, info.ctypes.data, fmus,
+                                  buf.ctypes.data, buf.shape[0], acc.ctypes.data,
+                                  info.ctypes.data, fmus,
                                   consts, ptrs, self.prev.ctypes.data)
         if info[5]:
             i = int(info[5]) - 1

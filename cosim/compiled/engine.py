@@ -37,6 +37,7 @@ import numpy as np
 
 from controllers.block import NonFiniteInput
 
+from ..checks import ConfigError
 from ..diagram import Diagram
 from ..fmi.block import FMUBlock
 from ..fmi.instance import FMUError
@@ -80,10 +81,11 @@ def _structure(d: Diagram) -> tuple:
 
 
 def loop_target() -> str:
-    """``$QUADCOSIM_LOOP_TARGET`` (``"auto"`` when unset), checked."""
+    """``$QUADCOSIM_LOOP_TARGET`` (``"auto"`` when unset), checked (a
+    :class:`~cosim.checks.ConfigError`, the command line's one-line error)."""
     target = os.environ.get("QUADCOSIM_LOOP_TARGET", "auto")
     if target not in TARGETS:
-        raise ValueError(f"QUADCOSIM_LOOP_TARGET must be one of {TARGETS}, got {target!r}")
+        raise ConfigError("$QUADCOSIM_LOOP_TARGET", target, f"must be one of {TARGETS}")
     return target
 
 
@@ -107,9 +109,10 @@ def _plan(d: Diagram) -> _Plan:
         loop, fallback = _c_loop(schedule, version or 2, fmus, [d.blocks[b] for b in order])
         if loop is None:
             if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
-                raise DiagramError("the compiled engine's numba target does not run with "
-                                   "NUMBA_DISABLE_JIT=1" + (f" ({fallback})" if fallback else "")
-                                   + ": unset it, or use engine='python'")
+                raise ConfigError("$NUMBA_DISABLE_JIT", os.environ["NUMBA_DISABLE_JIT"],
+                                  "the compiled engine's numba target does not run with it"
+                                  + (f" ({fallback})" if fallback else "")
+                                  + ": unset it, or use engine='python'")
             loop = NumbaLibrary(load_loop(loop_source(schedule, version or 2, fmus), laws))
         plan = _PLANS[key] = _Plan(list(schedule.names), dict(schedule.slices),
                                    list(schedule.lead_columns), order, columns, loop, fallback)
@@ -128,7 +131,7 @@ def _c_loop(schedule: Schedule, version: int, fmus: dict[str, int], blocks: list
         except CTargetError as exc:
             why = f"C target: {exc}"
     if target == "c":
-        raise DiagramError(f"QUADCOSIM_LOOP_TARGET=c: {why}")
+        raise ConfigError("$QUADCOSIM_LOOP_TARGET", target, why)
     return None, why
 
 
@@ -244,7 +247,8 @@ class _Run:
         self.every = every
         self.do_acc = every != 1
         n_rows = n_steps // every + 1 if every else 0
-        self.buf = np.empty((n_rows, len(plan.names)))  # every row is written whole, but
+        # column-major: each signal's rows contiguous, as the Parquet writer takes them
+        self.buf = np.empty((n_rows, len(plan.names)), order="F")  # every row written whole, but
         self.buf[:, plan.lead_columns] = np.nan  # the applied inputs after a step that did not run
         self.acc = new_accumulators(max_position_error)
         self.info = np.zeros(6, dtype=np.int64)

@@ -22,7 +22,8 @@ from cosim.compiled import cloop, engine
 from cosim.compiled.engine import run_compiled
 from cosim.config import SCENARIOS
 from cosim.diagram import Diagram
-from cosim.master import DiagramError, run_diagram
+from cosim.checks import ConfigError
+from cosim.master import run_diagram
 from cosim.sources.trajectories import TRAJECTORY_OUTPUTS
 from tests.compiled.test_engine import NaNDisturbance, assert_same
 from tests.fmu_helpers import fmu_path
@@ -177,34 +178,37 @@ def test_c_lines_reads_python_shaped_blocks_as_c():
 # ------------------------------------------------------------ the target chosen
 def test_the_target_is_chosen_and_said(monkeypatch):
     cfg = default_config().replace(simulation__stop_time=0.02)
+    plant = fmu_path()  # built before $CC is changed (the FMU's build would use it)
     monkeypatch.setenv("QUADCOSIM_LOOP_TARGET", "fortran")
-    with pytest.raises(ValueError, match=r"QUADCOSIM_LOOP_TARGET must be one of .*'fortran'"):
+    with pytest.raises(ConfigError, match=r"environment variable 'QUADCOSIM_LOOP_TARGET': "
+                       r"must be one of \('auto', 'c', 'numba'\) \(got 'fortran'\)"):
         engine.loop_target()
     monkeypatch.setenv("QUADCOSIM_LOOP_TARGET", "c")
     monkeypatch.setenv("CC", "no-such-cc")
-    with pytest.raises(DiagramError, match=r"QUADCOSIM_LOOP_TARGET=c: no C compiler "
-                                           r"\(no-such-cc not found\)"):
-        simulate(cfg, "pd", "ideal", fmu_path=fmu_path(), engine="compiled")
+    with pytest.raises(ConfigError, match=r"'QUADCOSIM_LOOP_TARGET': no C compiler "
+                                          r"\(no-such-cc not found\) \(got 'c'\)"):
+        simulate(cfg, "pd", "ideal", fmu_path=plant, engine="compiled")
     monkeypatch.setenv("QUADCOSIM_LOOP_TARGET", "auto")
-    rn = simulate(cfg, "pd", "ideal", fmu_path=fmu_path(), engine="compiled")
+    rn = simulate(cfg, "pd", "ideal", fmu_path=plant, engine="compiled")
     assert rn.meta["engine_target"] == "numba"
     assert rn.meta["engine_target_fallback"] == "no C compiler (no-such-cc not found)"
     monkeypatch.setenv("NUMBA_DISABLE_JIT", "1")
-    with pytest.raises(DiagramError, match=r"numba target does not run with NUMBA_DISABLE_JIT"
-                                           r"=1 \(no C compiler .*\): unset it"):
-        simulate(cfg, "pd", "ideal", fmu_path=fmu_path(), engine="compiled",
+    with pytest.raises(ConfigError, match=r"'NUMBA_DISABLE_JIT': the compiled engine's numba "
+                                          r"target does not run with it \(no C compiler .*\): "
+                                          r"unset it, or use engine='python' \(got '1'\)"):
+        simulate(cfg, "pd", "ideal", fmu_path=plant, engine="compiled",
                  replace={"disturbance": NaNDisturbance()})  # a plan not made yet
     monkeypatch.delenv("NUMBA_DISABLE_JIT")
     monkeypatch.setenv("CC", "false")  # a compiler that fails
     build._compiler.cache_clear()
     try:
-        rf = simulate(cfg, "pd", "ideal", fmu_path=fmu_path(), engine="compiled")
+        rf = simulate(cfg, "pd", "ideal", fmu_path=plant, engine="compiled")
     finally:
         build._compiler.cache_clear()
     assert rf.meta["engine_target_fallback"].startswith(
         "C target: no C compiler: false --version failed")
     monkeypatch.delenv("CC")
-    rc = simulate(cfg, "pd", "ideal", fmu_path=fmu_path(), engine="compiled")
+    rc = simulate(cfg, "pd", "ideal", fmu_path=plant, engine="compiled")
     assert rc.meta["engine_target"] == "c" and "engine_target_fallback" not in rc.meta
     assert_same(rn, rc)
 
@@ -226,8 +230,8 @@ def test_a_law_that_does_not_translate_runs_on_numba_under_auto(monkeypatch):
     d = Diagram(plant=None)
     d.add("src", Untranslatable())
     monkeypatch.setenv("QUADCOSIM_LOOP_TARGET", "c")
-    with pytest.raises(DiagramError, match=r"QUADCOSIM_LOOP_TARGET=c: C target: law "
-                                           r"`untranslatable`"):
+    with pytest.raises(ConfigError, match=r"'QUADCOSIM_LOOP_TARGET': C target: law "
+                                          r"`untranslatable`"):
         run_compiled(d, 0.0, 0.003, 1e-3)
     monkeypatch.setenv("QUADCOSIM_LOOP_TARGET", "auto")
     r = run_compiled(d, 0.0, 0.003, 1e-3)
@@ -279,3 +283,15 @@ def test_a_laws_code_digest_is_the_same_in_every_process_and_tells_laws_apart():
 def in_a_set(c, s, t, u):
     """A law with a set among its code's constants (ordered by the strings' hashes)."""
     return (1.0 if str(u) in {"nan", "inf", "-inf", "0.0"} else 0.0,)
+
+
+def test_a_bad_target_is_the_command_lines_one_line_error(monkeypatch, tmp_path, capsys):
+    from cosim.commands import cli
+
+    monkeypatch.setenv("QUADCOSIM_LOOP_TARGET", "gpu")
+    status = cli.main(["run", "--preset", "pd", "--scenario", "ideal", "--no-plots",
+                       "--fmu", str(fmu_path()), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1
+    assert err.endswith("environment variable 'QUADCOSIM_LOOP_TARGET': must be one of "
+                        "('auto', 'c', 'numba') (got 'gpu')")

@@ -425,9 +425,9 @@ def load_c_loop(schedule: Schedule, fmi_version: int, fmus: dict[str, int],
                 blocks: list, folder: Path) -> LoopLibrary:
     """The loop's library for ``schedule`` (the module docstring): ``blocks``
     in execution order (their laws, constants' types and states' sizes),
-    found in ``folder`` by digest, else translated and compiled."""
-    from ..ccode.build import FLAGS
-
+    found in ``folder`` by digest, else translated and compiled (the digest
+    covers ``cosim.ccode.build``'s flags through its code: a warm run imports
+    neither the translator nor the build)."""
     order = [b for b in schedule.order if b != schedule.diagram.plant]
     shapes = [None if name in fmus else block_shape(b) for name, b in zip(order, blocks)]
     n_states = [None if name in fmus else len(b.state) for name, b in zip(order, blocks)]
@@ -437,7 +437,7 @@ def load_c_loop(schedule: Schedule, fmi_version: int, fmus: dict[str, int],
         if shape is not None:
             h.update(f"{name}\0{code_digest(b.law)}\0{shape!r}\0{len(b.state)}".encode())
     cc = c_compiler()
-    h.update(f"{cc}\0{os.stat(cc).st_mtime_ns if cc else 0}\0{' '.join(FLAGS)}".encode())
+    h.update(f"{cc}\0{os.stat(cc).st_mtime_ns if cc else 0}".encode())
     index = folder / "cloop" / f"{h.hexdigest()[:24]}.path"
     path = Path(index.read_text()) if index.is_file() else None
     if path is None or not path.is_file():

@@ -104,8 +104,9 @@ def test_c_and_numba_agree_on_a_divergence(monkeypatch):
 def test_an_fmu_block_runs_alike_in_both_targets(monkeypatch, tmp_path):
     from tests.fmi.conftest import pd_controller_fmus, short_config
 
-    fmus = pd_controller_fmus(short_config(), tmp_path, versions=(2,))
-    cfg = short_config(blocks={"controller": {"fmu": str(fmus[2])}})
+    slow = {"simulation__controller_period": 2}  # the FMU block every second step
+    fmus = pd_controller_fmus(short_config(**slow), tmp_path, versions=(2,))
+    cfg = short_config(blocks={"controller": {"fmu": str(fmus[2])}}, **slow)
     rs = [run(t, monkeypatch, cfg, "pd", "ideal") for t in ("numba", "c")]
     assert rs[0].meta["order"][-2:] == ["controller", "plant"]
     same(*rs)
@@ -173,6 +174,8 @@ def test_c_lines_reads_python_shaped_blocks_as_c():
                           "    else:", "        if z:", "            y = 3", "w = 1"]) == [
         "for (k = a; k < b; k++) {", "    if (x > 1) {", "        y = 2;", "    } else {",
         "        if (z) {", "            y = 3;", "        }", "    }", "}", "w = 1;"]
+    assert cloop.c_lines(["if a:", "    if b:", "        c = 1"]) == [
+        "if (a) {", "    if (b) {", "        c = 1;", "    }", "}"]
 
 
 # ------------------------------------------------------------ the target chosen

@@ -85,10 +85,19 @@ def _float_adapter(module, source_lines: list[str]) -> dict[str, str]:
     return {"qc.h": header, "qc.c": source}
 
 
+def _check_ticks(ticks: int) -> int:
+    if not isinstance(ticks, int) or isinstance(ticks, bool) or ticks < 1:
+        raise ValueError(f"ticks must be a whole number >= 1, got {ticks!r}")
+    return ticks
+
+
 def _law(d: Diagram, step: float, side: tuple[str, ...], precision: str,
-         source_lines: list[str]):
-    """(the module, its qc.h/qc.c) of the blocks ``side`` of ``d``."""
+         source_lines: list[str], ticks: int = 1):
+    """(the module, its qc.h/qc.c) of the blocks ``side`` of ``d``; ``ticks``
+    > 1 defines ``QC_TICKS`` (fmu/controller/model.c)."""
     _check_precision(precision)
+    if _check_ticks(ticks) > 1:
+        source_lines = [*source_lines, f"#define QC_TICKS {ticks}  /* steps of QC_PERIOD / {ticks} */"]
     if precision == "double":
         module = controller_module(d, step, "qc", "double", side=side)
         marker = "#define QC_PERIOD"
@@ -99,19 +108,22 @@ def _law(d: Diagram, step: float, side: tuple[str, ...], precision: str,
     return module, _float_adapter(module, source_lines)
 
 
-def controller_law(d: Diagram, step: float, precision: str = "double"):
+def controller_law(d: Diagram, step: float, precision: str = "double", ticks: int = 1):
     """``(ControllerModule, {"qc.h": ..., "qc.c": ...})``: the controller side
-    of diagram ``d`` (communication step ``step``, s) as an FMU's law."""
-    return _law(d, step, CONTROLLERS, precision, [])
+    of diagram ``d`` (communication step ``step``, s) as an FMU's law, which
+    takes communication steps of its period / ``ticks``."""
+    return _law(d, step, CONTROLLERS, precision, [], ticks)
 
 
-def scenario_law(d: Diagram, step: float, start_time: float, precision: str = "double"):
+def scenario_law(d: Diagram, step: float, start_time: float, precision: str = "double",
+                 ticks: int = 1):
     """``(ControllerModule, {"qc.h": ..., "qc.c": ...})``: the sources of
     diagram ``d`` as a source law sampled from ``start_time`` (s) every
-    ``step`` (s): qc.h defines ``QC_SOURCE`` and ``QC_START_TIME``."""
+    ``step`` (s): qc.h defines ``QC_SOURCE`` and ``QC_START_TIME`` (and
+    ``QC_TICKS`` for ``ticks`` > 1)."""
     lines = ["#define QC_SOURCE 1",
              f"#define QC_START_TIME {float(start_time).hex()}  /* s: the first sample */"]
-    return _law(d, step, SOURCES, precision, lines)
+    return _law(d, step, SOURCES, precision, lines, ticks)
 
 
 def _layer_files(fmi_version: int) -> list[Path]:
@@ -123,14 +135,14 @@ def _layer_files(fmi_version: int) -> list[Path]:
 
 
 def _package(files: dict[str, str], name: str, description: str, out_dir: Path | None,
-             fmi_version: int, kind: str) -> Path:
+             fmi_version: int, kind: str, ticks: int = 1) -> Path:
     """The FMU ``name`` of the law ``files`` in ``out_dir`` (default
-    ``build/<kind>-fmu[3]``), rebuilt only when an input changed."""
+    ``build/<kind>-fmu[3][-ticks<N>]``), rebuilt only when an input changed."""
     from fmu.controller_build import package_controller_fmu
     if fmi_version not in (2, 3):
         raise BuildError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
-    out = Path(out_dir) if out_dir is not None else (
-        PROJECT_ROOT / "build" / f"{kind}-fmu{'3' if fmi_version == 3 else ''}")
+    folder = f"{kind}-fmu{'3' if fmi_version == 3 else ''}{f'-ticks{ticks}' if ticks > 1 else ''}"
+    out = Path(out_dir) if out_dir is not None else PROJECT_ROOT / "build" / folder
     h = hashlib.sha256(f"{name}\0{description}\0{fmi_version}".encode())
     for text in (files["qc.h"], files["qc.c"]):
         h.update(b"\0" + text.encode())
@@ -152,6 +164,10 @@ def _package(files: dict[str, str], name: str, description: str, out_dir: Path |
     return target
 
 
+def _tick_note(period: float, ticks: int) -> str:
+    return f", stepped in ticks of {period / ticks!r} s" if ticks > 1 else ""
+
+
 def _diagram(config, preset: str, scenario: str):
     from ..simulation import as_config, build_diagram
     cfg = as_config(config)
@@ -160,7 +176,7 @@ def _diagram(config, preset: str, scenario: str):
 
 def build_controller_fmu(preset: str, scenario: str = "ideal", fmi_version: int = 2,
                          precision: str = "double", out_dir: Path | None = None,
-                         config=None) -> Path:
+                         config=None, ticks: int = 1) -> Path:
     """Build ``Controller_<preset>.fmu``: the preset's controllers as C, in an FMU.
 
     Parameters
@@ -176,9 +192,13 @@ def build_controller_fmu(preset: str, scenario: str = "ideal", fmi_version: int 
         ``double`` (bit for bit with the Python laws) or ``float``.
     out_dir : Path, optional
         Destination folder (default ``build/controller-fmu`` or
-        ``build/controller-fmu3`` under the project root).
+        ``build/controller-fmu3`` under the project root, ``-ticks<N>``
+        appended for ``ticks`` > 1).
     config : Config, path or mapping, optional
         The configuration (default: the built-in one).
+    ticks : int
+        N >= 1: the FMU also takes communication steps of its period / N,
+        sampling in the first of each period's N (docs/ssp.md).
 
     Returns
     -------
@@ -189,15 +209,15 @@ def build_controller_fmu(preset: str, scenario: str = "ideal", fmi_version: int 
         columns (docs/generated-c.md).
     """
     cfg, d = _diagram(config, preset, scenario)
-    module, files = controller_law(d, cfg["simulation"]["step"], precision)
+    module, files = controller_law(d, cfg["simulation"]["step"], precision, ticks)
     description = (f"the {preset} controllers of quadcosim (scenario {scenario}, {precision}), "
-                   f"sampled every {module.period!r} s")
+                   f"sampled every {module.period!r} s{_tick_note(module.period, ticks)}")
     return _package(files, controller_fmu_name(preset), description, out_dir, fmi_version,
-                    "controller")
+                    "controller", ticks)
 
 
 def build_scenario_fmu(scenario: str, fmi_version: int = 2, precision: str = "double",
-                       out_dir: Path | None = None, config=None) -> Path:
+                       out_dir: Path | None = None, config=None, ticks: int = 1) -> Path:
     """Build ``Scenario_<scenario>.fmu``: the scenario's sources as C, in an FMU.
 
     Parameters
@@ -210,9 +230,14 @@ def build_scenario_fmu(scenario: str, fmi_version: int = 2, precision: str = "do
         ``double`` or ``float``.
     out_dir : Path, optional
         Destination folder (default ``build/scenario-fmu`` or
-        ``build/scenario-fmu3`` under the project root).
+        ``build/scenario-fmu3`` under the project root, ``-ticks<N>``
+        appended for ``ticks`` > 1).
     config : Config, path or mapping, optional
         The configuration (default: the built-in one).
+    ticks : int
+        N >= 1: the FMU also takes communication steps of its period / N,
+        sampling in the last of each period's N (its outputs hold the
+        sources' values at the period's start over the period).
 
     Returns
     -------
@@ -225,8 +250,9 @@ def build_scenario_fmu(scenario: str, fmi_version: int = 2, precision: str = "do
     """
     cfg, d = _diagram(config, "pd", scenario)
     sim = cfg["simulation"]
-    module, files = scenario_law(d, sim["step"], sim["start_time"], precision)
+    module, files = scenario_law(d, sim["step"], sim["start_time"], precision, ticks)
     description = (f"the sources of quadcosim's scenario {scenario} ({precision}), "
-                   f"sampled every {module.period!r} s from t = {sim['start_time']!r} s")
+                   f"sampled every {module.period!r} s from t = {sim['start_time']!r} s"
+                   f"{_tick_note(module.period, ticks)}")
     return _package(files, scenario_fmu_name(scenario), description, out_dir, fmi_version,
-                    "scenario")
+                    "scenario", ticks)

@@ -166,7 +166,7 @@ def parameter_values(name: str, parameters: dict[str, float]) -> str:
 
 
 def export_ssp(preset: str, scenario: str, out: Path, fmi_version: int = 2, config=None,
-               precision: str = "double") -> Path:
+               precision: str = "double", ticks: int = 10) -> Path:
     """Write the loop of ``preset`` in ``scenario`` as the SSP 1.0 archive ``out``.
 
     Parameters
@@ -182,6 +182,11 @@ def export_ssp(preset: str, scenario: str, out: Path, fmi_version: int = 2, conf
         The configuration (default: the built-in one).
     precision : str
         The controller's C, ``double`` or ``float``.
+    ticks : int
+        N >= 1 (default 10): the communication step of the archive (its
+        libcosim annotation) is the run's step / N, and the controller and scenario
+        FMUs take it while sampling at their own periods, so that the
+        masters' one-step delay is step / N (docs/ssp.md).
 
     Returns
     -------
@@ -197,18 +202,19 @@ def export_ssp(preset: str, scenario: str, out: Path, fmi_version: int = 2, conf
     cfg = as_config(config)
     sim = cfg["simulation"]
     d = build_diagram(cfg, preset, scenario)
-    controller, _ = controller_law(d, sim["step"], precision)
-    sources, _ = scenario_law(d, sim["step"], sim["start_time"])
+    controller, _ = controller_law(d, sim["step"], precision, ticks)
+    sources, _ = scenario_law(d, sim["step"], sim["start_time"], ticks=ticks)
     components = loop_components(d, controller, sources, preset, scenario)
     files = {
         components["controller"].source: build_controller_fmu(
-            preset, scenario, fmi_version, precision, config=cfg),
-        components["scenario"].source: build_scenario_fmu(scenario, fmi_version, config=cfg),
+            preset, scenario, fmi_version, precision, config=cfg, ticks=ticks),
+        components["scenario"].source: build_scenario_fmu(scenario, fmi_version, config=cfg,
+                                                          ticks=ticks),
         components["plant"].source: build_fmu(fmi_version=fmi_version),
     }
     parameters = dict(scenario_of(cfg, scenario).plant)
     ssd = system_structure(f"{preset}_{scenario}", components, loop_connections(d, components),
-                           parameters, sim["start_time"], sim["stop_time"], sim["step"])
+                           parameters, sim["start_time"], sim["stop_time"], sim["step"] / ticks)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
@@ -272,14 +278,22 @@ class ZeroStart(LawBlock):
         self.bind((), (0.0,))
 
 
-def delayed_diagram(d: Diagram, zero_start: bool = False) -> Diagram:
+def delayed_diagram(d: Diagram, zero_start: bool = False, ticks: int = 1) -> Diagram:
     """``d`` with a :class:`UnitDelay` ``delay`` between the allocation and
     the plant (recorded as ``Omega<i>_delayed``): quadcosim's master then
     applies the commands as a master that passes values after every step
     does (libcosim). ``zero_start``: every connection between the scenario,
     the controllers and the plant also passes 0 in the first step (a
-    :class:`ZeroStart` on each, as fmpy's ``simulate_ssp``). ``d`` is
-    changed and returned."""
+    :class:`ZeroStart` on each, as fmpy's ``simulate_ssp``). ``ticks`` = N
+    > 1: the archive of ``export_ssp(..., ticks=N)``, whose master steps
+    step / N; every block but the plant and the delay then runs every N
+    steps (its rate times N), so the returned diagram is to be run at step /
+    N, and the delay is one such step. ``d`` is changed and returned."""
+    if not isinstance(ticks, int) or isinstance(ticks, bool) or ticks < 1:
+        raise ValueError(f"ticks must be a whole number >= 1, got {ticks!r}")
+    for name in d.blocks:
+        if name != d.plant:
+            d.rates[name] *= ticks
     d.add("delay", UnitDelay())
     d.connections = [(src, dst) for src, dst in d.connections
                      if not (src.startswith("allocation.Omega") and dst.startswith(f"{d.plant}."))]

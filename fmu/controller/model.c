@@ -8,11 +8,25 @@
  * at: it is sampled at QC_START_TIME during initialization (again whenever
  * an input is set then), and the n-th sample of the run, in a doStep, is
  * taken at QC_START_TIME + n QC_PERIOD, the end of its period (the master's
- * time t0 + k h, counted, not summed). */
+ * time t0 + k h, counted, not summed).
+ *
+ * A law whose qc.h defines QC_TICKS = N > 1 accepts communication steps of
+ * QC_PERIOD / N (a tick): the layer calls model_sample once a tick, and the
+ * law is sampled only at every N-th, so it still samples every QC_PERIOD.
+ * A controller samples in the first tick of each period (its inputs at the
+ * period's start), a source law in the last one (its outputs, from the end
+ * of that tick on, are its values at the next period's start). */
 #include <math.h>
 #include <stdio.h>
 
 #include "fmi_model.h"
+
+#ifndef QC_TICKS
+#define QC_TICKS 1
+#endif
+#if QC_TICKS < 1
+#error "QC_TICKS must be a whole number >= 1"
+#endif
 
 /* vr is an input (a source law may have none) */
 static int is_input(unsigned int vr)
@@ -43,6 +57,7 @@ void model_set_start_values(ModelData *d)
 {
     for (int i = 0; i < N_VARIABLES; i++) d->r[i] = 0.0;
     qc_init(&d->law);
+    d->ticks = 0;
 #ifdef QC_SOURCE
     d->samples = 0;
 #endif
@@ -59,6 +74,7 @@ void model_initialize(ModelData *d)
 #ifdef QC_SOURCE
     char why[256];
     qc_init(&d->law);
+    d->ticks = 0;
     d->samples = 0;
     (void)sample(d, QC_START_TIME, why, sizeof why);
 #else
@@ -87,14 +103,20 @@ void model_set_real(ModelData *d, unsigned int vr, double value) { d->r[vr] = va
 double model_sample_period(const ModelData *d)
 {
     (void)d;
-    return QC_PERIOD;
+    return QC_PERIOD / QC_TICKS;
 }
 
+/* One tick: the law's sample when this tick is the first (a controller) or
+ * the last (a source law) of its period. */
 int model_sample(ModelData *d, double t, char why[], size_t size)
 {
+    d->ticks = (d->ticks + 1) % QC_TICKS;
 #ifdef QC_SOURCE
+    if (d->ticks != 0) return 0;
     d->samples += 1;
     t = QC_START_TIME + (double)d->samples * QC_PERIOD;
+#else
+    if (d->ticks != 1 % QC_TICKS) return 0;
 #endif
     return sample(d, t, why, size);
 }

@@ -43,6 +43,8 @@ def built(cfg):
         ("disturbed", 2): build_scenario_fmu("disturbed", config=cfg),
         ("disturbed", 3): build_scenario_fmu("disturbed", fmi_version=3, config=cfg),
         ("realistic", 2): build_scenario_fmu("realistic", config=cfg),
+        ("pd", "ticks"): build_controller_fmu("pd", config=cfg, ticks=10),
+        ("disturbed", "ticks"): build_scenario_fmu("disturbed", config=cfg, ticks=10),
     }
 
 
@@ -78,6 +80,55 @@ def test_the_fmus_in_the_master_give_the_python_laws_states_bit_for_bit(
     assert np.ptp(own["x"]) > 1e-3  # it moved
 
 
+def _instance(path, name):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(path))
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), instanceName=name,
+                    modelIdentifier=md.coSimulation.modelIdentifier)
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    vrs = {c: [v.valueReference for v in md.modelVariables if v.causality == c]
+           for c in ("input", "output")}
+    return fmu, vrs["input"], vrs["output"]
+
+
+def test_ticks_take_a_tenth_of_the_period_and_sample_once_a_period(cfg, built):
+    """An FMU built with ticks=10 stepped every period / 10 holds the outputs
+    of the ticks=1 FMU stepped every period: a controller's change after the
+    first tick of each period and come from the inputs set for that tick
+    (the others' are ignored); a source's after the last."""
+    period, tau = 1e-3, 1e-4
+    for kind in ("pd", "disturbed"):
+        one, i1, o1 = _instance(built[(kind, 2)], "one")
+        ten, i10, o10 = _instance(built[(kind, "ticks")], "ten")
+        held = ten.getReal(o10)
+        assert held == one.getReal(o1)  # the same start (a source: its sample at t = 0)
+        for k in range(40):
+            u = [0.01 * np.sin(k + i) for i in range(len(i1))]
+            if i1:
+                one.setReal(i1, u)
+            one.doStep(k * period, period)
+            sample = one.getReal(o1)
+            for j in range(10):
+                if i10:  # only the first tick's inputs count
+                    ten.setReal(i10, u if j == 0 else [5.0 * x for x in u])
+                ten.doStep(k * period + j * tau, tau)
+                now = ten.getReal(o10)
+                first, last = j == 0, j == 9
+                expected = sample if (first if kind == "pd" else last) else held
+                assert now == expected, (kind, k, j)
+                held = now
+        assert len(set(held)) > 2  # it moved
+        with pytest.raises(Exception):  # a step off the tick grid is refused
+            ten.doStep(40 * period, 1.5 * tau)
+        for fmu in (one, ten):
+            fmu.terminate()
+            fmu.freeInstance()
+
+
 def test_the_float_controller_stays_close(cfg, built):
     d, loop = _loop(cfg, "pd", "ideal", {"controller": built[("pd", "float")]})
     own = run_diagram(d, 0.0, STOP, cfg["simulation"]["step"])
@@ -99,10 +150,12 @@ def test_refusals(cfg):
         build_controller_fmu("pd", precision="half", config=cfg)
     with pytest.raises(BuildError, match="fmi_version must be 2 or 3, got 4"):
         build_scenario_fmu("ideal", fmi_version=4, config=cfg)
+    with pytest.raises(ValueError, match="ticks must be a whole number >= 1, got 0"):
+        build_controller_fmu("pd", config=cfg, ticks=0)
 
 
 @pytest.mark.skipif(not FMUCHECK.is_file(), reason=f"no fmuCheck at {FMUCHECK}: build it with "
                                                    "scripts/fmucheck.sh or set $FMUCHECK")
-@pytest.mark.parametrize("key", [("pd", 2), ("disturbed", 2), ("realistic", 2)])
+@pytest.mark.parametrize("key", [("pd", 2), ("disturbed", 2), ("realistic", 2), ("pd", "ticks")])
 def test_fmucheck_finds_nothing(built, key, tmp_path):
     assert_clean(fmucheck(built[key], tmp_path, "-h", "0.001", "-s", "0.2"))

@@ -1,9 +1,12 @@
 """The loop as an SSP 1.0 archive (cosim/ccode/ssp.py): the SSD and SSV
 against the standard's schemas (fmpy's copies), the connections of the
-diagram, and the archive run in libcosim and in fmpy: each tool's x, y, z
-equal quadcosim's master with the same one-step delay to 1e-9 (fmpy's with
-its zero start), not the undelayed run; a short version of the paper's
-comparison through both tools (benchmarks/export/ssp_loop.py, the full 30 s)."""
+diagram, and the archive run in libcosim and in fmpy at a tenth of the
+communication step (ticks): each tool's x, y, z equal quadcosim's master
+with the same one-tick delay to 1e-9 (fmpy's with its zero start), not the
+undelayed run nor the one with a whole step's delay; the paper's comparison
+(fuzzy vs pd, ideal and disturbed, the default 30 s) through libcosim within
+1 % of quadcosim's RMSEs, the claim holding (benchmarks/export/ssp_loop.py
+adds fmpy's 30 s runs)."""
 from __future__ import annotations
 
 import zipfile
@@ -18,7 +21,8 @@ from cosim.master import run_diagram
 from cosim.simulation import build_diagram
 
 pytest.importorskip("libcosimpy")
-STOP = 2.0
+STOP = 0.5
+TICKS = 10
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +33,7 @@ def cfg():
 @pytest.fixture(scope="module")
 def archive(cfg, tmp_path_factory):
     return export_ssp("pd", "disturbed", tmp_path_factory.mktemp("ssp") / "loop.ssp",
-                      config=cfg)
+                      config=cfg, ticks=TICKS)
 
 
 def test_the_archive_holds_what_the_standard_asks(archive):
@@ -50,28 +54,37 @@ def test_the_archive_holds_what_the_standard_asks(archive):
     values = read_ssv(str(archive), "resources/plant.ssv")
     assert [(p.name, float(p.value)) for p in values.parameters] == [("x_0", 0.02)]
     text = zipfile.ZipFile(archive).read("SystemStructure.ssd").decode()
-    assert 'stopTime="2.0"' in text and 'baseStepSize="0.001"' in text
+    assert 'stopTime="0.5"' in text and 'baseStepSize="0.0001"' in text
 
 
-def _quadcosim(cfg, delay: bool, zero_start: bool = False):
+def _quadcosim(cfg, ticks: int = 0, zero_start: bool = False):
+    """x, y, z of quadcosim's master, with the delay of an archive of
+    ``ticks`` ticks when ``ticks`` > 0, at every archive step."""
     d = build_diagram(cfg, "pd", "disturbed")
-    if delay:
-        delayed_diagram(d, zero_start)
-    r = run_diagram(d, 0.0, STOP, cfg["simulation"]["step"])
+    step = cfg["simulation"]["step"]
+    if ticks:
+        delayed_diagram(d, zero_start, ticks)
+    r = run_diagram(d, 0.0, STOP, step / max(ticks, 1))
     return np.column_stack([r["x"], r["y"], r["z"]])
 
 
 def test_libcosim_and_fmpy_give_the_delayed_master_to_1e9(cfg, archive):
-    n = int(round(STOP / cfg["simulation"]["step"]))
+    step = cfg["simulation"]["step"]
+    n = int(round(STOP / step)) * TICKS
     libcosim = ssp_loop.run_libcosim(archive, n)
-    fmpy = ssp_loop.run_fmpy(archive, 0.0, STOP, cfg["simulation"]["step"], n)
+    fmpy = ssp_loop.run_fmpy(archive, 0.0, STOP, step / TICKS, n)
     assert libcosim.shape == fmpy.shape == (n, 3)
-    own = _quadcosim(cfg, False)
+    own = _quadcosim(cfg)
     assert own[0, 0] == 0.02  # the .ssv's x_0 reached the plant in quadcosim
     for tool, rows, zero in (("libcosim", libcosim, False), ("fmpy", fmpy, True)):
-        delayed = _quadcosim(cfg, True, zero)
+        delayed = _quadcosim(cfg, TICKS, zero)
         assert np.max(np.abs(delayed[1:] - rows)) < 1e-9, tool
-        assert np.max(np.abs(own[1:] - rows)) > 1e-5, tool  # the delay is real
+        at_steps = rows[TICKS - 1::TICKS]
+        assert np.max(np.abs(own[1:] - at_steps)) > 1e-7, tool  # the delay is real
+        whole = _quadcosim(cfg, 1, zero)[1:]  # a whole step's delay is another run
+        assert np.max(np.abs(whole - at_steps)) > 1e-7, tool
+    whole = _quadcosim(cfg, 1)[1:]  # libcosim: the tick's delay is a tenth of the step's
+    assert np.max(np.abs(whole - own[1:])) > 5 * np.max(np.abs(libcosim[TICKS - 1::TICKS] - own[1:]))
     assert abs(libcosim[0, 0] - own[1, 0]) < 1e-4  # the .ssv's x_0 reached the plant
 
 
@@ -83,18 +96,26 @@ def test_the_delay_block_and_the_zero_start():
     assert start.step(0.0, 3.0) == (0.0,) and start.step(0.001, 3.0) == (3.0,)
 
 
-def test_the_comparison_through_both_tools_keeps_the_claim(tmp_path):
-    cfg = default_config().replace(simulation__stop_time=3.0)
-    results = {p: ssp_loop.compare(p, "ideal", cfg, tmp_path) for p in ("fuzzy", "pd")}
-    for p, r in results.items():
-        assert max(r["delay_check"].values()) < 1e-9, p
+@pytest.fixture(scope="module")
+def comparison(tmp_path_factory):
+    """The paper's comparison, 30 s, through libcosim (5 ticks: the delay a
+    fifth of a step, half the cost of the default 10)."""
+    folder, cfg = tmp_path_factory.mktemp("comparison"), default_config()
+    return {(p, s): ssp_loop.compare(p, s, cfg, folder, 5, ("libcosim",), check_delay=False)
+            for s in ("ideal", "disturbed") for p in ("fuzzy", "pd")}
+
+
+def test_the_comparison_in_libcosim_gives_the_rmses_within_1_percent_and_the_claim(comparison):
+    for key, r in comparison.items():
         own, lib = r["rmse"]["quadcosim"], r["rmse"]["libcosim"]
-        assert all(abs(a / b - 1) < 0.03 for a, b in zip(lib, own)), (p, lib, own)
-    for tool in ("quadcosim", "libcosim", "fmpy"):
-        fuzzy, pd = results["fuzzy"]["rmse"][tool], results["pd"]["rmse"][tool]
-        assert fuzzy[0] < 0.5 * pd[0] and fuzzy[1] < 0.5 * pd[1], tool
-    table = ssp_loop.table({("fuzzy", "ideal"): results["fuzzy"]})
-    assert "| fuzzy | ideal | libcosim |" in table and "e-1" in table
+        assert all(abs(a / b - 1) < 0.01 for a, b in zip(lib, own)), (key, lib, own)
+        assert lib != own  # a run of its own
+    for s in ("ideal", "disturbed"):
+        for run in ("quadcosim", "libcosim"):
+            fuzzy, pd = comparison[("fuzzy", s)]["rmse"][run], comparison[("pd", s)]["rmse"][run]
+            assert fuzzy[0] < 0.2 * pd[0] and fuzzy[1] < 0.2 * pd[1], (s, run)  # 80-95 % lower
+    table = ssp_loop.table(comparison)
+    assert "| fuzzy | ideal | libcosim |" in table and "| pd | disturbed | quadcosim |" in table
 
 
 def test_a_failed_export_leaves_nothing(cfg, tmp_path, monkeypatch):
@@ -102,4 +123,6 @@ def test_a_failed_export_leaves_nothing(cfg, tmp_path, monkeypatch):
     monkeypatch.setattr(fmus, "build_scenario_fmu", lambda *a, **k: tmp_path / "missing.fmu")
     with pytest.raises(FileNotFoundError):
         export_ssp("pd", "ideal", tmp_path / "out" / "loop.ssp", config=cfg)
+    with pytest.raises(ValueError, match="ticks must be a whole number >= 1, got 0"):
+        delayed_diagram(build_diagram(cfg, "pd", "ideal"), ticks=0)
     assert list((tmp_path / "out").iterdir()) == []

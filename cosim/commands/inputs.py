@@ -125,7 +125,22 @@ def fmu(path: str | Path | None, cfg: Config, flag: str = "--fmu",
                 raise ConfigError(key, plant[0], f"the FMU {p} cannot be run with these "
                                                  f"values{where}: {reason}") from None
             raise ConfigError(flag, str(path), f"cannot be used{where}: {reason}") from None
+    _block_fmus(cfg)
     return p
+
+
+def _block_fmus(cfg: Config) -> None:
+    """Each ``[blocks.<name>]`` FMU of ``cfg`` instantiated, initialised and
+    read once, as the plant's probe does (:func:`_probe`), not stepped (its
+    inputs are the run's); one that cannot be is a ConfigError naming
+    ``blocks.<name>.fmu``, the file and the reason."""
+    from ..scenario import fmu_blocks
+    for name, table in fmu_blocks(cfg).items():
+        try:
+            _probe(table["fmu"], cfg, block=name)
+        except (ValueError, RuntimeError, OSError) as exc:  # FMULoadError, FMUError
+            raise ConfigError(f"blocks.{name}.fmu", str(table["fmu"]),
+                              f"cannot be used: {' '.join(str(exc).split())}") from None
 
 
 #: Longest wait for the probe of an FMU (s); the plant's takes a few milliseconds.
@@ -134,9 +149,9 @@ PROBE_TIMEOUT = 30.0
 EXIT_WAIT = 5.0
 
 
-def _probe(path: Path, cfg: Config, scenario: str = "ideal") -> None:
+def _probe(path: Path, cfg: Config, scenario: str = "ideal", block: str | None = None) -> None:
     """Instantiate, initialise and step the FMU once as a run of ``scenario``
-    would, then free it: in a forked child process, so that an FMU whose
+    would (``block``: the FMU of ``[blocks.<block>]``, not stepped), then free it: in a forked child process, so that an FMU whose
     binary crashes (a signal, ``exit``) or never returns is a ``RuntimeError``
     naming the signal and the FMI call, not the end of this process.
 
@@ -148,7 +163,8 @@ def _probe(path: Path, cfg: Config, scenario: str = "ideal") -> None:
     unpacked(path)
     context = multiprocessing.get_context("fork")
     receive, send = context.Pipe(duplex=False)
-    child = context.Process(target=_probe_child, args=(send, path, cfg, scenario), daemon=True)
+    child = context.Process(target=_probe_child, args=(send, path, cfg, scenario, block),
+                            daemon=True)
     child.start()
     send.close()
     try:
@@ -186,22 +202,25 @@ def _probe_outcome(receive, child, deadline: float) -> None:
             return
 
 
-def _probe_child(send, path: Path, cfg: Config, scenario: str) -> None:
+def _probe_child(send, path: Path, cfg: Config, scenario: str, block: str | None) -> None:
     """The probe itself (in the child of :func:`_probe`): each FMI call
     announced on ``send`` before it is made, then ``done`` or ``failed``."""
     from ..scenario import plant_block
     interrupt.worker_signals()
     faulthandler.disable()  # a crash is the parent's to report, in one line
     try:
-        plant = plant_block(cfg, path, scenario)  # the block a run would use
+        # the block a run would use (a block FMU: on its own variables)
+        plant = plant_block(cfg, path, scenario) if block is None else _probed_block(path, cfg,
+                                                                                       block)
         fmi = plant.fmi
         try:
             send.send(("call", f"{fmi.INSTANTIATE}, the initialisation or the loading of its binary"))
             plant.start(cfg.start_time, cfg.stop_time, cfg.step)
             send.send(("call", fmi.GET))
             plant.initial_outputs()
-            send.send(("call", f"{fmi.STEP} (the first step)"))
-            plant.step(cfg.start_time, *[0.0] * len(plant.inputs))
+            if block is None:
+                send.send(("call", f"{fmi.STEP} (the first step)"))
+                plant.step(cfg.start_time, *[0.0] * len(plant.inputs))
             send.send(("call", "freeing the instance"))
         finally:
             plant.close()
@@ -209,6 +228,15 @@ def _probe_child(send, path: Path, cfg: Config, scenario: str) -> None:
         send.send(("failed", str(exc) or type(exc).__name__))
     else:
         send.send(("done", ""))
+
+
+def _probed_block(path: Path, cfg: Config, name: str):
+    """The FMU of ``[blocks.<name>]`` as a block with a port per input and
+    float64 output variable, stepped every controller period."""
+    from ..fmi.block import REAL_TYPES, FMUBlock, fmu_signals
+    ins, outs = fmu_signals(path)
+    return FMUBlock(path, cfg.step * cfg["simulation"]["controller_period"], tuple(ins),
+                    tuple(v for v, var in outs.items() if var.type in REAL_TYPES), name=name)
 
 
 def recorded_run(path: str | Path, flag: str = "--run") -> dict:

@@ -152,3 +152,19 @@ def test_an_unusable_block_fmu_is_exit_2_with_one_line(broken, tmp_path, capsys)
     assert status == 2 and len(err.splitlines()) == 1
     assert "'blocks.allocation.fmu'" in err and "Binaryless.fmu" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_block_fmu_that_cannot_be_instantiated_is_exit_2_with_one_line(controller_fmus,
+                                                                          tmp_path, capsys):
+    """Its model description's GUID is not its binary's: fmi2Instantiate fails
+    in the probe (a forked child, as the plant's), before any folder exists."""
+    rewritten(controller_fmus[2], tmp_path / "BadToken.fmu", description=lambda text: re.sub(
+        r'guid="[^"]*"', 'guid="{00000000-0000-0000-0000-000000000000}"', text))
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text('[simulation]\nstop_time = 0.3\n[blocks.controller]\nfmu = "BadToken.fmu"\n')
+    status = cli.main(["run", "--preset", "pd", "--scenario", "ideal", "--config", str(cfg),
+                       "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1, err
+    assert "'blocks.controller.fmu': cannot be used: BadToken.fmu: fmi2Instantiate failed" in err
+    assert "does not match" in err and not (tmp_path / "out").exists()

@@ -159,3 +159,13 @@ def test_refusals(cfg):
 @pytest.mark.parametrize("key", [("pd", 2), ("disturbed", 2), ("realistic", 2), ("pd", "ticks")])
 def test_fmucheck_finds_nothing(built, key, tmp_path):
     assert_clean(fmucheck(built[key], tmp_path, "-h", "0.001", "-s", "0.2"))
+
+
+@pytest.mark.parametrize("argv", [[], ["--controller", "pd"]])
+def test_build_fmu_refuses_an_out_name_too_long_in_one_line(tmp_path, capsys, argv):
+    from cosim.commands import cli
+    out = tmp_path / ("a" * 300)
+    assert cli.main(["build-fmu", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "argument '--out': the name aaaa" in err, err
+    assert "is longer than" in err and list(tmp_path.iterdir()) == []

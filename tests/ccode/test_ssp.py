@@ -126,3 +126,12 @@ def test_a_failed_export_leaves_nothing(cfg, tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="ticks must be a whole number >= 1, got 0"):
         delayed_diagram(build_diagram(cfg, "pd", "ideal"), ticks=0)
     assert list((tmp_path / "out").iterdir()) == []
+
+
+@pytest.mark.parametrize("ticks, message", [("0", "must be >= 1"), ("1001", "at most 1000")])
+def test_export_ssp_refuses_ticks_out_of_bounds(tmp_path, capsys, ticks, message):
+    from cosim.commands import cli
+    out = tmp_path / "loop.ssp"
+    assert cli.main(["export-ssp", "--preset", "pd", "--ticks", ticks, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "argument '--ticks'" in err and message in err and not out.exists()

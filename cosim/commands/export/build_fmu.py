@@ -15,7 +15,6 @@ Prints the FMU's path. Exit status: 0 built, 2 bad input, 1 a failed build.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from fmu import build as plant_build
 
@@ -55,8 +54,11 @@ def _checked(args: argparse.Namespace) -> None:
             raise ConfigError(flag, value, "needs --controller or --scenario-fmu")
     if args.sanitize and law:
         raise ConfigError("--sanitize", "true", "builds the plant only")
-    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
-        raise ConfigError("--out", str(args.out), "is a file, not a folder")
+    if args.out is not None:
+        out = inputs.out_path("--out", args.out)
+        inputs.creatable("--out", args.out, out)  # a name too long: one line, before stat()
+        if out.exists() and not out.is_dir():
+            raise ConfigError("--out", str(args.out), "is a file, not a folder")
 
 
 def main(args: argparse.Namespace) -> int:

@@ -169,3 +169,43 @@ def test_build_fmu_refuses_an_out_name_too_long_in_one_line(tmp_path, capsys, ar
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "argument '--out': the name aaaa" in err, err
     assert "is longer than" in err and list(tmp_path.iterdir()) == []
+
+
+def test_the_fmi3_controller_fmu_from_c_under_sanitizers(cfg, tmp_path):
+    """fmuCheck reads no FMI 3.0: the generated pd law's FMI 3.0 FMU, built
+    with ASan + UBSan, driven by the C host (tests/fmu/c/controller_host.c:
+    an FMU state saved, restored and serialized half-way, replayed bit for
+    bit): at the period, and in ticks of a tenth of it (the last outputs the
+    same sample's, bit for bit), with nothing reported."""
+    import zipfile
+
+    from fmpy import read_model_description
+
+    from fmu.build import platform_folder
+    from fmu.controller_build import package_controller_fmu
+    from tests.fmu.api.test_c import SANITIZER_ENV
+    from tests.fmu.test_controller_fmu_c import compile_host, run
+    host = compile_host(tmp_path / "host", sanitize=True)
+    d = build_diagram(cfg, "pd", "ideal", fmu_path=fmu_path())
+    printed = {}
+    for ticks, period, steps in ((1, 1e-3, 40), (10, 1e-4, 400)):
+        law = tmp_path / f"law{ticks}"
+        law.mkdir()
+        for name, text in controller_law(d, cfg["simulation"]["step"], ticks=ticks)[1].items():
+            (law / name).write_text(text)
+        fmu = package_controller_fmu(law, "Controller_pd", tmp_path / f"fmu{ticks}",
+                                     fmi_version=3, sanitize=True)
+        binary = f"binaries/{platform_folder(3)[0]}/Controller_pd.so"
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extract(binary, tmp_path / f"fmu{ticks}")
+        md = read_model_description(str(fmu))
+        kinds = [v.causality for v in md.modelVariables]
+        result = run([str(host), str(tmp_path / f"fmu{ticks}" / binary), md.guid,
+                      str(kinds.count("input")), str(kinds.count("output")), repr(period),
+                      "run", str(steps)], env=SANITIZER_ENV)
+        report = result.stdout + result.stderr
+        assert result.returncode == 0, report
+        assert "runtime error" not in report and "Sanitizer" not in report, report
+        printed[ticks] = result.stdout.split()
+    assert printed[10] == printed[1] and len(printed[1]) == 28
+    assert all(np.isfinite(float(v)) for v in printed[1]) and len(set(printed[1])) > 3

@@ -202,14 +202,17 @@ def export_ssp(preset: str, scenario: str, out: Path, fmi_version: int = 2, conf
     cfg = as_config(config)
     sim = cfg["simulation"]
     d = build_diagram(cfg, preset, scenario)
-    controller, _ = controller_law(d, sim["step"], precision, ticks)
-    sources, _ = scenario_law(d, sim["step"], sim["start_time"], ticks=ticks)
+    # each FMU's tick is the archive's step: its period (a number of steps) times ticks
+    ctrl_ticks, source_ticks = (ticks * min(d.rates[b] for b in side if b in d.blocks)
+                                for side in (CONTROLLERS, SOURCES))
+    controller, _ = controller_law(d, sim["step"], precision, ctrl_ticks)
+    sources, _ = scenario_law(d, sim["step"], sim["start_time"], ticks=source_ticks)
     components = loop_components(d, controller, sources, preset, scenario)
     files = {
         components["controller"].source: build_controller_fmu(
-            preset, scenario, fmi_version, precision, config=cfg, ticks=ticks),
+            preset, scenario, fmi_version, precision, config=cfg, ticks=ctrl_ticks),
         components["scenario"].source: build_scenario_fmu(scenario, fmi_version, config=cfg,
-                                                          ticks=ticks),
+                                                          ticks=source_ticks),
         components["plant"].source: build_fmu(fmi_version=fmi_version),
     }
     parameters = dict(scenario_of(cfg, scenario).plant)

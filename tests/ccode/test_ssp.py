@@ -88,6 +88,21 @@ def test_libcosim_and_fmpy_give_the_delayed_master_to_1e9(cfg, archive):
     assert abs(libcosim[0, 0] - own[1, 0]) < 1e-4  # the .ssv's x_0 reached the plant
 
 
+def test_a_controller_slower_than_the_step_runs_in_ticks_of_the_archive(tmp_path):
+    """controller_period = 2: the controller FMU's tick (its period / 4) is
+    the archive's step (the run's / 2), as the scenario FMU's (its period /
+    2); libcosim gives the delayed master to 1e-9."""
+    stop, ticks = 0.2, 2
+    cfg = default_config().replace(simulation__stop_time=stop, simulation__controller_period=2)
+    step = cfg["simulation"]["step"]
+    archive = export_ssp("pd", "disturbed", tmp_path / "loop.ssp", config=cfg, ticks=ticks)
+    rows = ssp_loop.run_libcosim(archive, int(round(stop / step)) * ticks)
+    d = delayed_diagram(build_diagram(cfg, "pd", "disturbed"), ticks=ticks)
+    r = run_diagram(d, 0.0, stop, step / ticks)
+    assert np.max(np.abs(np.column_stack([r["x"], r["y"], r["z"]])[1:] - rows)) < 1e-9
+    assert np.ptp(rows[:, 0]) > 1e-4
+
+
 def test_the_delay_block_and_the_zero_start():
     from cosim.ccode.ssp import UnitDelay, ZeroStart
     delay, start = UnitDelay(), ZeroStart()

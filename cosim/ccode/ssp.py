@@ -16,6 +16,9 @@ t_(k-1): the command of the sample at t_(k-1). quadcosim's master applies
 the command of the sample at t_k. :func:`delayed_diagram` inserts that one
 step (a :class:`UnitDelay` between the allocation and the plant) into a
 diagram, so that quadcosim's master gives the other tools' trajectories.
+The archive's step is the run's / ``ticks`` (default 10), its controller and
+scenario FMUs sampling at their own periods in ticks of that step
+(``QC_TICKS``, fmu/controller/model.c), so that the delay is one tick.
 """
 from __future__ import annotations
 

@@ -54,7 +54,7 @@ def fmu_loop(d, components, replaced: dict):
         out.add(name, block)
     out.aliases = {k: v for k, v in d.aliases.items() if k.split(".")[0] not in owner}
     for src, dst in d.connections:
-        (sb, sp), (db, dp) = src.split("."), dst.split(".")
+        (sb, sp), (db, _) = src.split("."), dst.split(".")
         a, b = owner.get(sb), owner.get(db)
         if a is not None and a == b:
             continue

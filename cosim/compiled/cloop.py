@@ -411,12 +411,17 @@ class BoundLoop:
             f"and its Python law did not")
 
 
+#: the modules of ``cosim.ccode`` that make the loop's C text and build it
+_TRANSLATOR = ("values", "expressions", "translate", "unit", "build")
+
+
 @functools.cache
 def _translator_digest() -> bytes:
-    """The code the C text is made from: the translator's modules and this one."""
+    """The code the C text is made from: the translator's modules, the build
+    (its flags) and this one."""
     h = hashlib.sha256()
     ccode = Path(__file__).resolve().parents[1] / "ccode"
-    for p in sorted(ccode.glob("*.py")) + [Path(__file__).resolve()]:
+    for p in [ccode / f"{m}.py" for m in _TRANSLATOR] + [Path(__file__).resolve()]:
         h.update(p.name.encode() + b"\0" + p.read_bytes())
     return h.digest()
 

@@ -102,9 +102,9 @@ def main(args: argparse.Namespace) -> int:
         if args.force:
             inputs.inputs_outside(out, {"--config": args.config, "--fmu": args.fmu})
     store, spec, fmu_path = open_store(spec, out, args.force, resume, args.fmu)
+    interrupt.watch(store)  # its claim (DIR.lock) is released on any way out
     if not store.committed:
         fmu_path = inputs.fmu(fmu_path, spec.base, scenarios=tuple(spec.scenarios))
-    interrupt.watch(store)
     interrupt.stage(f"running {spec.n_runs} runs")
     progress = tty_progress() if sys.stderr.isatty() else None
     t0 = time.perf_counter()

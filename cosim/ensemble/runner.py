@@ -36,11 +36,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from ..checks import ConfigError
-from ..results import versions, write_json
+from ..checks import ConfigError, regular_file
+from ..results import OutputError, check_replaceable, versions, write_json
 from .chunk import prepare_fmu, run_chunk
 from .spec import EnsembleSpec, key_type, load_spec, spec_from_dict
-from .store import STATE, Store, chunk_plan, table_of
+from .store import MAX_FMU_BYTES, STATE, Store, chunk_plan, table_of
 
 __all__ = ["run_ensemble", "EnsembleResult", "dask_client", "columns_of", "open_store"]
 
@@ -148,7 +148,7 @@ def _kept_blocks(store: Store, state: dict[str, Any]) -> dict[str, Any]:
     data = copy.deepcopy(state["spec_data"])
     for name, digest in state.get("block_fmus", {}).items():
         kept = store.work / "blocks" / f"{name}.fmu"
-        got = hashlib.sha256(kept.read_bytes()).hexdigest() if kept.is_file() else None
+        got = _sha256(kept)
         if got != digest:
             raise ConfigError("--resume", str(store.path),
                               f"{kept} is not the FMU of blocks.{name} the ensemble started "
@@ -167,41 +167,69 @@ def _state(spec: EnsembleSpec, digest: str, plan: list, force: bool,
 
 
 def open_store(spec: EnsembleSpec | None, out: str | Path, force: bool, resume: bool,
-                fmu_path: str | Path | None) -> tuple[Store, EnsembleSpec, Path]:
-    """The store, the spec (a resumed one from its state) and the FMU to run."""
+               fmu_path: str | Path | None) -> tuple[Store, EnsembleSpec, Path]:
+    """The store (claimed: :meth:`Store.release` gives it up), the spec (a
+    resumed one from its state) and the FMU to run."""
     store = Store(out, force=force, resume=resume)
     if not resume:
         return store, spec, Path(fmu_path) if fmu_path is not None else None
+    try:
+        return store, *_resumed(store, spec, force, fmu_path)
+    except BaseException:
+        store.release()
+        raise
+
+
+def _resumed(store: Store, spec: EnsembleSpec | None, force: bool,
+             fmu_path: str | Path | None) -> tuple[EnsembleSpec, Path]:
+    """The checks of a resumed store: its spec against the fingerprint, its
+    FMU against the SHA-256 (and ``spec``, ``fmu_path`` if given), the folder
+    it will replace; the stored spec and FMU."""
     state = store.state()
     stored = spec_from_dict(_kept_blocks(store, state), state["spec"].get("source"))
     if stored.fingerprint() != state["fingerprint"]:
         raise ConfigError("--resume", str(store.path),
-                          "this installation draws other sample points from the stored spec "
-                          "(another SciPy or quadcosim version?): start a new ensemble")
+                          f"the spec in {store.work if not store.committed else store.path}/"
+                          f"{STATE} does not give the fingerprint recorded there: the file was "
+                          "edited, or this installation draws other sample points (another "
+                          "SciPy or quadcosim version); start a new ensemble")
     if spec is not None and spec.fingerprint() != state["fingerprint"]:
         raise ConfigError("--resume", str(store.path),
                           f"the ensemble there was started from another spec or configuration "
                           f"({state['spec'].get('source')}); resume it without --config, or "
                           "start a new one")
     fmu = store.fmu
-    kept = hashlib.sha256(fmu.read_bytes()).hexdigest() if fmu.is_file() else None
+    kept = _sha256(fmu)
     if kept != state["fmu_sha256"]:
         raise ConfigError("--resume", str(store.path),
                           f"{fmu} is not the FMU the ensemble started with (its SHA-256 is "
                           f"{'missing' if kept is None else kept[:12] + '...'}, "
                           f"{STATE} says {str(state['fmu_sha256'])[:12]}...): the folder was "
                           "changed; start a new ensemble")
-    if (fmu_path is not None
-            and hashlib.sha256(Path(fmu_path).read_bytes()).hexdigest() != state["fmu_sha256"]):
+    if fmu_path is not None and _sha256(Path(fmu_path)) != state["fmu_sha256"]:
         raise ConfigError("--fmu", str(fmu_path), f"is not the FMU the ensemble started with "
                                                   f"(SHA-256 {state['fmu_sha256'][:12]}..., kept "
                                                   f"in {fmu}); resume without --fmu")
-    if (not store.committed and not (force or state["force"]) and store.path.exists()
-            and any(store.path.iterdir())):
-        raise ConfigError("--resume", str(store.path), "that folder exists and is not empty: "
-                                                       "pass --force to replace it at the end")
     store.force = force or state["force"]
-    return store, stored, fmu
+    if not store.committed and store.path.exists():
+        if not store.force and store.path.is_dir() and any(store.path.iterdir()):
+            raise ConfigError("--resume", str(store.path), "that folder exists and is not "
+                                                           "empty: pass --force to replace it "
+                                                           "at the end")
+        try:
+            check_replaceable(store.path, store.force)
+        except OutputError as exc:
+            raise ConfigError("--resume", str(store.path), str(exc)) from None
+    return stored, fmu
+
+
+def _sha256(path: Path) -> str | None:
+    """The SHA-256 of a regular file of at most an FMU's bound, else None."""
+    try:
+        regular_file(path, "FMU", MAX_FMU_BYTES, "an FMU")
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except (ConfigError, OSError):
+        return None
 
 
 def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = None, *,
@@ -243,7 +271,21 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
     t_start = time.perf_counter()
     spec = _spec_of(spec, resume, threads and (client is not None or scheduler is not None))
     store, spec, fmu_path = _store_of(spec, out, force, resume, fmu_path)
-    fmu_path = _plant_fmu(fmu_path)
+    try:
+        return _execute(spec, store, _plant_fmu(fmu_path), (force, resume, engine, figures),
+                        (threads, client, scheduler, workers), progress, t_start)
+    finally:
+        if store is not None and not isinstance(out, Store):  # opened here
+            store.release()
+
+
+def _execute(spec: EnsembleSpec, store: Store | None, fmu_path: Path, options: tuple,
+             cluster: tuple, progress: Callable[[int, int, float], None] | None,
+             t_start: float) -> EnsembleResult:
+    """:func:`run_ensemble` once the store is open: ``options`` its ``force,
+    resume, engine, figures``, ``cluster`` its ``threads, client, scheduler,
+    workers``."""
+    force, resume, engine, figures = options
     plan = chunk_plan(spec.runs, spec.presets, spec.scenarios, spec.chunk_size)
     types = {k: key_type(k) for k in spec.varied}
     if store is not None and store.committed:  # resumed a complete one: read it
@@ -251,7 +293,8 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
     blob = fmu_path.read_bytes()
     digest = hashlib.sha256(blob).hexdigest()
     blocks = _block_fmus(spec)
-    done = _begin(store, spec, digest, plan, force, resume, fmu_path, blocks)
+    owner = {"fingerprint": spec.fingerprint(), "fmu_sha256": digest}
+    done = _begin(store, spec, (digest, owner, types), plan, force, resume, fmu_path, blocks)
     chunks: dict[int, Any] = {}
     sizes = [b - a for _, _, a, b in plan]
     total = sum(sizes)
@@ -263,7 +306,7 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
         """A finished chunk's rows: into the store (or memory), and the progress."""
         nonlocal runs_done
         if store is not None:
-            store.write_chunk(i, table)
+            store.write_chunk(i, table, owner)
         else:
             chunks[i] = table
         runs_done += sizes[i]
@@ -272,8 +315,7 @@ def run_ensemble(spec: EnsembleSpec | str | Path | dict | None, client: Any = No
 
     todo = [i for i in range(len(plan)) if i not in done]
     if todo:
-        _run_todo((spec, plan, todo, (blob, digest), blocks, engine, types, keep),
-                  threads, client, scheduler, workers)
+        _run_todo((spec, plan, todo, (blob, digest), blocks, engine, types, keep), *cluster)
     if store is None:
         import pyarrow as pa
         return _result(spec, pa.concat_tables([chunks[i] for i in range(len(plan))]), t_start)
@@ -327,14 +369,17 @@ def _store_of(spec: EnsembleSpec | None, out: str | Path | Store | None, force: 
     return None, spec, fmu_path
 
 
-def _begin(store: Store | None, spec: EnsembleSpec, digest: str, plan: list, force: bool,
+def _begin(store: Store | None, spec: EnsembleSpec, owner: tuple, plan: list, force: bool,
            resume: bool, fmu_path: Path, blocks: dict[str, tuple[bytes, str]]) -> set[int]:
-    """Start the store (or find the chunks a resumed one has): the chunks
-    done. A new store keeps a copy of each block FMU in ``blocks/``."""
+    """Start the store (or find the chunks a resumed one has, each checked:
+    :meth:`Store.done`): the chunks done. ``owner``: the FMU's SHA-256, the
+    chunks' owner (fingerprint and SHA-256) and the varied keys' types. A
+    new store keeps a copy of each block FMU in ``blocks/``."""
     if store is None:
         return set()
+    digest, chunk_owner, types = owner
     if resume:
-        done = store.done(plan)
+        done = store.done(plan, types, chunk_owner)
     else:
         done = set()
         store.start(_state(spec, digest, plan, force, blocks), fmu_path)

@@ -294,9 +294,17 @@ def test_resume_checks_the_stored_state_and_the_folder_it_will_replace(client, f
     (out / "summary.json").write_text("{}")
     with pytest.raises(ConfigError, match="pass --force"):
         run_ensemble(None, client, out=out, resume=True)
-    # a damaged chunk file is run again
+    # and with --force only if it is a quadcosim output: a user's folder is kept
+    with pytest.raises(ConfigError, match="is not a quadcosim output"):
+        run_ensemble(None, client, out=out, resume=True, force=True)
+    (out / ".quadcosim-output").write_text("{}")
+    # a damaged chunk file is named, not run again silently; removed, it runs again
     (work / "runs").mkdir(exist_ok=True)
-    (work / "runs" / "chunk-00000.parquet").write_bytes(b"PAR1 damaged")
+    damaged = work / "runs" / "chunk-00000.parquet"
+    damaged.write_bytes(b"PAR1 damaged")
+    with pytest.raises(ConfigError, match=f"{damaged} is not a Parquet chunk file"):
+        run_ensemble(None, client, out=out, resume=True, force=True)
+    damaged.unlink()
     r = run_ensemble(None, client, out=out, resume=True, force=True, figures=False)
     same_table(r.table, reference.table)
     assert not list(tmp_path.glob("e.old-*"))

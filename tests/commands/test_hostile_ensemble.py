@@ -1,0 +1,178 @@
+"""Hostile input for ensembles (issue 24): every resume checks what it
+resumes, one command per ensemble folder, and an FMU that crashes mid-run.
+
+The resume cases damage a copy of one interrupted ensemble (made once, on
+threads: no cluster) and run the real command line on it: exit 2, one line
+naming the file, nothing changed; each is refused before any chunk runs, so
+no cluster is started either.
+"""
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from cosim.ensemble import store as store_module
+from cosim.ensemble.runner import run_ensemble
+from cosim.ensemble.spec import spec_from_dict
+from tests.commands.test_hostile import SHORT, refused
+from tests.crashing_fmu import crashing_fmu
+
+SPEC = {"ensemble": {"runs": 3, "presets": ["pd"], "scenarios": ["ideal"], "chunk_size": 1,
+                     "vary": {"plant.m": {"uniform": [1.4, 1.6]}}},
+        "simulation": {"stop_time": 0.2}}
+RESUME = ["ensemble", "--resume", "e", "--no-plots"]
+
+
+class Stop(Exception):
+    pass
+
+
+@pytest.fixture(scope="module")
+def interrupted(tmp_path_factory) -> Path:
+    """``e.partial``: an ensemble of 3 chunks stopped after its first two."""
+    from fmu import build_fmu
+    root = tmp_path_factory.mktemp("interrupted")
+
+    def stop(done, total, elapsed):
+        if done >= 2:
+            raise Stop
+    with pytest.raises(Stop):
+        run_ensemble(spec_from_dict(SPEC), out=root / "e", fmu_path=build_fmu(), threads=True,
+                     workers=1, figures=False, progress=stop)
+    work = root / "e.partial"
+    assert sorted(p.name for p in (work / "runs").iterdir()) == [
+        "chunk-00000.parquet", "chunk-00001.parquet"]
+    return work
+
+
+@pytest.fixture
+def here(tmp_path, monkeypatch) -> Path:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "c.toml").write_text(SHORT)
+    return tmp_path
+
+
+@pytest.fixture
+def work(interrupted, here) -> Path:
+    shutil.copytree(interrupted, here / "e.partial")
+    return here / "e.partial"
+
+
+def _edit_state(work: Path, **changes) -> None:
+    state = json.loads((work / "ensemble.json").read_text())
+    state.update(changes)
+    for key in [k for k, v in changes.items() if v is None]:
+        del state[key]
+    (work / "ensemble.json").write_text(json.dumps(state))
+
+
+def _swap_fmu(work: Path) -> str:
+    shutil.copy(crashing_fmu(150, "segfault"), work / "Quadcopter.fmu")
+    return hashlib.sha256((work / "Quadcopter.fmu").read_bytes()).hexdigest()
+
+
+def _damage(work: Path, case: str) -> None:
+    runs = work / "runs"
+    chunk = runs / "chunk-00000.parquet"
+    if case == "another FMU":
+        _swap_fmu(work)
+    elif case == "fmu_sha256 edited to it":
+        _edit_state(work, fmu_sha256=_swap_fmu(work))
+    elif case == "spec edited":
+        state = json.loads((work / "ensemble.json").read_text())
+        state["spec_data"]["simulation"]["stop_time"] = 0.3
+        (work / "ensemble.json").write_text(json.dumps(state))
+    elif case == "chunk of another schema":
+        pq.write_table(pa.table({"a": [1]}), chunk)
+    elif case == "chunk a folder":
+        chunk.unlink()
+        chunk.mkdir()
+    elif case == "chunk a copy of another":
+        shutil.copy(chunk, runs / "chunk-00001.parquet")
+    elif case == "chunk not Parquet":
+        chunk.write_bytes(b"PAR1 damaged")
+    elif case == "runs missing":
+        shutil.rmtree(runs)
+    elif case == "runs a file":
+        shutil.rmtree(runs)
+        runs.write_text("x")
+    elif case == "not JSON":
+        (work / "ensemble.json").write_text("{not json")
+    elif case == "a JSON list":
+        (work / "ensemble.json").write_text("[1, 2]")
+    elif case == "no fingerprint":
+        _edit_state(work, fingerprint=None)
+    elif case == "oversized":
+        with open(work / "ensemble.json", "r+b") as fh:
+            fh.truncate(store_module.MAX_STATE_BYTES + 1)  # sparse: no disk used
+    elif case == "no marker":
+        (work / ".quadcosim-output").unlink()
+
+
+@pytest.mark.parametrize("case,needles", [
+    ("another FMU", ["e.partial/Quadcopter.fmu is not the FMU the ensemble started with"]),
+    ("fmu_sha256 edited to it", ["chunk-00000.parquet was not written by this ensemble"]),
+    ("spec edited", ["e.partial/ensemble.json does not give the fingerprint recorded there"]),
+    ("chunk of another schema", ["chunk-00000.parquet has other columns"]),
+    ("chunk a folder", ["chunk-00000.parquet is a folder, not a file"]),
+    ("chunk a copy of another", ["chunk-00001.parquet does not hold the runs of chunk 1",
+                                 "a copy of another chunk?"]),
+    ("chunk not Parquet", ["chunk-00000.parquet is not a Parquet chunk file"]),
+    ("runs missing", ["e.partial/runs is missing"]),
+    ("runs a file", ["e.partial/runs is not a folder"]),
+    ("not JSON", ["e.partial/ensemble.json cannot be read as JSON"]),
+    ("a JSON list", ["e.partial/ensemble.json is not a JSON object (a list)"]),
+    ("no fingerprint", ["e.partial/ensemble.json has no 'fingerprint'"]),
+    ("oversized", ["e.partial/ensemble.json larger than 16 MiB"]),
+    ("no marker", ["e.partial is not a quadcosim ensemble folder (no .quadcosim-output"]),
+])
+def test_a_resume_checks_what_it_resumes(work, here, capsys, case, needles):
+    _damage(work, case)
+    refused(here, capsys, RESUME, "'--resume'", *needles)
+    assert not (here / "e.lock").exists()
+
+
+def test_a_read_only_ensemble_folder_is_refused_before_any_chunk_runs(work, here, capsys,
+                                                                      monkeypatch):
+    """(As root every folder can be written: the file system's refusal is simulated.)"""
+    mkdtemp = store_module.tempfile.mkdtemp
+
+    def read_only(prefix, dir):
+        if Path(dir).resolve().is_relative_to(here):
+            raise OSError(30, "Read-only file system")
+        return mkdtemp(prefix=prefix, dir=dir)
+    monkeypatch.setattr(store_module.tempfile, "mkdtemp", read_only)
+    refused(here, capsys, RESUME, "e.partial cannot be written (Read-only file system)")
+
+
+def test_a_folder_whose_lock_cannot_be_made_is_one_line(work, here, capsys, monkeypatch):
+    def no_lock(path):
+        raise OSError(30, "Read-only file system")
+    monkeypatch.setattr(store_module, "lock_folder", no_lock)
+    refused(here, capsys, RESUME, "e.lock cannot be made (Read-only file system)")
+
+
+def test_resume_force_never_replaces_a_users_folder(work, here, capsys):
+    (here / "e").mkdir()
+    (here / "e" / "mine.txt").write_text("mine")
+    refused(here, capsys, RESUME + ["--force"], "output folder e is not empty and is not a "
+                                                "quadcosim output")
+    refused(here, capsys, RESUME, "that folder exists and is not empty: pass --force")
+
+
+@pytest.mark.parametrize("argv", [RESUME, ["ensemble", "--config", "e.toml", "--out", "e",
+                                           "--force"],
+                                  ["run", "--preset", "pd", "--scenario", "ideal", "--out", "e",
+                                   "--force"]])
+def test_one_command_at_a_time_on_an_ensemble_folder(work, here, capsys, argv):
+    """A live other process holds ``e.lock`` (as a running ensemble does): a
+    resume, a new ensemble and a run into the folder are refused at once."""
+    (here / "e.toml").write_text("[ensemble]\nruns = 2\n")
+    (here / "e.lock").write_text(f"{os.getppid()}\n")
+    refused(here, capsys, argv, "output folder e is being written by another quadcosim command",
+            f"process {os.getppid()}")

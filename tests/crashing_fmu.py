@@ -39,7 +39,8 @@ WRAPPER = r"""
 #undef fmi2Instantiate
 #undef fmi2DoStep
 
-/* AT: 0 = in fmi2Instantiate, N > 0 = in the N-th fmi2DoStep of the process */
+/* AT: 0 = in fmi2Instantiate, N > 0 = in the N-th fmi2DoStep of the process;
+   AT_TIME >= 0: in every fmi2DoStep from that communication point (s) on */
 static long steps = 0;
 
 FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
@@ -51,28 +52,30 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
 }
 
 FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean last) {
-    if (++steps == AT) { FAULT; }
+    if (++steps == AT || (AT_TIME >= 0 && t >= AT_TIME)) { FAULT; }
     return real_fmi2DoStep(c, t, h, last);
 }
 """
 
 
 @functools.cache
-def crashing_fmu(at: int, how: str) -> Path:
+def crashing_fmu(at: int, how: str, at_time: float = -1.0) -> Path:
     """The plant FMU (FMI 2.0) whose ``at``-th ``fmi2DoStep`` in a process (0:
-    ``fmi2Instantiate``) does the fault ``how`` (a key of :data:`FAULTS`)."""
+    ``fmi2Instantiate``; -1: none), and with ``at_time`` >= 0 every
+    ``fmi2DoStep`` from that time (s) on, does the fault ``how`` (a key of
+    :data:`FAULTS`): a run shorter than ``at_time`` completes."""
     good = build_fmu()
     work = Path(tempfile.mkdtemp(prefix="crashing-fmu-"))
     (work / "wrapper.c").write_text(WRAPPER)
     folder, suffix = platform_folder(2)
     library = work / f"Quadcopter{suffix}"
     subprocess.run([find_compiler(), "-std=gnu99", "-O1", "-fPIC", "-shared",
-                    f"-DAT={at}", f"-DFAULT={FAULTS[how]}", f"-I{SOURCE_DIR}",
+                    f"-DAT={at}", f"-DAT_TIME={at_time!r}", f"-DFAULT={FAULTS[how]}", f"-I{SOURCE_DIR}",
                     f"-I{fmi_header_dir(2)}", str(SOURCE_DIR / "model.c"),
                     str(SOURCE_DIR / "fmi_common.c"), str(work / "wrapper.c"),
                     "-o", str(library), "-lm"], check=True, capture_output=True)
     binary = f"binaries/{folder}/Quadcopter{suffix}"
-    fmu = work / f"{how}-at-{at}.fmu"
+    fmu = work / f"{how}-at-{at}{f'-from-{at_time:g}s' if at_time >= 0 else ''}.fmu"
     with zipfile.ZipFile(good) as zin, zipfile.ZipFile(fmu, "w") as zout:
         for info in zin.infolist():
             data = library.read_bytes() if info.filename == binary else zin.read(info.filename)

@@ -11,7 +11,9 @@ writes each finished chunk at once, and at the end ``runs.parquet``,
 ``summary.json``, ``report.md`` and the figures (docs/ensembles.md).
 ``--resume DIR`` continues an interrupted ensemble. Exit status 0 when every
 chunk ran (diverged and failed runs are rows of the table, counted in the
-summary), 2 bad input, 130/143 interrupted (the finished chunks kept).
+summary), 1 when runs crashed or hung their isolated process (their rows
+``failed``, the others kept, the folder complete; one line names the
+first), 2 bad input, 130/143 interrupted (the finished chunks kept).
 """
 from __future__ import annotations
 
@@ -66,6 +68,8 @@ def tty_progress(stream=None):
 
 
 def _check_arguments(args: argparse.Namespace) -> None:
+    from ..ensemble.runner import run_timeout
+    run_timeout()  # $QUADCOSIM_RUN_TIMEOUT, if set, is a duration
     if args.runs is not None:
         from ..ensemble.spec import MAX_RUNS
         inputs.bounded("--runs", args.runs, 1, MAX_RUNS)
@@ -122,4 +126,21 @@ def main(args: argparse.Namespace) -> int:
     print(f"\n{result.table.num_rows} runs in {time.perf_counter() - t0:.1f} s"
           + (" (" + ", ".join(f"{v} {k}" for k, v in bad.items()) + ")" if bad else "")
           + f"; results in {result.path}")
-    return 0
+    store.release()
+    return _crashed(result)
+
+
+def _crashed(result) -> int:
+    """1 and one line naming the first, if runs crashed or hung their isolated
+    process (``cosim.ensemble.chunk``: the FMU's binary, most likely); else 0."""
+    from ..ensemble.chunk import ISOLATED
+    rows = [r for r in result.table.select(["sample", "preset", "scenario", "message"]).to_pylist()
+            if r["message"].startswith(ISOLATED)]
+    if not rows:
+        return 0
+    first = rows[0]
+    print(f"quadcosim ensemble: {len(rows)} of {result.table.num_rows} runs crashed or hung "
+          f"(first: sample {first['sample']}, {first['preset']} in {first['scenario']}: "
+          f"{first['message']}); their rows are failed in {result.path / 'runs.parquet'}",
+          file=sys.stderr)
+    return 1

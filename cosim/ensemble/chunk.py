@@ -7,6 +7,14 @@ base configuration and the chunk's sample points, and runs them with
 :func:`cosim.simulation.simulate_many` (the compiled engine, summary
 recording). It returns one row per run, never raises for a run: a run that
 fails or diverges is a row with its status.
+
+With ``isolate`` (what the Dask workers do) each run is made in a forked
+child process of the worker (``cosim.fmi.isolation``, one child per worker
+thread, kept from run to run so that the loops and the FMU are loaded
+once), so that an FMU that crashes (a signal, ``exit``) or hangs past the
+time limit fails its run only: a row ``failed`` whose message starts with
+:data:`ISOLATED` and names the signal, the exit status or the limit; the
+next run gets a new child.
 """
 from __future__ import annotations
 
@@ -14,16 +22,20 @@ import atexit
 import hashlib
 import shutil
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
 from .statistics import STATUSES
 
-__all__ = ["run_chunk", "row_of", "prepare_fmu"]
+__all__ = ["run_chunk", "row_of", "prepare_fmu", "ISOLATED"]
 
 _FMUS: dict[str, Path] = {}  # digest -> the FMU written in this process
 _CONFIGS: dict[str, Any] = {}  # the base configurations checked in this process
+_LOCAL = threading.local()  # each thread's isolated child (cosim.fmi.isolation.Isolated)
+#: How the message of a run whose isolated process crashed or hung begins.
+ISOLATED = "isolated run "
 
 
 def _base_config(base: dict[str, Any], config_from_dict) -> Any:
@@ -68,7 +80,8 @@ def row_of(run: dict[str, Any], sample: int, preset: str, scenario: str,
 def run_chunk(fmu_blob: bytes, fmu_digest: str, base: dict[str, Any], preset: str,
               scenario: str, samples: list[tuple[int, dict[str, Any]]],
               engine: str = "auto",
-              blocks: dict[str, tuple[bytes, str]] | None = None) -> list[dict[str, Any]]:
+              blocks: dict[str, tuple[bytes, str]] | None = None,
+              isolate: float | None = None) -> list[dict[str, Any]]:
     """Run the sample points ``samples`` (``(index, {key: value})``) of one
     preset and scenario on the configuration ``base`` (its tables);
     ``blocks``: the ``[blocks.<name>]`` FMUs, name -> (bytes, SHA-256),
@@ -77,30 +90,59 @@ def run_chunk(fmu_blob: bytes, fmu_digest: str, base: dict[str, Any], preset: st
     Returns one row per sample, in order (:func:`row_of`). The chunk runs in
     one ``simulate_many`` call (the FMU loaded once); if that raises, each
     run is retried alone so that only the runs that raise are ``failed``.
+    With ``isolate`` (s): each run alone in this thread's forked child, with
+    that time limit (module docstring).
     """
-    from ..config import config_from_dict
-    from ..simulation import simulate_many
     fmu_path = prepare_fmu(fmu_blob, fmu_digest)
     if blocks:
         base = {**base, "blocks": {name: {**table, "fmu": str(prepare_fmu(*blocks[name],
                                                                            f"{name}.fmu"))}
                                    for name, table in base["blocks"].items()}}
-    cfg = _base_config(base, config_from_dict)
     changes = [values for _, values in samples]
-
-    def alone(values: dict[str, Any]) -> dict[str, Any]:
-        t0 = time.perf_counter()
+    if isolate is not None:
+        runs = [_isolated(isolate, base, values, preset, scenario, fmu_path, engine)
+                for values in changes]
+    else:
+        from ..simulation import simulate_many
         try:
-            return simulate_many(base=cfg, changes=[values], preset=preset, scenario=scenario,
-                                 fmu_path=fmu_path, engine=engine, record="summary")[0]
-        except Exception as exc:  # noqa: BLE001 - the row says what it was
-            return {"status": "failed", "message": f"{type(exc).__name__}: {exc}",
-                    "wall_s": time.perf_counter() - t0}
-
-    try:
-        runs = simulate_many(base=cfg, changes=changes, preset=preset, scenario=scenario,
-                             fmu_path=fmu_path, engine=engine, record="summary")
-    except Exception:  # noqa: BLE001 - a run raised: run them one by one
-        runs = [alone(values) for values in changes]
+            runs = simulate_many(base=_checked(base), changes=changes, preset=preset,
+                                 scenario=scenario, fmu_path=fmu_path, engine=engine,
+                                 record="summary")
+        except Exception:  # noqa: BLE001 - a run raised: run them one by one
+            runs = [_alone(base, values, preset, scenario, fmu_path, engine)
+                    for values in changes]
     return [row_of(run, index, preset, scenario, values)
             for (index, values), run in zip(samples, runs)]
+
+
+def _checked(base: dict[str, Any]):
+    from ..config import config_from_dict
+    return _base_config(base, config_from_dict)
+
+
+def _alone(base: dict[str, Any], values: dict[str, Any], preset: str, scenario: str,
+           fmu_path: Path, engine: str) -> dict[str, Any]:
+    """One run of ``simulate_many``; what it raises is the run's ``failed`` row."""
+    from ..simulation import simulate_many
+    t0 = time.perf_counter()
+    try:
+        return simulate_many(base=_checked(base), changes=[values], preset=preset,
+                             scenario=scenario, fmu_path=fmu_path, engine=engine,
+                             record="summary")[0]
+    except Exception as exc:  # noqa: BLE001 - the row says what it was
+        return {"status": "failed", "message": f"{type(exc).__name__}: {exc}",
+                "wall_s": time.perf_counter() - t0}
+
+
+def _isolated(timeout: float, *run: Any) -> dict[str, Any]:
+    """:func:`_alone` in this thread's isolated child, within ``timeout`` s."""
+    from ..fmi.isolation import Crashed, Isolated
+    child = getattr(_LOCAL, "child", None)
+    if child is None:
+        child = _LOCAL.child = Isolated()
+    t0 = time.perf_counter()
+    try:
+        return child.call(_alone, run, timeout)
+    except Crashed as exc:
+        return {"status": "failed", "message": f"{ISOLATED}{exc}",
+                "wall_s": time.perf_counter() - t0}

@@ -51,15 +51,31 @@ WORKER_TIMEOUT = 60.0
 
 def worker_timeout() -> float:
     """``$QUADCOSIM_WORKER_TIMEOUT`` (s, a finite number > 0), else :data:`WORKER_TIMEOUT`."""
-    given = os.environ.get("QUADCOSIM_WORKER_TIMEOUT")
+    return _seconds("QUADCOSIM_WORKER_TIMEOUT", WORKER_TIMEOUT)
+
+
+#: Longest a run on a Dask worker may take (s) before its isolated process
+#: is stopped and the run is ``failed`` (unless ``$QUADCOSIM_RUN_TIMEOUT``
+#: says otherwise: :func:`run_timeout`); the paper's 60 s run takes about a
+#: second with the compiled engine, a minute with the Python master.
+RUN_TIMEOUT = 600.0
+
+
+def run_timeout() -> float:
+    """``$QUADCOSIM_RUN_TIMEOUT`` (s, a finite number > 0), else :data:`RUN_TIMEOUT`."""
+    return _seconds("QUADCOSIM_RUN_TIMEOUT", RUN_TIMEOUT)
+
+
+def _seconds(variable: str, default: float) -> float:
+    given = os.environ.get(variable)
     if given is None:
-        return WORKER_TIMEOUT
+        return default
     try:
         value = float(given)
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
-        raise ConfigError("$QUADCOSIM_WORKER_TIMEOUT", given, "must be a number of seconds > 0")
+        raise ConfigError(f"${variable}", given, "must be a number of seconds > 0")
     return value
 
 
@@ -409,10 +425,11 @@ def _run_chunks(c, spec: EnsembleSpec, plan: list, todo: list[int], plant: tuple
     block_data = {name: (c.submit(_fmu_data, b, key=f"quadcosim-fmu-{d[:16]}-{name}-{tag}",
                                   pure=False), d) for name, (b, d) in blocks.items()}
     base = spec.base.data
+    limit = run_timeout()  # each run in an isolated child of its worker, within it
     futures = {}
     for i in todo:
         f = c.submit(run_chunk, fmu_data, digest, base, *_task(spec, plan[i]),
-                     engine, block_data, key=f"quadcosim-{tag}-chunk-{i:05d}", pure=False)
+                     engine, block_data, limit, key=f"quadcosim-{tag}-chunk-{i:05d}", pure=False)
         futures[f] = i
     try:
         for f in as_completed(list(futures)):

@@ -16,6 +16,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
+from cosim.commands import cli
 from cosim.ensemble import store as store_module
 from cosim.ensemble.runner import run_ensemble
 from cosim.ensemble.spec import spec_from_dict
@@ -176,3 +177,53 @@ def test_one_command_at_a_time_on_an_ensemble_folder(work, here, capsys, argv):
     (here / "e.lock").write_text(f"{os.getppid()}\n")
     refused(here, capsys, argv, "output folder e is being written by another quadcosim command",
             f"process {os.getppid()}")
+
+
+# ------------------------------------------------------- a crash mid-run
+
+def test_a_run_that_crashes_its_fmu_mid_run_is_a_failed_row_the_others_kept(here, capsys):
+    """On the command's Dask workers each run is isolated: the runs past 0.15 s
+    crash (SIGSEGV), the shorter ones are the good plant's rows; exit 1, one line."""
+    from cosim.simulation import simulate_many
+    from fmu import build_fmu
+    (here / "crash.toml").write_text(
+        "[ensemble]\nruns = 3\nsampling = 'grid'\npresets = ['pd']\nscenarios = ['ideal']\n"
+        "chunk_size = 3\n[ensemble.vary]\n'simulation.stop_time' = {choice = [0.1, 0.3, 0.12]}\n")
+    fmu = crashing_fmu(-1, "segfault", 0.15)
+    status = cli.main(["ensemble", "--config", "crash.toml", "--out", "o", "--workers", "1",
+                       "--no-plots", "--fmu", str(fmu)])
+    out, err = capsys.readouterr()
+    assert status == 1, err
+    assert err.splitlines() == [
+        f"quadcosim ensemble: 1 of 3 runs crashed or hung (first: sample 1, pd in ideal: "
+        f"{err.split('ideal: ')[1].split(')')[0]}); their rows are failed in o/runs.parquet"]
+    rows = pq.read_table(here / "o" / "runs.parquet").to_pylist()
+    assert rows[1]["status"] == "failed"
+    assert rows[1]["message"].startswith("isolated run crashed with SIGSEGV after ")
+    alone = simulate_many(base={"simulation": {"stop_time": 0.1}},
+                          changes=[{"simulation.stop_time": 0.1}, {"simulation.stop_time": 0.12}],
+                          preset="pd", scenario="ideal", fmu_path=build_fmu())
+    for row, ref in zip([rows[0], rows[2]], alone):
+        assert row["status"] == "complete" and row["rmse_x"] == ref["rmse_x"]
+        assert row["max_err_z"] == ref["max_err_z"]
+
+
+@pytest.mark.parametrize("how,words", [
+    ("exit", "isolated run ended its process (exit status 3) after"),
+    ("hang", "isolated run did not finish within 4 s (its process was stopped)"),
+])
+def test_an_isolated_chunk_names_an_exit_or_a_hang_and_runs_on(how, words):
+    from cosim.ensemble.chunk import run_chunk
+    blob = crashing_fmu(150, how).read_bytes()
+    rows = run_chunk(blob, hashlib.sha256(blob).hexdigest(), {"simulation": {"stop_time": 0.2}},
+                     "pd", "ideal", [(0, {}), (1, {"simulation.stop_time": 0.1})],
+                     engine="python", isolate=4.0)
+    assert rows[0]["status"] == "failed" and rows[0]["message"].startswith(words), rows[0]
+    assert rows[1]["status"] == "complete"  # a new child: 100 steps, short of the 150th
+
+
+def test_a_run_timeout_that_is_no_duration_is_refused(here, capsys, monkeypatch):
+    monkeypatch.setenv("QUADCOSIM_RUN_TIMEOUT", "-1")
+    (here / "e.toml").write_text("[ensemble]\nruns = 2\n")
+    refused(here, capsys, ["ensemble", "--config", "e.toml"],
+            "environment variable 'QUADCOSIM_RUN_TIMEOUT'", "a number of seconds > 0")

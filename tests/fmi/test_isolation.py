@@ -1,0 +1,50 @@
+"""cosim.fmi.isolation: a call in a forked child, its result or exception
+back, the child kept between calls; a crash, an exit or a hang named."""
+import os
+import signal
+
+import pytest
+
+from cosim.fmi.isolation import Crashed, Isolated
+
+
+def _pid_then(action: str) -> int:
+    if action == "segfault":
+        os.kill(os.getpid(), signal.SIGSEGV)
+    if action == "exit":
+        os._exit(3)
+    if action == "hang":
+        signal.pause()
+    return os.getpid()
+
+
+def test_a_call_runs_in_one_kept_child_and_its_exception_comes_back():
+    child = Isolated()
+    try:
+        pid = child.call(_pid_then, ("return",), 30)
+        assert pid != os.getpid() and child.call(_pid_then, ("return",), 30) == pid
+        with pytest.raises(ValueError, match="invalid literal"):
+            child.call(int, ("x",), 30)
+        assert child.call(_pid_then, ("return",), 30) == pid  # an exception is no crash
+    finally:
+        child.close()
+    assert child.pid is None
+    child.close()  # twice: nothing to end
+
+
+@pytest.mark.parametrize("action,words", [
+    ("segfault", r"crashed with SIGSEGV after [0-9.]+ s"),
+    ("exit", r"ended its process \(exit status 3\) after"),
+    ("hang", r"did not finish within 0.5 s \(its process was stopped\)"),
+])
+def test_a_crash_an_exit_or_a_hang_is_named_and_the_next_call_gets_a_new_child(action, words):
+    child = Isolated()
+    try:
+        first = child.call(_pid_then, ("return",), 30)
+        with pytest.raises(Crashed, match=words):
+            child.call(_pid_then, (action,), 0.5 if action == "hang" else 30)
+        with pytest.raises(ProcessLookupError):
+            os.kill(first, 0)  # gone, reaped
+        assert child.call(_pid_then, ("return",), 30) != first
+    finally:
+        child.close()

@@ -10,11 +10,12 @@ fails or diverges is a row with its status.
 
 With ``isolate`` (what the Dask workers do) each run is made in a forked
 child process of the worker (``cosim.fmi.isolation``, one child per worker
-thread, kept from run to run so that the loops and the FMU are loaded
-once), so that an FMU that crashes (a signal, ``exit``) or hangs past the
-time limit fails its run only: a row ``failed`` whose message starts with
-:data:`ISOLATED` and names the signal, the exit status or the limit; the
-next run gets a new child.
+thread, kept from chunk to chunk so that the loops and the FMU are loaded
+once): the chunk in one call, and if its child crashes (a signal, ``exit``)
+or hangs past the time limit (per run), each of its runs alone in a new
+child, so that only the run that crashes fails: a row ``failed`` whose
+message starts with :data:`ISOLATED` and names the signal, the exit status
+or the limit.
 """
 from __future__ import annotations
 
@@ -99,20 +100,30 @@ def run_chunk(fmu_blob: bytes, fmu_digest: str, base: dict[str, Any], preset: st
                                                                            f"{name}.fmu"))}
                                    for name, table in base["blocks"].items()}}
     changes = [values for _, values in samples]
-    if isolate is not None:
-        runs = [_isolated(isolate, base, values, preset, scenario, fmu_path, engine)
-                for values in changes]
+    if isolate is None:
+        runs = _batch(base, changes, preset, scenario, fmu_path, engine)
     else:
-        from ..simulation import simulate_many
-        try:
-            runs = simulate_many(base=_checked(base), changes=changes, preset=preset,
-                                 scenario=scenario, fmu_path=fmu_path, engine=engine,
-                                 record="summary")
-        except Exception:  # noqa: BLE001 - a run raised: run them one by one
-            runs = [_alone(base, values, preset, scenario, fmu_path, engine)
+        from ..fmi.isolation import Crashed
+        try:  # the chunk in one call; after a crash each run alone, to fail that one only
+            runs = _child().call(_batch, (base, changes, preset, scenario, fmu_path, engine),
+                                 isolate * len(changes))
+        except Crashed:
+            runs = [_isolated(isolate, base, values, preset, scenario, fmu_path, engine)
                     for values in changes]
     return [row_of(run, index, preset, scenario, values)
             for (index, values), run in zip(samples, runs)]
+
+
+def _batch(base: dict[str, Any], changes: list[dict[str, Any]], preset: str, scenario: str,
+           fmu_path: Path, engine: str) -> list[dict[str, Any]]:
+    """The runs in one ``simulate_many`` call; if that raises, each alone."""
+    from ..simulation import simulate_many
+    try:
+        return simulate_many(base=_checked(base), changes=changes, preset=preset,
+                             scenario=scenario, fmu_path=fmu_path, engine=engine,
+                             record="summary")
+    except Exception:  # noqa: BLE001 - a run raised: run them one by one
+        return [_alone(base, values, preset, scenario, fmu_path, engine) for values in changes]
 
 
 def _checked(base: dict[str, Any]):
@@ -134,15 +145,21 @@ def _alone(base: dict[str, Any], values: dict[str, Any], preset: str, scenario: 
                 "wall_s": time.perf_counter() - t0}
 
 
-def _isolated(timeout: float, *run: Any) -> dict[str, Any]:
-    """:func:`_alone` in this thread's isolated child, within ``timeout`` s."""
-    from ..fmi.isolation import Crashed, Isolated
+def _child():
+    """This thread's isolated child (``cosim.fmi.isolation.Isolated``)."""
+    from ..fmi.isolation import Isolated
     child = getattr(_LOCAL, "child", None)
     if child is None:
         child = _LOCAL.child = Isolated()
+    return child
+
+
+def _isolated(timeout: float, *run: Any) -> dict[str, Any]:
+    """:func:`_alone` in this thread's isolated child, within ``timeout`` s."""
+    from ..fmi.isolation import Crashed
     t0 = time.perf_counter()
     try:
-        return child.call(_alone, run, timeout)
+        return _child().call(_alone, run, timeout)
     except Crashed as exc:
         return {"status": "failed", "message": f"{ISOLATED}{exc}",
                 "wall_s": time.perf_counter() - t0}

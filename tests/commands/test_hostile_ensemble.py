@@ -210,14 +210,14 @@ def test_a_run_that_crashes_its_fmu_mid_run_is_a_failed_row_the_others_kept(here
 
 @pytest.mark.parametrize("how,words", [
     ("exit", "isolated run ended its process (exit status 3) after"),
-    ("hang", "isolated run did not finish within 4 s (its process was stopped)"),
+    ("hang", "isolated run did not finish within 2 s (its process was stopped)"),
 ])
 def test_an_isolated_chunk_names_an_exit_or_a_hang_and_runs_on(how, words):
     from cosim.ensemble.chunk import run_chunk
     blob = crashing_fmu(150, how).read_bytes()
     rows = run_chunk(blob, hashlib.sha256(blob).hexdigest(), {"simulation": {"stop_time": 0.2}},
                      "pd", "ideal", [(0, {}), (1, {"simulation.stop_time": 0.1})],
-                     engine="python", isolate=4.0)
+                     engine="python", isolate=2.0)
     assert rows[0]["status"] == "failed" and rows[0]["message"].startswith(words), rows[0]
     assert rows[1]["status"] == "complete"  # a new child: 100 steps, short of the 150th
 

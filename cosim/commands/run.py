@@ -13,6 +13,7 @@ early, or diverged: ``cosim.simulation.divergence``).
 from __future__ import annotations
 
 import argparse
+from functools import partial
 from typing import Any
 
 from ..schema import check_preset, check_scenario
@@ -31,6 +32,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="ideal, disturbed (the paper's), wind or realistic (docs/cosim.md)")
     add_common_arguments(parser)
     add_format_argument(parser)
+    parser.add_argument("--isolate", action="store_true",
+                        help="run in a child process: an FMU that crashes mid-run leaves a "
+                             "partial run (cosim/fmi/isolation.py)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -46,9 +50,11 @@ def main(args: argparse.Namespace) -> int:
 
     label = f"{args.preset}/{args.scenario}"
     interrupt.stage(f"simulating {label}")
-    result = simulate(cfg, args.preset, args.scenario, fmu_path=fmu_path,
-                      progress=tty_progress(label), engine=args.engine,
-                      record_every=cfg["output"]["record_every"])
+    from ..fmi.isolation import run_isolated
+    run = partial(run_isolated, simulate) if args.isolate else simulate
+    result = run(cfg, preset=args.preset, scenario=args.scenario, fmu_path=fmu_path,
+                 progress=tty_progress(label), engine=args.engine,
+                 record_every=cfg["output"]["record_every"])
     interrupt.stage("writing the results")
     with out:
         write_run_folder(out.tmp, cfg, result, args, fmu_path, "run", result.meta["engine"])

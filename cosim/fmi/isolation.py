@@ -26,7 +26,7 @@ import time
 from multiprocessing.connection import Connection, Pipe
 from typing import Any, Callable
 
-__all__ = ["Isolated", "Crashed", "exit_text"]
+__all__ = ["Isolated", "Crashed", "exit_text", "note", "run_isolated"]
 
 
 class Crashed(RuntimeError):
@@ -50,12 +50,26 @@ def _die_with_parent() -> None:  # pragma: no cover - in the child
         pass
 
 
+def note(value: Any) -> None:
+    """In an isolated call: hand ``value`` to the caller's ``on_note`` now
+    (a call's progress, which outlives a crash); elsewhere nothing."""
+    if _Child.conn is not None:  # pragma: no cover - in the child
+        _Child.conn.send(("note", value))
+
+
+class _Child:
+    """The pipe of this process, when it is an isolated child."""
+
+    conn: Connection | None = None
+
+
 def _serve(conn: Connection) -> None:  # pragma: no cover - in the child
     """The child's loop: a call received, its result (or exception) sent back,
     until the pipe closes."""
     faulthandler.disable()  # a crash is the parent's to report, in one line
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the caller handles an interruption
     _die_with_parent()
+    _Child.conn = conn
     while True:
         try:
             function, args = conn.recv()
@@ -90,24 +104,31 @@ class Isolated:
         child.close()
         self.pid, self.conn = pid, parent
 
-    def call(self, function: Callable[..., Any], args: tuple, timeout: float) -> Any:
+    def call(self, function: Callable[..., Any], args: tuple, timeout: float | None,
+             on_note: Callable[[Any], None] | None = None) -> Any:
         """``function(*args)`` in the child; its result, or what it raised
         raised here, or :class:`Crashed` if the child died or took longer
-        than ``timeout`` seconds."""
+        than ``timeout`` seconds (None: no limit). What the call hands to
+        :func:`note` goes to ``on_note`` as it comes."""
         if self.pid is None:
             self._start()
         t0 = time.monotonic()
         self.conn.send((function, args))
-        if not self.conn.poll(timeout):
-            self.close()
-            raise Crashed(f"did not finish within {timeout:g} s (its process was stopped)")
-        try:
-            kind, value = self.conn.recv()
-        except (EOFError, OSError):
-            raise Crashed(self._reap(t0)) from None
-        if kind == "raised":
-            raise value
-        return value
+        while True:
+            left = None if timeout is None else max(t0 + timeout - time.monotonic(), 0.0)
+            if not self.conn.poll(left):
+                self.close()
+                raise Crashed(f"did not finish within {timeout:g} s (its process was stopped)")
+            try:
+                kind, value = self.conn.recv()
+            except (EOFError, OSError):
+                raise Crashed(self._reap(t0)) from None
+            if kind == "raised":
+                raise value
+            if kind == "ok":
+                return value
+            if on_note is not None:
+                on_note(value)
 
     def _reap(self, t0: float) -> str:
         """The child is gone: how it ended."""
@@ -127,3 +148,45 @@ class Isolated:
             pass
         os.waitpid(self.pid, 0)
         self.pid = None
+
+
+def _simulate_noting(simulate: Callable[..., Any], cfg: Any, kwargs: dict[str, Any]) -> Any:
+    """In the child: ``simulate(cfg, **kwargs)`` noting each progress point
+    ``(k, n_steps)`` (and showing it with ``kwargs["progress"]`` if given)."""
+    shown = kwargs.pop("progress", None)
+
+    def progress(k: int, n: int) -> None:
+        note(k)
+        if shown is not None:
+            shown(k, n)
+    return simulate(cfg, progress=progress, **kwargs)
+
+
+def run_isolated(simulate: Callable[..., Any], cfg: Any, **kwargs: Any) -> Any:
+    """``simulate(cfg, **kwargs)`` (``cosim.simulation.simulate``'s form) in a
+    forked child: its result; if the child crashes, the rows up to the last
+    progress point it reached (every 1000 steps), made again in a new child
+    by the same run stopped there, as a ``partial`` result whose ``error``
+    names how the child ended, between which times."""
+    reached = [0]
+    child = Isolated()
+    try:
+        return child.call(_simulate_noting, (simulate, cfg, kwargs), None, reached.append)
+    except Crashed as exc:
+        crash = str(exc)
+    finally:
+        child.close()
+    step, start = cfg.step, cfg.start_time
+    k = max(reached[-1], 1)
+    shorter = cfg.with_values({"simulation.stop_time": start + k * step})
+    child = Isolated()
+    try:
+        result = child.call(_simulate_noting, (simulate, shorter, {**kwargs, "progress": None}),
+                            None)
+    finally:
+        child.close()
+    t = float(result.time[-1])
+    result.status = "partial"
+    result.error = {"time": t, "message": f"isolated run {crash}; its rows are kept up to "
+                                          f"t = {t:g} s, its last progress point"}
+    return result

@@ -50,7 +50,7 @@ def _die_with_parent() -> None:  # pragma: no cover - in the child
         pass
 
 
-def note(value: Any) -> None:
+def note(value: Any) -> None:  # pragma: no cover - called in the child
     """In an isolated call: hand ``value`` to the caller's ``on_note`` now
     (a call's progress, which outlives a crash); elsewhere nothing."""
     if _Child.conn is not None:  # pragma: no cover - in the child
@@ -150,9 +150,18 @@ class Isolated:
         self.pid = None
 
 
-def _simulate_noting(simulate: Callable[..., Any], cfg: Any, kwargs: dict[str, Any]) -> Any:
-    """In the child: ``simulate(cfg, **kwargs)`` noting each progress point
-    ``(k, n_steps)`` (and showing it with ``kwargs["progress"]`` if given)."""
+class _Inherited:
+    """The run a new child makes: set before it is forked, so that it is
+    inherited, not pickled (a terminal's progress callback is a closure)."""
+
+    run: tuple = ()
+
+
+def _simulate_noting() -> Any:  # pragma: no cover - in the child
+    """In the child: the inherited ``simulate(cfg, **kwargs)``, noting each
+    progress point ``(k, n_steps)`` (and showing it with ``kwargs["progress"]``
+    if given)."""
+    simulate, cfg, kwargs = _Inherited.run
     shown = kwargs.pop("progress", None)
 
     def progress(k: int, n: int) -> None:
@@ -162,29 +171,32 @@ def _simulate_noting(simulate: Callable[..., Any], cfg: Any, kwargs: dict[str, A
     return simulate(cfg, progress=progress, **kwargs)
 
 
+def _in_child(simulate: Callable[..., Any], cfg: Any, kwargs: dict[str, Any],
+              on_note: Callable[[Any], None] | None = None) -> Any:
+    """The run in a new child, which is then ended."""
+    _Inherited.run = (simulate, cfg, kwargs)
+    child = Isolated()
+    try:
+        return child.call(_simulate_noting, (), None, on_note)
+    finally:
+        _Inherited.run = ()
+        child.close()
+
+
 def run_isolated(simulate: Callable[..., Any], cfg: Any, **kwargs: Any) -> Any:
     """``simulate(cfg, **kwargs)`` (``cosim.simulation.simulate``'s form) in a
     forked child: its result; if the child crashes, the rows up to the last
     progress point it reached (every 1000 steps), made again in a new child
     by the same run stopped there, as a ``partial`` result whose ``error``
-    names how the child ended, between which times."""
+    names how the child ended."""
     reached = [0]
-    child = Isolated()
     try:
-        return child.call(_simulate_noting, (simulate, cfg, kwargs), None, reached.append)
+        return _in_child(simulate, cfg, kwargs, reached.append)
     except Crashed as exc:
         crash = str(exc)
-    finally:
-        child.close()
-    step, start = cfg.step, cfg.start_time
     k = max(reached[-1], 1)
-    shorter = cfg.with_values({"simulation.stop_time": start + k * step})
-    child = Isolated()
-    try:
-        result = child.call(_simulate_noting, (simulate, shorter, {**kwargs, "progress": None}),
-                            None)
-    finally:
-        child.close()
+    shorter = cfg.with_values({"simulation.stop_time": cfg.start_time + k * cfg.step})
+    result = _in_child(simulate, shorter, {**kwargs, "progress": None})
     t = float(result.time[-1])
     result.status = "partial"
     result.error = {"time": t, "message": f"isolated run {crash}; its rows are kept up to "

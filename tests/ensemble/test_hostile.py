@@ -82,6 +82,10 @@ def _damage(work: Path, case: str) -> None:
     chunk = runs / "chunk-00000.parquet"
     if case == "another FMU":
         _swap_fmu(work)
+    elif case == "no FMU":
+        (work / "Quadcopter.fmu").unlink()
+    elif case == "another format":
+        _edit_state(work, format=2)
     elif case == "fmu_sha256 edited to it":
         _edit_state(work, fmu_sha256=_swap_fmu(work))
     elif case == "spec edited":
@@ -117,6 +121,8 @@ def _damage(work: Path, case: str) -> None:
 
 @pytest.mark.parametrize("case,needles", [
     ("another FMU", ["e.partial/Quadcopter.fmu is not the FMU the ensemble started with"]),
+    ("no FMU", ["e.partial/Quadcopter.fmu is not the FMU", "(its SHA-256 is missing"]),
+    ("another format", ["e.partial/ensemble.json is of format 2, not 1"]),
     ("fmu_sha256 edited to it", ["chunk-00000.parquet was not written by this ensemble"]),
     ("spec edited", ["e.partial/ensemble.json does not give the fingerprint recorded there"]),
     ("chunk of another schema", ["chunk-00000.parquet has other columns"]),

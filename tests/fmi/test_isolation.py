@@ -48,3 +48,20 @@ def test_a_crash_an_exit_or_a_hang_is_named_and_the_next_call_gets_a_new_child(a
         assert child.call(_pid_then, ("return",), 30) != first
     finally:
         child.close()
+
+
+def test_an_isolated_run_that_completes_is_the_run_bit_for_bit():
+    import numpy as np
+
+    from cosim.config import load_config
+    from cosim.fmi.isolation import run_isolated
+    from cosim.simulation import simulate
+    from fmu import build_fmu
+    cfg = load_config(None).with_values({"simulation.stop_time": 1.5})
+    shown = []
+    kwargs = dict(preset="pd", scenario="ideal", fmu_path=build_fmu(), engine="python")
+    isolated = run_isolated(simulate, cfg, progress=lambda k, n: shown.append(k), **kwargs)
+    plain = simulate(cfg, **kwargs)
+    assert isolated.status == "complete" and isolated.names == plain.names
+    assert np.array_equal(isolated.data, plain.data, equal_nan=True)
+    assert shown == []  # shown in the child, on its own terminal line; none here

@@ -33,7 +33,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
     add_format_argument(parser)
     parser.add_argument("--isolate", action="store_true",
-                        help="run in a child process: an FMU that crashes mid-run leaves a "
+                        help="run in a child process: an FMU that crashes mid-run, or makes "
+                             "no progress within $QUADCOSIM_RUN_TIMEOUT (600 s), leaves a "
                              "partial run (cosim/fmi/isolation.py)")
 
 
@@ -50,8 +51,11 @@ def main(args: argparse.Namespace) -> int:
 
     label = f"{args.preset}/{args.scenario}"
     interrupt.stage(f"simulating {label}")
-    from ..fmi.isolation import run_isolated
-    run = partial(run_isolated, simulate) if args.isolate else simulate
+    run = simulate
+    if args.isolate:
+        from ..ensemble.runner import run_timeout
+        from ..fmi.isolation import run_isolated
+        run = partial(run_isolated, simulate, timeout=run_timeout())
     result = run(cfg, preset=args.preset, scenario=args.scenario, fmu_path=fmu_path,
                  progress=tty_progress(label), engine=args.engine,
                  record_every=cfg["output"]["record_every"])

@@ -107,9 +107,10 @@ class Isolated:
     def call(self, function: Callable[..., Any], args: tuple, timeout: float | None,
              on_note: Callable[[Any], None] | None = None) -> Any:
         """``function(*args)`` in the child; its result, or what it raised
-        raised here, or :class:`Crashed` if the child died or took longer
-        than ``timeout`` seconds (None: no limit). What the call hands to
-        :func:`note` goes to ``on_note`` as it comes."""
+        raised here, or :class:`Crashed` if the child died or was silent
+        for longer than ``timeout`` seconds (None: no limit): each
+        :func:`note` of the call starts the time again, and goes to
+        ``on_note`` as it comes."""
         if self.pid is None:
             self._start()
         t0 = time.monotonic()
@@ -127,6 +128,7 @@ class Isolated:
                 raise value
             if kind == "ok":
                 return value
+            t0 = time.monotonic()  # a note: the call is alive
             if on_note is not None:
                 on_note(value)
 
@@ -172,31 +174,33 @@ def _simulate_noting() -> Any:  # pragma: no cover - in the child
 
 
 def _in_child(simulate: Callable[..., Any], cfg: Any, kwargs: dict[str, Any],
-              on_note: Callable[[Any], None] | None = None) -> Any:
+              timeout: float | None, on_note: Callable[[Any], None] | None = None) -> Any:
     """The run in a new child, which is then ended."""
     _Inherited.run = (simulate, cfg, kwargs)
     child = Isolated()
     try:
-        return child.call(_simulate_noting, (), None, on_note)
+        return child.call(_simulate_noting, (), timeout, on_note)
     finally:
         _Inherited.run = ()
         child.close()
 
 
-def run_isolated(simulate: Callable[..., Any], cfg: Any, **kwargs: Any) -> Any:
+def run_isolated(simulate: Callable[..., Any], cfg: Any, timeout: float | None = None,
+                 **kwargs: Any) -> Any:
     """``simulate(cfg, **kwargs)`` (``cosim.simulation.simulate``'s form) in a
-    forked child: its result; if the child crashes, the rows up to the last
-    progress point it reached (every 1000 steps), made again in a new child
-    by the same run stopped there, as a ``partial`` result whose ``error``
-    names how the child ended."""
+    forked child: its result; if the child crashes, or reaches no new
+    progress point (every 1000 steps) within ``timeout`` s (None: no
+    limit), the rows up to the last one it reached, made again in a new
+    child by the same run stopped there, as a ``partial`` result whose
+    ``error`` names how the child ended."""
     reached = [0]
     try:
-        return _in_child(simulate, cfg, kwargs, reached.append)
+        return _in_child(simulate, cfg, kwargs, timeout, reached.append)
     except Crashed as exc:
         crash = str(exc)
     k = max(reached[-1], 1)
     shorter = cfg.with_values({"simulation.stop_time": cfg.start_time + k * cfg.step})
-    result = _in_child(simulate, shorter, {**kwargs, "progress": None})
+    result = _in_child(simulate, shorter, {**kwargs, "progress": None}, timeout)
     t = float(result.time[-1])
     result.status = "partial"
     result.error = {"time": t, "message": f"isolated run {crash}; its rows are kept up to "

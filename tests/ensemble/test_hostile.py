@@ -235,17 +235,22 @@ def test_a_run_timeout_that_is_no_duration_is_refused(here, capsys, monkeypatch)
             "environment variable 'QUADCOSIM_RUN_TIMEOUT'", "a number of seconds > 0")
 
 
-def test_run_isolate_keeps_the_rows_up_to_a_crash_as_a_partial_run(here, capsys):
-    """``run --isolate`` with an FMU that segfaults from t = 1.5 s on: exit 1,
-    one line naming the signal, the rows up to the last progress point
-    (t = 1 s) kept, equal to the good plant's run bit for bit."""
+@pytest.mark.parametrize("how,words", [("segfault", "crashed with SIGSEGV after"),
+                                       ("hang", "did not finish within 3 s")])
+def test_run_isolate_keeps_the_rows_up_to_a_crash_as_a_partial_run(here, capsys, monkeypatch,
+                                                                   how, words):
+    """``run --isolate`` with an FMU that segfaults (or hangs) from t = 1.5 s
+    on: exit 1, one line naming the signal (or the limit), the rows up to the
+    last progress point (t = 1 s) kept, equal to the good plant's run bit for
+    bit."""
     import numpy as np
 
     from cosim.results import read_run
     from cosim.simulation import simulate
     from fmu import build_fmu
     (here / "long.toml").write_text("[simulation]\nstop_time = 2.5\n")
-    fmu = crashing_fmu(-1, "segfault", 1.5)
+    fmu = crashing_fmu(-1, how, 1.5)
+    monkeypatch.setenv("QUADCOSIM_RUN_TIMEOUT", "3")
     status = cli.main(["run", "--preset", "pd", "--scenario", "ideal", "--config", "long.toml",
                        "--out", "o", "--no-plots", "--isolate", "--fmu", str(fmu)])
     out, err = capsys.readouterr()
@@ -254,7 +259,7 @@ def test_run_isolate_keeps_the_rows_up_to_a_crash_as_a_partial_run(here, capsys)
     rows = read_run(here / "o" / "pd-ideal.partial.parquet")
     t = rows["time"][-1]
     assert 0.99 < t <= 1.0  # the last progress point, a thousand steps in
-    assert f"pd/ideal stopped at t = {t:g} s: isolated run crashed with SIGSEGV after" in err
+    assert f"pd/ideal stopped at t = {t:g} s: isolated run {words}" in err
     assert f"its rows are kept up to t = {t:g} s" in err
     summary = json.loads((here / "o" / "summary.json").read_text())
     assert summary["status"] == "partial" and summary["error"]["time"] == t

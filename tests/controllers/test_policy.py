@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from controllers.block import NonFiniteInput
-from controllers.policy import MLPPolicy, load_policy
+from controllers.policy import LOOKAHEAD, MLPPolicy, PolicyObservation, load_policy
 
 
 def weights(n1=5, n2=4, seed=0):
@@ -60,6 +60,20 @@ def test_a_non_finite_input_names_its_port():
     x[13] = math.inf
     with pytest.raises(NonFiniteInput, match="MLPPolicy: input e_y1 must be finite, got inf"):
         block.step(0.0, *x)
+
+
+def test_the_observation_extrapolates_the_reference_and_refuses_a_non_finite_input():
+    """The errors to the reference now and to p + tau v + tau^2 a / 2 ahead
+    (on a parabola exact: the reference itself at t + tau)."""
+    block = PolicyObservation()
+    p, v, a = np.array([1.0, -2.0, 0.5]), np.array([0.3, 0.2, -0.1]), np.array([2.0, 0.0, -4.0])
+    pos = np.array([0.9, -2.1, 0.4])
+    out = np.array(block.step(0.0, *p, *v, *a, *pos))
+    for j, tau in enumerate((0.0, *LOOKAHEAD)):
+        np.testing.assert_allclose(out[3 * j:3 * j + 3], p + v * tau + a * tau ** 2 / 2 - pos,
+                                   rtol=0, atol=1e-15)
+    with pytest.raises(NonFiniteInput, match="PolicyObservation: input vy_ref must be finite"):
+        block.step(0.0, *p, 0.3, math.nan, -0.1, *a, *pos)
 
 
 @pytest.mark.parametrize("change, message", [

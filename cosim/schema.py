@@ -309,7 +309,7 @@ DEFAULTS: dict[str, Any] = {
     },
     "compare": {
         "presets": list(PRESET_NAMES),
-        "scenarios": ["ideal", "disturbed", "wind", "realistic"],
+        "scenarios": ["ideal", "disturbed", "wind", "realistic", "estimated"],
         "robustness": ["payload", "mismatch"],
         "altitude_tolerance": 0.05,
         "settle_time": 10.0,

@@ -11,6 +11,12 @@ Wilson interval. Its folder is ``seeds/`` in compare's, as ``quadcosim ensemble`
 one (``runs.parquet``, ``report.md``, ``summary.json``, the figures). Its chunks
 run on threads of compare's own process (``run_ensemble(threads=True)``), not
 on a Dask cluster: the same rows, without a second set of processes.
+
+When ``[compare] scenarios`` has ``estimated``, a second ensemble runs
+``fuzzy`` and ``pd`` (the claim's two presets) in it over seeds 0 ..
+min(N, :data:`ESTIMATED_SEEDS`) - 1, in ``seeds_estimated/``: the seed draws
+the sensors' noise as well as the disturbance (``[sensors] seed = -1``), and
+a run there costs about twice a ``disturbed`` one.
 """
 from __future__ import annotations
 
@@ -20,12 +26,18 @@ from typing import Any
 
 from ..config import Config
 
-__all__ = ["seed_ensemble", "format_seeds", "seeds_markdown", "SCENARIO", "FOLDER"]
+__all__ = ["seed_ensemble", "format_seeds", "seeds_markdown", "SCENARIO", "FOLDER",
+           "ESTIMATED", "ESTIMATED_SEEDS"]
 
 #: The scenario whose seeds are drawn (the paper's disturbed runs).
 SCENARIO = "disturbed"
 #: compare's sub-folder of the seeds' ensemble.
 FOLDER = "seeds"
+#: The scenario on the estimator whose seeds are drawn too, when compare runs it.
+ESTIMATED = "estimated"
+#: Most seeds of the ``estimated`` ensemble (its Wilson interval at a share
+#: of 1 is [96.3 %, 100 %] at 100 seeds).
+ESTIMATED_SEEDS = 100
 AXES = ("rmse_x", "rmse_y", "rmse_z")
 
 
@@ -33,33 +45,52 @@ def seed_ensemble(cfg: Config, seeds: int, fmu_path: str | Path, out_dir: Path,
                   workers: int | None = None, engine: str = "auto",
                   figures: bool = True) -> dict[str, Any]:
     """Run the seeds' ensemble into ``out_dir`` (an ensemble's folder,
-    :mod:`cosim.ensemble.store`).
+    :mod:`cosim.ensemble.store`), and the ``estimated`` one beside it
+    (``out_dir`` with ``_estimated`` appended) when ``[compare] scenarios``
+    has ``estimated``.
 
     ``workers`` threads run the chunks (default: one per core).
 
     Returns compare's ``summary["seeds"]``: ``seeds``, ``scenario``,
-    ``folder``, ``baseline``, and per preset ``presets[name]``:
-    ``improvement_pct[axis]`` {``mean``, ``ci_low``, ``ci_high``,
-    ``wilcoxon_p``}, ``claim_share``, ``claim_ci``, ``claim_held``,
-    ``claim_samples``, ``divergence_rate``.
+    ``folder``, ``baseline``, ``wall_s`` (both ensembles), and per preset
+    ``presets[name]``: ``improvement_pct[axis]`` {``mean``, ``ci_low``,
+    ``ci_high``, ``wilcoxon_p``}, ``claim_share``, ``claim_ci``,
+    ``claim_held``, ``claim_samples``, ``divergence_rate``; with
+    ``estimated``, ``estimated`` is the same section of that ensemble
+    (``fuzzy`` against ``pd``).
     """
-    from ..ensemble.runner import run_ensemble
-    from ..ensemble.spec import spec_from_dict
     presets = list(cfg["compare"]["presets"])
     if "pd" not in presets:
         presets.append("pd")
+    section = _ensemble(cfg, SCENARIO, seeds, presets, fmu_path, out_dir, workers, engine,
+                        figures)
+    if ESTIMATED in cfg["compare"]["scenarios"] and "fuzzy" in presets:
+        folder = out_dir.with_name(out_dir.name + "_" + ESTIMATED)
+        section[ESTIMATED] = _ensemble(cfg, ESTIMATED, min(seeds, ESTIMATED_SEEDS),
+                                       ["fuzzy", "pd"], fmu_path, folder, workers, engine,
+                                       figures)
+        section["wall_s"] += section[ESTIMATED]["wall_s"]
+    return section
+
+
+def _ensemble(cfg: Config, scenario: str, seeds: int, presets: list[str],
+              fmu_path: str | Path, out_dir: Path, workers: int | None, engine: str,
+              figures: bool) -> dict[str, Any]:
+    """One scenario's ensemble over ``seeds`` seeds and its section."""
+    from ..ensemble.runner import run_ensemble
+    from ..ensemble.spec import spec_from_dict
     data = cfg.to_dict()
-    data["ensemble"] = {"runs": seeds, "presets": presets, "scenarios": [SCENARIO],
+    data["ensemble"] = {"runs": seeds, "presets": presets, "scenarios": [scenario],
                         "chunk_size": max(1, min(25, math.ceil(seeds / 4))),
                         "vary": {"simulation.seed": "per_run"}}
     result = run_ensemble(spec_from_dict(data, cfg.source), out=out_dir, workers=workers,
                           fmu_path=fmu_path, engine=engine, figures=figures, threads=True)
     stats = result.statistics
-    section: dict[str, Any] = {"seeds": seeds, "scenario": SCENARIO, "folder": out_dir.name,
+    section: dict[str, Any] = {"seeds": seeds, "scenario": scenario, "folder": out_dir.name,
                                "baseline": "pd", "wall_s": result.summary["wall_s"],
                                "presets": {}}
-    groups = stats["groups"][SCENARIO]
-    for p, q in stats["paired"].get(SCENARIO, {}).items():
+    groups = stats["groups"][scenario]
+    for p, q in stats["paired"].get(scenario, {}).items():
         section["presets"][p] = {
             "improvement_pct": {a[-1]: {"mean": q[a]["improvement_pct"], "ci_low": q[a]["ci_low"],
                                         "ci_high": q[a]["ci_high"],
@@ -91,15 +122,21 @@ HEADER = ["preset", "x vs pd % [95 % CI]", "y vs pd % [95 % CI]", "claim holds [
 
 
 def format_seeds(section: dict[str, Any]) -> str:
-    """The seeds' table for the terminal."""
+    """The seeds' table for the terminal (and the ``estimated`` one's after it)."""
     from ..ensemble.statistics import text_table
-    return "\n".join([f"Over {section['seeds']} disturbance seeds ({section['scenario']}, paired "
-                      "by seed; positive: lower RMSE than pd):",
-                      *text_table(HEADER, _rows(section))])
+    lines = [f"Over {section['seeds']} disturbance seeds ({section['scenario']}, paired "
+             "by seed; positive: lower RMSE than pd):", *text_table(HEADER, _rows(section))]
+    e = section.get(ESTIMATED)
+    if e:
+        lines += ["", f"Over {e['seeds']} seeds of the sensors' noise and the disturbance "
+                  f"({e['scenario']}: on the EKF's estimate, paired by seed):",
+                  *text_table(HEADER, _rows(e))]
+    return "\n".join(lines)
 
 
 def seeds_markdown(section: dict[str, Any]) -> list[str]:
     """The report's section on the seeds."""
+    from ..ensemble.report import markdown_table
     lines = ["", f"## Robustness: {section['seeds']} disturbance seeds", "",
              f"Every preset in `{section['scenario']}` with `simulation.seed` = 0 .. "
              f"{section['seeds'] - 1} (the disturbance's phases and noise), paired with `pd` "
@@ -107,5 +144,12 @@ def seeds_markdown(section: dict[str, Any]) -> list[str]:
              "seeds in which the paper's claim (x and y >= 40 % lower, z not > 10 % higher) "
              f"holds, with its Wilson 95 % interval. Details: [{section['folder']}/report.md]"
              f"({section['folder']}/report.md).", ""]
-    from ..ensemble.report import markdown_table
-    return lines + markdown_table(HEADER, _rows(section))
+    lines += markdown_table(HEADER, _rows(section))
+    e = section.get(ESTIMATED)
+    if e:
+        lines += ["", f"### On the estimator: {e['seeds']} seeds of `{e['scenario']}`", "",
+                  f"`fuzzy` and `pd` on the EKF's estimate with `simulation.seed` = 0 .. "
+                  f"{e['seeds'] - 1} (the sensors' noise and the disturbance), as above. "
+                  f"Details: [{e['folder']}/report.md]({e['folder']}/report.md).", ""]
+        lines += markdown_table(HEADER, _rows(e))
+    return lines

@@ -16,7 +16,7 @@ def test_defaults_reproduce_the_paper():
     sp = c["trajectory"]["spiral"]
     assert sp["radius"] == 1.0 and sp["period"] == 10.0 and sp["center"] == [0.0, -1.0]
     assert sp["climb_rate"] == 0.5 and sp["yaw"] == 0.5
-    assert c["compare"]["scenarios"] == ["ideal", "disturbed", "wind", "realistic"]
+    assert c["compare"]["scenarios"] == ["ideal", "disturbed", "wind", "realistic", "estimated"]
     assert set(c["compare"]["presets"]) >= {"fuzzy", "pd"}
 
 

@@ -116,37 +116,53 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             s[6], s[7], s[8], 0.5 * (s[_U] + gyro_x) - s[9], 0.5 * (s[_U + 1] + gyro_y) - s[10],
             0.5 * (s[_U + 2] + gyro_z) - s[11], accel_x - s[12], accel_y - s[13],
             accel_z - s[14], g)
-        for i in range(N * N):
-            s[_F + i] = 1.0 if i % (N + 1) == 0 else 0.0
-        for i in range(3):
-            s[_F + N * i + 3 + i] = dt
+        for i in range(3):  # F's entries off the identity that vary (F, docstring)
             for j in range(3):
                 s[_F + N * (3 + i) + 6 + j] = s[_W + 9 + 3 * j + i] * dt
                 s[_F + N * (3 + i) + 12 + j] = -s[_W + 3 * i + j] * dt
                 s[_F + N * (6 + i) + 9 + j] = -s[_W + 18 + 3 * i + j] * dt
-            s[_F + N * (6 + i) + 6] += s[_W + 27 + i] * dt
-            s[_F + N * (6 + i) + 7] += s[_W + 30 + i] * dt
+            s[_F + N * (6 + i) + 6] = (1.0 if i == 0 else 0.0) + s[_W + 27 + i] * dt
+            s[_F + N * (6 + i) + 7] = (1.0 if i == 1 else 0.0) + s[_W + 30 + i] * dt
+            s[_F + N * (6 + i) + 8] = 1.0 if i == 2 else 0.0
             s[i] += s[3 + i] * dt
             s[3 + i] += s[_W + 33 + i] * dt
             s[6 + i] += s[_W + 36 + i] * dt
-        for i in range(N):  # T = F P, then P = T F^T (F's rows 9.. are the identity's)
-            for j in range(N):
-                acc = s[_P + N * i + j]
-                if i < 9:
+        # T = F P on rows 0..8 (F's rows 9.. are the identity's): each row block
+        # (p, v, eta) over F's nonzero columns only, in the order of a full product
+        for j in range(N):
+            for i in range(3):
+                s[_T + N * i + j] = s[_P + N * i + j] + dt * s[_P + N * (3 + i) + j]
+                acc = s[_P + N * (3 + i) + j]
+                for k in range(3):
+                    acc += s[_F + N * (3 + i) + 6 + k] * s[_P + N * (6 + k) + j]
+                for k in range(3):
+                    acc += s[_F + N * (3 + i) + 12 + k] * s[_P + N * (12 + k) + j]
+                s[_T + N * (3 + i) + j] = acc
+                acc = 0.0
+                for k in range(6, 12):
+                    acc += s[_F + N * (6 + i) + k] * s[_P + N * k + j]
+                s[_T + N * (6 + i) + j] = acc
+        # P = T F^T, symmetric: its upper triangle on rows 0..8, mirrored; the
+        # columns 9.. are T's (F's rows 9.. are the identity's), the rest is P's
+        for i in range(9):
+            for j in range(i, 9):
+                if j < 3:
+                    acc = s[_T + N * i + j] + s[_T + N * i + 3 + j] * dt
+                elif j < 6:
+                    acc = s[_T + N * i + j]
+                    for k in range(3):
+                        acc += s[_T + N * i + 6 + k] * s[_F + N * j + 6 + k]
+                    for k in range(3):
+                        acc += s[_T + N * i + 12 + k] * s[_F + N * j + 12 + k]
+                else:
                     acc = 0.0
-                    for k in range(N):
-                        if s[_F + N * i + k] != 0.0:  # F is sparse
-                            acc += s[_F + N * i + k] * s[_P + N * k + j]
-                s[_T + N * i + j] = acc
-        for i in range(N):
-            for j in range(N):
-                acc = s[_T + N * i + j]
-                if j < 9:
-                    acc = 0.0
-                    for k in range(N):
-                        if s[_F + N * j + k] != 0.0:
-                            acc += s[_T + N * i + k] * s[_F + N * j + k]
+                    for k in range(6, 12):
+                        acc += s[_T + N * i + k] * s[_F + N * j + k]
                 s[_P + N * i + j] = acc
+                s[_P + N * j + i] = acc
+            for j in range(9, N):
+                s[_P + N * i + j] = s[_T + N * i + j]
+                s[_P + N * j + i] = s[_T + N * i + j]
         for i in range(3):  # + Q
             s[_P + N * (3 + i) + 3 + i] += qa * dt
             s[_P + N * (9 + i) + 9 + i] += qbg * dt
@@ -176,13 +192,16 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         for i in range(N):
             s[_K + i] = s[_P + N * i + h] / S
             s[i] += s[_K + i] * v
-        for i in range(N):  # Joseph form: (I - K H) P (I - K H)^T + K r K^T
-            for j in range(N):
-                s[_T + N * i + j] = s[_P + N * i + j] - s[_K + i] * s[_P + N * h + j]
+        for i in range(N):  # P's row h, and (I - K H) P's column h
+            s[_T + i] = s[_P + N * h + i]
         for i in range(N):
-            for j in range(N):
-                s[_P + N * i + j] = (s[_T + N * i + j] - s[_T + N * i + h] * s[_K + j]
-                                     + r * s[_K + i] * s[_K + j])
+            s[_T + N + i] = s[_P + N * i + h] - s[_K + i] * s[_T + h]
+        for i in range(N):  # Joseph form (I - K H) P (I - K H)^T + K r K^T, symmetric
+            for j in range(i, N):
+                acc = (s[_P + N * i + j] - s[_K + i] * s[_T + j] - s[_T + N + i] * s[_K + j]
+                       + r * s[_K + i] * s[_K + j])
+                s[_P + N * i + j] = acc
+                s[_P + N * j + i] = acc
         for e in range(delay + 1):
             for a in range(3):
                 s[_RING + 3 * e + a] += s[_K + a] * v

@@ -158,7 +158,7 @@ class Imu(LawBlock):
         table = np.hstack([bias, noise])
         self.rate = rate
         self.bind((float(start_time), 1.0 / rate, n, *self.scale_factors,
-                   array("d", table.ravel().tolist())), [-1.0] + [0.0] * 6)
+                   array("d", table.ravel().tobytes())), [-1.0] + [0.0] * 6)
 
     law = staticmethod(imu)
 
@@ -193,7 +193,7 @@ class PositionSensor(LawBlock):
         table = np.hstack([std * rng.standard_normal((n, 3)), rng.uniform(size=(n, 1))])
         self.latency, self.delay_steps = latency, int(steps)
         self.bind((float(start_time), 1.0 / rate, latency, n, int(steps), float(dropout),
-                   array("d", table.ravel().tolist())), [-1.0, 0.0, 0.0, 0.0, 0.0]
+                   array("d", table.ravel().tobytes())), [-1.0, 0.0, 0.0, 0.0, 0.0]
                   + [0.0] * (3 * (steps + 1)))
 
     law = staticmethod(position_sensor)
@@ -215,7 +215,7 @@ class ScalarSensor(LawBlock):
         std = _number("std", std)
         rng, n = _rng(seed), _samples(rate, duration)
         table = std * rng.standard_normal(n)
-        self.bind((float(start_time), 1.0 / rate, n, array("d", table.tolist())), [-1.0, 0.0])
+        self.bind((float(start_time), 1.0 / rate, n, array("d", table.tobytes())), [-1.0, 0.0])
 
     law = staticmethod(scalar_sensor)
 

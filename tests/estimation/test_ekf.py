@@ -148,6 +148,7 @@ def test_the_filter_matches_filterpy_to_1e_9(replayed):
     assert np.abs(states - ref_states).max() < 1e-9
     assert np.abs(covs - ref_covs).max() < 1e-9 * np.abs(ref_covs).max()
     assert np.abs(outs[:, -1] - ref_nis).max() < 1e-9
+    assert np.array_equal(covs, covs.transpose(0, 2, 1))  # kept symmetric, bit for bit
     assert np.abs(states[-1, 9:] - states[0, 9:]).max() > 1e-4  # the biases were estimated
     # the estimate follows the truth
     for name in ("x", "y", "z"):

@@ -1,0 +1,1 @@
+"""Benchmarks of the sensors and the estimator (docs/estimation.md)."""

@@ -254,8 +254,9 @@ def sensor_blocks(cfg) -> dict[str, Any]:
     each its own seed: ``sensors.seed`` + 0..3, or derived from
     ``simulation.seed``)."""
     from .estimation.sensors import Barometer, Imu, PositionSensor, YawSensor
+    from .estimation.grades import sensor_table
     from .estimation.spec import check_samples
-    sn, sim = cfg["sensors"], cfg["simulation"]
+    sn, sim = sensor_table(cfg["sensors"]), cfg["simulation"]
     check_samples(sn, sim, noise_duration(sim))
 
     def common(i: int, name: str) -> dict[str, Any]:
@@ -282,8 +283,9 @@ def estimator_block(cfg, scenario: str | Scenario):
     uncertainty (and the sensors' initial bias uncertainty), its gravity the
     controllers' model copy's."""
     from .estimation.ekf import ExtendedKalmanFilter
+    from .estimation.grades import sensor_table
     sc = scenario_of(cfg, scenario)
-    sn = cfg["sensors"]
+    sn = sensor_table(cfg["sensors"])
     walk = 1.0 / sn["bias_time"] ** 0.5
     return ExtendedKalmanFilter(
         cfg.step * cfg["simulation"]["controller_period"], sn["imu_rate"],

@@ -329,6 +329,7 @@ DEFAULTS: dict[str, Any] = {
         "seed": -1,
     },
     "sensors": {  # docs/estimation.md: each default's source
+        "grade": "",
         "imu_rate": 1000.0,
         "gyro_noise_density": 8.7266e-5,
         "gyro_bias_instability": 2.0944e-5,
@@ -428,6 +429,7 @@ TYPES: dict[str, str] = {
                                         "position_latency position_dropout baro_rate baro_std "
                                         "yaw_rate yaw_std").split()},
     "sensors.seed": INTEGER,
+    "sensors.grade": STRING,
     **{f"estimator.{k}": NUMBER for k in ("std_position_0", "std_velocity_0", "std_angle_0")},
     **{f"scenarios.{name}.{part}": BOOLEAN for name in SCENARIOS for part in SCENARIO_PARTS},
     **{f"presets.{name}.{gain}": NUMBER for name, table in PRESET_DEFAULTS.items()

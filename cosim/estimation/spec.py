@@ -8,6 +8,7 @@ import math
 
 from ..checks import ConfigError
 from ..schema import MAX_HELD_SAMPLES
+from .grades import GRADES
 
 __all__ = ["check_estimation", "check_samples"]
 
@@ -38,6 +39,9 @@ def check_estimation(sensors: dict, estimator: dict, scenarios: dict) -> None:
     if not sensors["position_dropout"] < 1:
         raise ConfigError("sensors.position_dropout", sensors["position_dropout"],
                           "must be < 1 (a probability; 1 would lose every fix)")
+    if sensors["grade"] not in ("", *GRADES):
+        raise ConfigError("sensors.grade", sensors["grade"],
+                          f"is not a grade (known: {', '.join(GRADES)}; \"\": the keys as given)")
     if sensors["seed"] < -1:
         raise ConfigError("sensors.seed", sensors["seed"],
                           "must be >= 0, or -1 (derived from simulation.seed)")

@@ -16,7 +16,7 @@ When ``[compare] scenarios`` has ``estimated``, a second ensemble runs
 ``fuzzy`` and ``pd`` (the claim's two presets) in it over seeds 0 ..
 min(N, :data:`ESTIMATED_SEEDS`) - 1, in ``seeds_estimated/``: the seed draws
 the sensors' noise as well as the disturbance (``[sensors] seed = -1``), and
-a run there costs about twice a ``disturbed`` one.
+a run there costs about 2.3 times a ``disturbed`` one.
 """
 from __future__ import annotations
 
@@ -35,9 +35,10 @@ SCENARIO = "disturbed"
 FOLDER = "seeds"
 #: The scenario on the estimator whose seeds are drawn too, when compare runs it.
 ESTIMATED = "estimated"
-#: Most seeds of the ``estimated`` ensemble (its Wilson interval at a share
-#: of 1 is [96.3 %, 100 %] at 100 seeds).
-ESTIMATED_SEEDS = 100
+#: Most seeds of the ``estimated`` ensemble: a run there costs about 2.3 times
+#: a ``disturbed`` one, and at 50 seeds the claim's Wilson interval at a share
+#: of 1 is [92.9 %, 100 %], the improvement's bootstrap CI about 0.8 points wide.
+ESTIMATED_SEEDS = 50
 AXES = ("rmse_x", "rmse_y", "rmse_z")
 
 

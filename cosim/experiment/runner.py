@@ -7,11 +7,18 @@ the robustness rows, the ensemble of disturbance seeds in ``seeds/``
 (:mod:`cosim.experiment.seeds`), the linearisation reports
 (:func:`cosim.analysis.report.linearization_report`) and ``report.md``
 (:mod:`cosim.experiment.report`): what ``quadcosim compare`` writes.
+
+The figures and the linearisation are drawn in a forked child process
+while this one runs the seeds' ensemble (:class:`_Beside`): the ensemble's
+threads spend most of their time in the compiled loop, and Matplotlib's
+text layout would otherwise take the GIL and a core from them, one after
+the other.
 """
 from __future__ import annotations
 
 import ctypes
 import gc
+import multiprocessing
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -60,6 +67,64 @@ def _linearization(cfg: Config, out: Path, fmu_path, summary: dict[str, Any],
         summary.setdefault("linearization_scenarios", {})[s] = str(report.relative_to(out))
 
 
+def _drawn(send, cfg: Config, main_runs, robust_runs, out: Path, fmu_path, figures: bool,
+           linearize: bool, initializer: Callable[[], None] | None) -> None:
+    """The child of :class:`_Beside`: the figures (key -> file name) and the
+    linearisation's entries of the summary, sent as ``("done", (figures,
+    entries))``, or ``("failed", exception)``."""
+    if initializer is not None:
+        initializer()
+    try:
+        figs = _figures(cfg, main_runs, robust_runs, out) if figures else {}
+        entries: dict[str, Any] = {}
+        if linearize:
+            _linearization(cfg, out, fmu_path, entries, figures)
+        send.send(("done", (figs, entries)))
+    except Exception as exc:  # noqa: BLE001 - the parent raises it
+        try:
+            send.send(("failed", exc))
+        except Exception:  # noqa: BLE001 - an exception that does not pickle: its text
+            send.send(("failed", RuntimeError(f"{type(exc).__name__}: {exc}")))
+
+
+class _Beside:
+    """:func:`_drawn` in a forked child process, started at construction
+    (the runs' rows are inherited, not copied); :meth:`result` waits for
+    what it sends, :meth:`close` ends it (at once if it is still drawing:
+    the command was interrupted or the ensemble failed)."""
+
+    #: how long a child that has sent its result is given to exit by itself (s)
+    EXIT_WAIT = 30.0
+
+    def __init__(self, *args) -> None:
+        context = multiprocessing.get_context("fork")
+        self._receive, send = context.Pipe(duplex=False)
+        self._child = context.Process(target=_drawn, args=(send, *args), daemon=True,
+                                      name="quadcosim-figures")
+        self._child.start()
+        send.close()
+
+    def result(self) -> tuple[dict[str, str], dict[str, Any]]:
+        """The figures and the linearisation's summary entries; what the
+        child raised is raised here."""
+        try:
+            kind, value = self._receive.recv()
+        except EOFError:  # ended without a word: killed, or a crash in a library
+            self._child.join()
+            raise RuntimeError("the process drawing the figures and the linearisation ended "
+                               f"without a result (exit status {self._child.exitcode})") from None
+        self._child.join(self.EXIT_WAIT)
+        if kind == "failed":
+            raise value
+        return value
+
+    def close(self) -> None:
+        self._receive.close()
+        if self._child.is_alive():
+            self._child.terminate()
+        self._child.join()
+
+
 def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | None = None,
                    engine: str = "auto", fmt: str = "parquet", seeds: int = 0,
                    figures: bool = True,
@@ -102,7 +167,6 @@ def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | 
                              record_every=cfg["compare"]["record_every"], fmt=fmt,
                              initializer=initializer)
     release_memory()  # the full-rate rows of the runs, kept every k-th
-    stage("writing the figures and the report")
     wall = time.perf_counter() - t0
     files = {f"{s}/{p}": r.meta.pop("file") for s, runs in results.items()
              for p, r in runs.items()}
@@ -110,25 +174,31 @@ def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | 
     robust_runs = {s: results[s] for s in cfg["compare"]["robustness"]}
     altitude = {f"{s}/{p}": r.meta.pop("altitude") for s, runs in robust_runs.items()
                 for p, r in runs.items()}
-    figs = _figures(cfg, main_runs, robust_runs, out) if figures else {}
-    summary = comparison_summary(cfg, main_runs, fmu_path, files, figs, wall)
+    summary = comparison_summary(cfg, main_runs, fmu_path, files, None, wall)
     if robust_runs:
         summary["robustness"] = robustness_summary(cfg, robust_runs, files, altitude)
         summary["status"] = overall_status(results)
-    for runs in results.values():  # drawn and summed up: the files keep the rows
+    side = (_Beside(cfg, main_runs, robust_runs, out, fmu_path, figures, linearize, initializer)
+            if figures or linearize else None)
+    for runs in results.values():  # summed up, and drawn by the child: the files keep the rows
         for r in runs.values():
             r.data = r.data[:0].copy()
     release_memory()
-    if seeds:
-        stage(f"running the ensemble of {seeds} disturbance seeds")
-        summary["seeds"] = seed_ensemble(cfg, seeds, fmu_path, out / FOLDER,
-                                         workers=jobs or default_jobs(), engine=engine,
-                                         figures=figures)
-        release_memory()
-    if linearize:
-        stage("writing the linearisation report")
-        _linearization(cfg, out, fmu_path, summary, figures)
-        release_memory()
+    try:
+        if seeds:
+            stage(f"running the ensemble of {seeds} disturbance seeds")
+            summary["seeds"] = seed_ensemble(cfg, seeds, fmu_path, out / FOLDER,
+                                             workers=jobs or default_jobs(), engine=engine,
+                                             figures=figures)
+            release_memory()
+        if side is not None:
+            stage("writing the figures and the linearisation report")
+            figs, entries = side.result()
+            summary["figures"].update(figs)
+            summary.update(entries)
+    finally:
+        if side is not None:
+            side.close()
     write_json(out / "summary.json", summary)
     write_report(out / "report.md", summary)
     return results, summary

@@ -76,6 +76,7 @@ def _drawn(send, cfg: Config, main_runs, robust_runs, out: Path, fmu_path, figur
         initializer()
     try:
         figs = _figures(cfg, main_runs, robust_runs, out) if figures else {}
+        release_memory()
         entries: dict[str, Any] = {}
         if linearize:
             _linearization(cfg, out, fmu_path, entries, figures)
@@ -101,7 +102,13 @@ class _Beside:
         self._receive, send = context.Pipe(duplex=False)
         self._child = context.Process(target=_drawn, args=(send, *args), daemon=True,
                                       name="quadcosim-figures")
-        self._child.start()
+        # the objects of this process out of the collector's reach: the child's
+        # collections would otherwise write to (and so copy) every page holding one
+        gc.freeze()
+        try:
+            self._child.start()
+        finally:
+            gc.unfreeze()
         send.close()
 
     def result(self) -> tuple[dict[str, str], dict[str, Any]]:

@@ -1,0 +1,80 @@
+"""The child of run_experiment that draws the figures and the linearisation
+beside the seeds' ensemble: what it sends, what it raises, how it ends."""
+import os
+import pickle
+import time
+
+import pytest
+
+from cosim.experiment import runner
+
+
+def _beside(out, figures=True, linearize=True, initializer=None):
+    return runner._Beside(None, {}, {}, out, "plant.fmu", figures, linearize, initializer)
+
+
+def test_the_child_sends_the_figures_and_the_linearisations_entries(monkeypatch, tmp_path):
+    def figures(cfg, main_runs, robust_runs, out):
+        (out / "drawn").write_text(str(os.getpid()))  # in the child: another process
+        return {"trajectory_ideal": "trajectory_3d_ideal.png"}
+
+    def linearization(cfg, out, fmu_path, summary, plots):
+        summary["linearization"] = f"linearization/linearization.md {fmu_path} {plots}"
+
+    monkeypatch.setattr(runner, "_figures", figures)
+    monkeypatch.setattr(runner, "_linearization", linearization)
+    called = tmp_path / "initialised"
+    side = _beside(tmp_path, initializer=lambda: called.write_text("yes"))
+    try:
+        assert side.result() == ({"trajectory_ideal": "trajectory_3d_ideal.png"},
+                                 {"linearization": "linearization/linearization.md plant.fmu True"})
+    finally:
+        side.close()
+    assert int((tmp_path / "drawn").read_text()) != os.getpid()
+    assert called.read_text() == "yes"
+    side = _beside(tmp_path, figures=False, linearize=False)  # neither: nothing drawn
+    try:
+        assert side.result() == ({}, {})
+    finally:
+        side.close()
+
+
+class Unpicklable(Exception):
+    def __reduce__(self):
+        raise pickle.PicklingError("not this one")
+
+
+@pytest.mark.parametrize("raised, expected", [
+    (ValueError("compare.settle_time = 9 is wrong"), ValueError),
+    (Unpicklable("a lock in it"), RuntimeError)])
+def test_what_the_child_raises_is_raised_here(monkeypatch, tmp_path, raised, expected):
+    def figures(*args):
+        raise raised
+
+    monkeypatch.setattr(runner, "_figures", figures)
+    side = _beside(tmp_path)
+    try:
+        with pytest.raises(expected, match="settle_time = 9 is wrong|Unpicklable: a lock in it"):
+            side.result()
+    finally:
+        side.close()
+
+
+def test_a_child_that_ends_without_a_word_is_an_error_naming_its_exit_status(monkeypatch,
+                                                                              tmp_path):
+    monkeypatch.setattr(runner, "_figures", lambda *args: os._exit(3))
+    side = _beside(tmp_path)
+    try:
+        with pytest.raises(RuntimeError, match=r"ended without a result \(exit status 3\)"):
+            side.result()
+    finally:
+        side.close()
+
+
+def test_closing_a_child_still_drawing_ends_it_at_once(monkeypatch, tmp_path):
+    monkeypatch.setattr(runner, "_figures", lambda *args: time.sleep(60))
+    side = _beside(tmp_path)
+    t0 = time.monotonic()
+    side.close()
+    assert time.monotonic() - t0 < 30
+    assert not side._child.is_alive() and side._child.exitcode != 0

@@ -24,13 +24,17 @@ the linearisation (``linearization``), ``summary.json`` and ``report.md``
 (``writing``) and ``report.html``; ``rest`` is what none covers (the
 interpreter, the imports, the input checks, the FMU probe, the tables
 printed). Each part is given with its wall time and the peak PSS sampled
-while it ran, and the CPU time the command's own process (its threads, not
-its worker processes) spent in it; ``cpu_s`` is the whole tree's.
+while it ran, and the CPU time the process that ran it (its threads, not
+its worker processes) spent in it; ``cpu_s`` is the whole tree's. The
+figures and the linearisation run in a forked child beside the seeds'
+ensemble: their CPU time is the child's, and ``rest`` is the wall time
+that no part covers (parts that overlap count once).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import resource
 import subprocess
@@ -194,7 +198,7 @@ def _children_cpu() -> float:
 def _parts(marks: Path, samples: list, wall: float, t0: float) -> dict[str, Any]:
     """Each marked part's wall time and peak PSS (a part marked twice adds up)."""
     parts: dict[str, dict[str, float]] = {}
-    top = 0.0  # the parts that do not nest in another
+    top = []  # the spans of the parts that do not nest in another
     lines = marks.read_text(encoding="utf-8").splitlines() if marks.is_file() else []
     for part, a, b, c0, c1 in (json.loads(line) for line in lines):
         p = parts.setdefault(part, {"wall_s": 0.0, "cpu_s": 0.0, "peak_pss_mb": 0.0,
@@ -205,8 +209,19 @@ def _parts(marks: Path, samples: list, wall: float, t0: float) -> dict[str, Any]
         during = [s[1] for s in samples if a <= s[0] <= b]
         p["peak_pss_mb"] = max(p["peak_pss_mb"], max(during, default=0) / 1e6)
         if "." not in part:
-            top += b - a
-    return {"parts": parts, "rest_s": wall - top}
+            top.append((a, b))
+    return {"parts": parts, "rest_s": wall - covered(top)}
+
+
+def covered(spans: list[tuple[float, float]]) -> float:
+    """The length of the union of the ``(start, end)`` spans: the parts that
+    run at once (the figures and the linearisation beside the seeds) count once."""
+    total, end = 0.0, -math.inf
+    for a, b in sorted(spans):
+        if b > end:
+            total += b - max(a, end)
+            end = b
+    return total
 
 
 def measure_compare(args: list[str], interval: float = 0.2) -> dict[str, Any]:

@@ -34,6 +34,15 @@ def test_compare_is_measured_in_its_parts(tmp_path, capsys):
     f = json.loads((tmp_path / "f.json").read_text())
     assert set(f["parts"]) == {"runs", "seeds", "seeds.chunks", "seeds.finish", "writing"}
     top = sum(p["wall_s"] for k, p in f["parts"].items() if "." not in k)
-    assert abs(top + f["rest_s"] - f["wall_s"]) < 1e-6
+    assert abs(top + f["rest_s"] - f["wall_s"]) < 1e-6  # no part beside another here
     assert f["parts"]["seeds.chunks"]["wall_s"] <= f["parts"]["seeds"]["wall_s"]
     assert "42 runs" not in f["stdout"] and "2 runs in" in f["stdout"]
+
+
+def test_parts_that_run_at_once_cover_their_union_once():
+    assert peak_memory.covered([]) == 0.0
+    # the seeds (10 .. 30) with the figures and the linearisation beside them
+    # (12 .. 20, 20 .. 35), the runs before (0 .. 8) and the report after (36 .. 38)
+    spans = [(0.0, 8.0), (10.0, 30.0), (12.0, 20.0), (20.0, 35.0), (36.0, 38.0)]
+    assert peak_memory.covered(spans) == 8.0 + 25.0 + 2.0
+    assert peak_memory.covered([(1.0, 5.0), (2.0, 3.0)]) == 4.0  # one inside another

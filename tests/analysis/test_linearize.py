@@ -272,8 +272,8 @@ def test_sampling_limit_is_real_in_a_cosimulation():
         T = factor * T_lim
         n = 100
         cfg = config_from_dict({**HOVER_CFG, "simulation": {"stop_time": n * T, "step": T}})
-        res = simulate(cfg, preset="fuzzy", scenario="ideal")
-        phi = np.abs(res["phi"])
+        res = simulate(cfg, preset="fuzzy", scenario="ideal", engine="python")  # 100 steps:
+        phi = np.abs(res["phi"])  # the master itself, no loop of its own to compile
         tail = float(np.max(phi[-20:])) if len(phi) >= 20 else math.inf
         if bounded:
             assert res.complete

@@ -139,8 +139,8 @@ def test_generalized_coordinates_give_the_lag_its_own_first_order_dynamics():
 
 def test_report_of_the_realistic_scenario(tmp_path):
     out = tmp_path / "lin"
-    assert cli.main(["linearize", "--scenario", "realistic", "--grid", "3",
-                     "--out", str(out)]) == 0
+    assert cli.main(["linearize", "--scenario", "realistic", "--grid", "3", "--no-plots",
+                     "--out", str(out)]) == 0  # its figures: compare's (tests/commands)
     data = json.loads((out / "linearization.json").read_text())
     assert validate_report(data) == []
     assert data["scenario"] == "realistic"

@@ -197,3 +197,6 @@ def test_summary_and_report_describe_the_new_scenario(compared):
     assert f"[{link}]({link})" in report
     lin = json.loads((out / "linearization_realistic" / "linearization.json").read_text())
     assert lin["scenario"] == "realistic" and len(lin["plant"]["states"]) == 16
+    assert "bode_roll.png" in lin["figures"]  # drawn in compare's child, beside the seeds
+    for f in lin["figures"]:
+        assert (out / "linearization_realistic" / f).stat().st_size > 1000, f

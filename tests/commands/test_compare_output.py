@@ -38,7 +38,8 @@ def compared(tmp_path_factory):
     out = {}
     base = ["compare", "--config", str(tmp / "c.toml"), "--seeds", "0", "--no-linearize",
             "--jobs", "2"]
-    for name, extra in (("default", []), ("full", ["--record-every", "1", "--format", "csv"])):
+    full = ["--record-every", "1", "--format", "csv", "--no-plots"]  # its figures: the default's
+    for name, extra in (("default", []), ("full", full)):
         printed = io.StringIO()
         with contextlib.redirect_stdout(printed):
             assert cli.main(base + ["--out", str(tmp / name)] + extra) == 0

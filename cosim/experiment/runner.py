@@ -88,6 +88,18 @@ def _drawn(send, cfg: Config, main_runs, robust_runs, out: Path, fmu_path, figur
             send.send(("failed", RuntimeError(f"{type(exc).__name__}: {exc}")))
 
 
+def _preload(figures: bool, linearize: bool) -> None:
+    """Import here, before the fork, what the child imports (Matplotlib,
+    python-control and the scipy.stats and scipy.signal it imports, about
+    60 MB): their pages are then shared, not the child's own; this process
+    imports most of them for the seeds' statistics and figures anyway."""
+    import importlib
+    if figures:
+        importlib.import_module("cosim.experiment.figures")
+    if linearize:
+        importlib.import_module("control")
+
+
 class _Beside:
     """:func:`_drawn` in a forked child process, started at construction
     (the runs' rows are inherited, not copied); :meth:`result` waits for
@@ -97,10 +109,14 @@ class _Beside:
     #: how long a child that has sent its result is given to exit by itself (s)
     EXIT_WAIT = 30.0
 
-    def __init__(self, *args) -> None:
+    def __init__(self, cfg: Config, main_runs, robust_runs, out: Path, fmu_path,
+                 figures: bool, linearize: bool,
+                 initializer: Callable[[], None] | None) -> None:
+        _preload(figures, linearize)
         context = multiprocessing.get_context("fork")
         self._receive, send = context.Pipe(duplex=False)
-        self._child = context.Process(target=_drawn, args=(send, *args), daemon=True,
+        args = (send, cfg, main_runs, robust_runs, out, fmu_path, figures, linearize, initializer)
+        self._child = context.Process(target=_drawn, args=args, daemon=True,
                                       name="quadcosim-figures")
         # the objects of this process out of the collector's reach: the child's
         # collections would otherwise write to (and so copy) every page holding one

@@ -13,6 +13,7 @@ early, or diverged: ``cosim.simulation.divergence``).
 from __future__ import annotations
 
 import argparse
+from functools import partial
 from typing import Any
 
 from ..schema import check_preset, check_scenario
@@ -31,6 +32,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="ideal, disturbed (the paper's), wind or realistic (docs/cosim.md)")
     add_common_arguments(parser)
     add_format_argument(parser)
+    parser.add_argument("--isolate", action="store_true",
+                        help="run in a child process: an FMU that crashes mid-run, or makes "
+                             "no progress within $QUADCOSIM_RUN_TIMEOUT (600 s), leaves a "
+                             "partial run (cosim/fmi/isolation.py)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -38,7 +43,7 @@ def main(args: argparse.Namespace) -> int:
     from ..simulation import simulate
 
     cfg = inputs.config(args.config)
-    check_preset(args.preset, "--preset")
+    check_preset(args.preset, "--preset", cfg["presets"])
     check_scenario(args.scenario, "--scenario")
     out = inputs.output_folder("run", args.out, args.force,
                                {"--config": args.config, "--fmu": args.fmu})
@@ -46,9 +51,14 @@ def main(args: argparse.Namespace) -> int:
 
     label = f"{args.preset}/{args.scenario}"
     interrupt.stage(f"simulating {label}")
-    result = simulate(cfg, args.preset, args.scenario, fmu_path=fmu_path,
-                      progress=tty_progress(label), engine=args.engine,
-                      record_every=cfg["output"]["record_every"])
+    run = simulate
+    if args.isolate:
+        from ..ensemble.runner import run_timeout
+        from ..fmi.isolation import run_isolated
+        run = partial(run_isolated, simulate, timeout=run_timeout())
+    result = run(cfg, preset=args.preset, scenario=args.scenario, fmu_path=fmu_path,
+                 progress=tty_progress(label), engine=args.engine,
+                 record_every=cfg["output"]["record_every"])
     interrupt.stage("writing the results")
     with out:
         write_run_folder(out.tmp, cfg, result, args, fmu_path, "run", result.meta["engine"])

@@ -16,7 +16,7 @@ from cosim.results import OutputError, toml_text, write_toml
 from cosim.tuning import runner
 from cosim.tuning.spec import tune_spec_from_dict
 from cosim.tuning.structures import structure
-from cosim.tuning.study import open_study, public_text, public_url
+from cosim.tuning.study import _Sequence, open_study, public_text, public_url
 
 from .test_spec import SMALL, _with
 
@@ -88,11 +88,11 @@ def test_the_workers_warning_filter_is_added_to_the_users(monkeypatch):
 def test_rules_take_the_tpe_sampler_and_categorical_distributions(tmp_path):
     spec = tune_spec_from_dict(_with(structures=["fuzzy"], rules=True))
     s = spec.structures[0]
-    study = open_study(spec, s, f"sqlite:///{tmp_path / 's.db'}", "t")
-    assert type(study.sampler).__name__ == "TPESampler"
+    sequence = _Sequence(spec, s, open_study(spec, s, f"sqlite:///{tmp_path / 's.db'}", "t"), 2)
+    assert type(sequence.mirror.sampler).__name__ == "TPESampler"
     rule = next(p for p in s.parameters if p.choices is not None)
     assert rule.distribution().choices == ("VS", "S", "M", "L", "VL")
-    trial = study.ask({p.name: p.distribution() for p in s.parameters})
+    trial = sequence.slots[0].trial
     assert trial.params == s.start()  # the first trial: the published values, rules included
     assert trial.params["kp_rule_00"] == "VL"
 

@@ -9,7 +9,7 @@ import pytest
 from cosim.checks import ConfigError
 from cosim.tuning.spec import tune_spec_from_dict
 from cosim.tuning.study import (finished_trials, objective, open_study, optimise,
-                                trial_changes)
+                                recorded_trials, trial_changes)
 
 from .test_spec import SMALL, _with
 
@@ -65,26 +65,84 @@ def test_cma_es_finds_an_analytic_minimum_and_the_first_trial_is_published(tmp_p
     assert len(finished_trials(again)) == 60
 
 
-def test_an_interrupted_study_keeps_its_finished_trials_and_continues(tmp_path):
-    spec = tune_spec_from_dict(_with(budget=8))
-    s = spec.structures[0]
-    storage = f"sqlite:///{tmp_path / 'study.db'}"
-    study = open_study(spec, s, storage, "t")
+def _record(study):
+    return [(t.number, t.state, t.params, t.value) for t in study.get_trials()]
 
-    def stop_after_three(done, n, st, t):
-        if done == 3:
+
+def _rules_bowl(params):
+    """An analytic objective over the fuzzy structure's floats and rule consequents."""
+    v = sum((x - 0.4) ** 2 for x in params.values() if isinstance(x, float))
+    v += sum(c != "M" for c in params.values() if isinstance(c, str)) / 50
+    return {"objective": v, "rmse_xy": v, "chattering": 0.0, "not_complete": 0, "runs": 1,
+            "wall_s": 0.0}
+
+
+def _interrupted_at(calls: set[int], objective):
+    """``objective`` that raises KeyboardInterrupt (as a signal does) at these calls, counted
+    over the whole test; the trials in flight are cut short with it."""
+    count = iter(range(10**6))
+
+    def evaluate(params):
+        if next(count) in calls:
             raise KeyboardInterrupt
+        return objective(params)
 
-    with pytest.raises(KeyboardInterrupt):
-        optimise(spec, s, study, _bowl, parallel=2, progress=stop_after_three)
-    states = [t.state for t in study.get_trials()]
-    assert states.count(optuna.trial.TrialState.COMPLETE) == 3
-    assert optuna.trial.TrialState.RUNNING not in states  # the one in flight: failed
-    again = open_study(spec, s, storage, "t")
-    optimise(spec, s, again, _bowl, parallel=2)
-    complete = finished_trials(again)
-    assert len(complete) == 8
-    assert complete[0].params == {"kp": 0.1, "kd": 0.15}  # not enqueued a second time
+    return evaluate
+
+
+@pytest.mark.parametrize("rules,objective,budget,calls", [
+    (False, _bowl, 14, {1, 6, 9, 10, 15}),  # the first trials, mid-study, the last ones
+    (True, _rules_bowl, 12, {2, 11}),  # TPE's random start, its model (n_startup_trials=10)
+], ids=["CMA-ES", "TPE"])
+def test_a_continued_study_is_the_study_never_interrupted(tmp_path, rules, objective, budget,
+                                                          calls):
+    """Interrupted several times, then continued (with another parallelism once):
+    the same trials, parameters and values as the study never interrupted."""
+    spec = tune_spec_from_dict(_with(budget=budget, structures=["fuzzy"], rules=True) if rules
+                               else _with(budget=budget))
+    s = spec.structures[0]
+    reference = open_study(spec, s, f"sqlite:///{tmp_path / 'r.db'}", "t")
+    optimise(spec, s, reference, objective, parallel=3)
+    expected = _record(reference)
+    assert len(expected) == budget and len({str(p) for _, _, p, _ in expected}) == budget
+    storage = f"sqlite:///{tmp_path / 'c.db'}"
+    evaluate = _interrupted_at(calls, objective)
+    interrupted = 0
+    for parallel in (3, 3, 3, 1, 3, 3, 3):  # the first start's 3 is kept
+        study = open_study(spec, s, storage, "t")
+        try:
+            optimise(spec, s, study, evaluate, parallel=parallel)
+            break
+        except KeyboardInterrupt:
+            interrupted += 1
+            assert len(recorded_trials(study)) < budget
+    assert interrupted >= len(calls) - 1  # two raised at once are one interruption
+    assert _record(open_study(spec, s, storage, "t")) == expected
+
+
+def test_a_larger_budget_continues_the_same_sequence(tmp_path):
+    spec = tune_spec_from_dict(_with(budget=9))
+    s = spec.structures[0]
+    reference = open_study(spec, s, f"sqlite:///{tmp_path / 'r.db'}", "t")
+    optimise(spec, s, reference, _bowl, parallel=2)
+    storage = f"sqlite:///{tmp_path / 's.db'}"
+    small = tune_spec_from_dict(_with(budget=4))
+    optimise(small, s, open_study(small, s, storage, "t"), _bowl, parallel=2)
+    study = open_study(spec, s, storage, "t")
+    optimise(spec, s, study, _bowl, parallel=2)
+    assert _record(study) == _record(reference)
+
+
+def test_a_record_the_sampler_does_not_draw_is_refused(tmp_path):
+    spec = tune_spec_from_dict(_with(budget=3))
+    s = spec.structures[0]
+    study = open_study(spec, s, f"sqlite:///{tmp_path / 'r.db'}", "t")
+    study.add_trial(optuna.trial.create_trial(params={"kp": 0.2, "kd": 0.2},
+                                              distributions={p.name: p.distribution()
+                                                             for p in s.parameters},
+                                              value=1.0))
+    with pytest.raises(ConfigError, match="'--study'.*its trial 0 is not the one this sampler"):
+        optimise(spec, s, study, _bowl, parallel=2)
 
 
 def test_failed_evaluations_are_kept_as_failed_trials_and_three_in_a_row_stop(tmp_path):
@@ -144,29 +202,3 @@ def test_the_same_seed_gives_the_same_study_whatever_order_trials_finish_in(tmp_
         optimise(spec, s, study, jittery, parallel=3)
         params.append([t.params for t in finished_trials(study)])
     assert params[0] == params[1] and len(params[0]) == 12
-
-
-def test_a_storage_error_on_the_way_out_leaves_the_interruption_and_the_next_start_fails_it(
-        tmp_path, monkeypatch):
-    spec = tune_spec_from_dict(_with(budget=8))
-    s = spec.structures[0]
-    storage = f"sqlite:///{tmp_path / 'study.db'}"
-    study = open_study(spec, s, storage, "t")
-    real_tell = study.tell
-
-    def locked_on_the_way_out(trial, *args, skip_if_finished=False, **kw):
-        if skip_if_finished:
-            raise RuntimeError("database is locked")
-        return real_tell(trial, *args, **kw)
-
-    monkeypatch.setattr(study, "tell", locked_on_the_way_out)
-
-    def stop(done, n, st, t):
-        raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        optimise(spec, s, study, _bowl, parallel=2, progress=stop)
-    running = optuna.trial.TrialState.RUNNING
-    assert [t.state for t in study.get_trials()].count(running) == 1  # left running
-    again = open_study(spec, s, storage, "t")
-    assert running not in [t.state for t in again.get_trials()]  # failed at the start

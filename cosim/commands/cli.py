@@ -17,11 +17,31 @@ an FMU that cannot be built 1, an interruption by SIGINT or SIGTERM 130 or
 """
 from __future__ import annotations
 
-import argparse
-import importlib
 import os
 import signal
 import sys
+
+
+class _Early:
+    """A signal that arrived before :func:`main` handles them (while this
+    module and argparse are imported): raised as soon as it does."""
+
+    signum: int | None = None
+
+
+def _early(signum: int, frame) -> None:  # noqa: ANN001
+    _Early.signum = signum
+
+
+# Only in the program itself (the ``quadcosim`` script, ``python -m
+# cosim.commands.cli``), not in a process that imports this module (a test
+# run, a worker process started by multiprocessing, which imports it again).
+if os.path.basename(sys.argv[0]) in ("quadcosim", "cli.py") and "multiprocessing" not in sys.modules:
+    for _signum in (signal.SIGINT, signal.SIGTERM):  # pragma: no cover - a real process only
+        signal.signal(_signum, _early)
+
+import argparse  # noqa: E402 - after the handlers: argparse takes a tenth of a second
+import importlib  # noqa: E402
 
 # The project's linear algebra is on small matrices (4 x 4 to 28 x 28), where
 # OpenBLAS's threads cost far more than they give: a 4 x 4 matrix exponential
@@ -54,6 +74,27 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``quadcosim`` with these arguments (default: ``sys.argv``); the exit status.
+
+    SIGINT and SIGTERM are handled from here on: a signal while the
+    command's module is imported is its one line too."""
+    from . import interrupt
+    given = sys.argv[1:] if argv is None else argv
+    known = [a for a in given if not a.startswith("-")]
+    command = known[0] if known and known[0] in COMMANDS else None
+    with interrupt.handled():
+        interrupt.stage("starting")
+        try:
+            if _Early.signum is not None:
+                raise interrupt.Interrupted(_Early.signum)
+            args = _parse(argv, command)
+        except KeyboardInterrupt as exc:
+            return _interrupted(command, exc)
+        return _run(args)
+
+
+def _parse(argv: list[str] | None, command: str | None) -> argparse.Namespace:
+    """The arguments, with the command's module imported (only that one)."""
     parser = _Parser(prog="quadcosim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     modules = {}
@@ -61,15 +102,12 @@ def main(argv: list[str] | None = None) -> int:
         sub_parser = sub.add_parser(name, help=help_text)
         # Arguments are added lazily below, once we know which command runs.
         modules[name] = (module_name, sub_parser)
-    # Peek at the command to import only its module.
-    known = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
-    if known and known[0] in modules:
-        module_name, sub_parser = modules[known[0]]
+    if command is not None:
+        module_name, sub_parser = modules[command]
         module = importlib.import_module(module_name)
         module.configure(sub_parser)
         sub_parser.set_defaults(_main=module.main)
-    args = parser.parse_args(argv)
-    return _run(args)
+    return parser.parse_args(argv)
 
 
 class _StdoutFailed(Exception):
@@ -133,18 +171,24 @@ def _run_command(args: argparse.Namespace) -> int:
                 cache_folder()
             return int(args._main(args) or 0)
         except KeyboardInterrupt as exc:  # interrupt.Interrupted, or raised by other code
-            if not isinstance(exc, interrupt.Interrupted):
-                exc = interrupt.Interrupted(signal.SIGINT)
-            if sys.stderr.isatty():  # end a progress line (and the terminal's ^C)
-                print(file=sys.stderr)
-            print(interrupt.message(args.command, exc), file=sys.stderr)
-            return exc.status
+            return _interrupted(args.command, exc)
         except Exception as exc:  # noqa: BLE001 - only the known kinds, others re-raised
             status = _status_of(exc)
             if status is None:
                 raise
             from .common import fail
             return fail(args.command, str(exc), status)
+
+
+def _interrupted(command: str | None, exc: KeyboardInterrupt) -> int:
+    """The one line of an interruption; its exit status."""
+    from . import interrupt
+    if not isinstance(exc, interrupt.Interrupted):
+        exc = interrupt.Interrupted(signal.SIGINT)
+    if sys.stderr.isatty():  # end a progress line (and the terminal's ^C)
+        print(file=sys.stderr)
+    print(interrupt.message(command, exc), file=sys.stderr)
+    return exc.status
 
 
 def _status_of(exc: Exception) -> int | None:

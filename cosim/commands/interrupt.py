@@ -17,10 +17,13 @@ worker processes call :func:`worker_signals` first (the parent ends them).
 """
 from __future__ import annotations
 
+import _thread
 import contextlib
 import logging
 import signal
 import sys
+import threading
+import time
 
 __all__ = ["Interrupted", "handled", "stage", "watch", "message", "worker_signals",
            "release_outputs"]
@@ -67,6 +70,26 @@ def _handler(signum: int, frame) -> None:  # noqa: ANN001
     raise exc
 
 
+def _again(signum: int) -> None:
+    time.sleep(0.05)  # the main thread is out of the hook (and of the finalizer) by then
+    _thread.interrupt_main(signum)
+
+
+def _unraisable(hook):
+    """``sys.unraisablehook`` that raises again an :class:`Interrupted` the
+    interpreter swallowed (the handler ran inside a finalizer, whose
+    exceptions are only printed): the signal is handled once more, from
+    another thread, so that the handler runs once this hook has returned."""
+    def unraisable(info) -> None:
+        if isinstance(info.exc_value, Interrupted):
+            signal.signal(info.exc_value.signum, _handler)
+            threading.Thread(target=_again, args=(info.exc_value.signum,), daemon=True).start()
+            return
+        hook(info)
+
+    return unraisable
+
+
 @contextlib.contextmanager
 def handled():
     """Turn SIGINT and SIGTERM into :class:`Interrupted` while the block runs
@@ -76,9 +99,11 @@ def handled():
         old = {s: signal.signal(s, _handler) for s in SIGNALS}
     except ValueError:  # not the main thread
         old = {}
+    hook, sys.unraisablehook = sys.unraisablehook, _unraisable(sys.unraisablehook)
     try:
         yield
     finally:
+        sys.unraisablehook = hook
         logging.disable(logging.NOTSET)
         for s, h in old.items():
             signal.signal(s, h)
@@ -104,11 +129,11 @@ def _where(out) -> str:
     return "nothing was written"
 
 
-def message(command: str, exc: Interrupted) -> str:
-    """The one line of an interrupted command."""
+def message(command: str | None, exc: Interrupted) -> str:
+    """The one line of an interrupted command (None: before its name is known)."""
     doing = f" while {_State.stage}" if _State.stage else ""
     where = "; ".join(_where(o) for o in _State.outputs) or "nothing was written"
-    return f"quadcosim {command}: interrupted by {exc.name}{doing}; {where}"
+    return f"quadcosim{' ' + command if command else ''}: interrupted by {exc.name}{doing}; {where}"
 
 
 def worker_signals() -> None:

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from ..checks import ConfigError
-from ..results import versions, write_json
+from ..results import critical, versions, write_json
 from .chunk import prepare_fmu, run_chunk
 from .spec import EnsembleSpec, key_type, load_spec, spec_from_dict
 from .store import STATE, Store, chunk_plan, table_of
@@ -107,22 +107,32 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     # a row of the table, and a worker that outlives the scheduler when the
     # command is interrupted would print a heartbeat traceback.
     # The worker processes ignore SIGINT, which a terminal's Ctrl-C sends to
-    # the whole process group: this process ends them (an ignored signal stays
-    # ignored in a child, and Python and asyncio then install no handler).
+    # the whole process group: this process ends them. They start with it
+    # blocked (the threads that start them are made now and keep this thread's
+    # mask, and a child keeps it; multiprocessing's resource tracker, started
+    # first, would unblock it in the thread that starts it), so that this
+    # process still sees a Ctrl-C; a signal during the start is raised once
+    # the cluster can be closed.
     main = threading.current_thread() is threading.main_thread()
-    handler = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    if main:
+        from multiprocessing import resource_tracker
+        resource_tracker.ensure_running()
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if main else None
+    cluster = None
     try:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=":0",
-                               silence_logs=logging.CRITICAL)
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, handler)
-    try:
+        with critical():
+            try:
+                cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                       threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.CRITICAL)
+            finally:
+                if main:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         with Client(cluster) as client:
             yield client
     finally:
-        cluster.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def _fmu_data(blob: bytes) -> bytes:

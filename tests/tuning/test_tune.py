@@ -150,47 +150,54 @@ def test_bad_arguments_exit_2_naming_them(args, key, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-def test_sigint_keeps_the_finished_trials_and_the_same_command_continues(tmp_path, fmu_path):
+TINY = ('[simulation]\nstop_time = 1.0\n[tune]\nstructures = ["pd"]\nbudget = 6\n'
+        '[tune.train]\nruns = 2\n[tune.train.vary]\n"simulation.seed" = {integers = [0, 99]}\n'
+        '[tune.test]\nruns = 2\n[tune.test.vary]\n"simulation.seed" = {integers = [100, 199]}\n')
+
+
+def _trials(out: Path) -> list:
+    study = optuna.load_study(study_name="quadcosim-pd", storage=f"sqlite:///{out / 'study.db'}")
+    return [(t.number, t.state, t.params, t.value) for t in study.trials]
+
+
+def _until(condition, proc, timeout: float = 300.0) -> None:
+    deadline = time.time() + timeout
+    while not condition():
+        assert proc.poll() is None and time.time() < deadline, "never got there"
+        time.sleep(0.05)
+
+
+def test_a_tuning_interrupted_and_continued_is_the_tuning(tmp_path, client, fmu_path):
+    """SIGINT while the local cluster starts, SIGTERM mid-study (trials running), then
+    the same command to its end: the trials and best.toml of the tuning never
+    interrupted (the same seed; the two workers of ``client`` as ``--workers 2``)."""
     spec = tmp_path / "tune.toml"
-    spec.write_text('[simulation]\nstop_time = 4.0\n[tune]\nstructures = ["pd"]\nbudget = 40\n'
-                    '[tune.train]\nruns = 2\n[tune.train.vary]\n'
-                    '"simulation.seed" = {integers = [0, 99]}\n'
-                    '[tune.test]\nruns = 2\n[tune.test.vary]\n'
-                    '"simulation.seed" = {integers = [100, 199]}\n')
+    spec.write_text(TINY)
+    reference = tune(spec, client, out=tmp_path / "reference", fmu_path=fmu_path, figures=False)
     out = tmp_path / "out"
     args = ["--config", str(spec), "--out", str(out), "--workers", "2", "--fmu", str(fmu_path)]
-    proc = _cli(*args)
-    storage = f"sqlite:///{out / 'study.db'}"
-    deadline = time.time() + 120
-    while time.time() < deadline:  # the studies are made before tune.json is written
-        time.sleep(0.2)
-        if (out / "tune.json").is_file():
-            break
-    while time.time() < deadline:  # wait for some finished trials
-        time.sleep(0.5)
-        study = optuna.load_study(study_name="quadcosim-pd", storage=storage)
-        if len([t for t in study.trials if t.value is not None]) >= 3:
-            break
+    proc = _cli(*args, "--no-plots")
+    _until(lambda: (out / "tune.json").is_file(), proc)  # then the cluster starts
+    time.sleep(0.5)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "every finished trial is kept in" in err and "Traceback" not in err
-    kept = [t for t in optuna.load_study(study_name="quadcosim-pd", storage=storage).trials
-            if t.state == optuna.trial.TrialState.COMPLETE]
-    assert 3 <= len(kept) < 40
-    assert not (out / "best.toml").exists()
-    proc = _cli(*args[:-2], "--fmu", str(fmu_path), "--budget", str(len(kept) + 2))
+    assert proc.returncode == 130 and len(err.splitlines()) == 1, err
+    assert "every finished trial is kept in" in err and _trials(out) == []
+    proc = _cli(*args, "--no-plots")
+    _until(lambda: (out / "study.db").is_file() and len(_trials(out)) >= 2, proc)
+    os.killpg(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and len(err.splitlines()) == 1, err
+    assert 2 <= len(_trials(out)) < 6 and not (out / "best.toml").exists()
+    proc = _cli(*args)
     stdout, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
-    trials = optuna.load_study(study_name="quadcosim-pd", storage=storage).trials
-    complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
-    assert len(complete) == len(kept) + 2
-    assert [t.value for t in complete[:len(kept)]] == [t.value for t in kept]
+    assert _trials(out) == _trials(reference.path)
+    assert load_config(out / "best.toml")["presets"] == \
+        load_config(reference.path / "best.toml")["presets"]
     assert "tuned against tuned" not in stdout and "pd" in stdout
     assert f"and {out / 'report.html'}" in stdout
     assert "plotly" in (out / "report.html").read_text(encoding="utf-8")[:20000].lower()
-    assert load_config(out / "best.toml")["presets"]["pd"]["kp"] == \
-        optuna.load_study(study_name="quadcosim-pd", storage=storage).best_params["kp"]
 
 
 @pytest.mark.parametrize("url", [

@@ -160,7 +160,8 @@ def main(args: argparse.Namespace) -> int:
         return 1
     interrupt.stage("measuring (the report is written at the end)")
     report = suite.measure(args.stop_time, args.repeat, peers,
-                           progress=lambda line: print(line, file=sys.stderr, flush=True),
+                           progress=(lambda line: print(line, file=sys.stderr, flush=True))
+                           if sys.stderr.isatty() else None,  # as tune: a terminal's only
                            engine=args.engine, ensemble_runs=args.ensemble_runs,
                            tune_trials=args.tune_trials)
     print(suite.render(report))

@@ -166,6 +166,12 @@ def _run_command(args: argparse.Namespace) -> int:
     from . import interrupt
     with interrupt.handled():
         try:
+            try:
+                os.getcwd()
+            except OSError as exc:  # every relative path would fail, each in its own way
+                from .common import fail
+                return fail(args.command, f"the working folder is gone ({exc.strerror}): "
+                                          "change to an existing folder first", 2)
             if os.environ.get("QUADCOSIM_CACHE_DIR"):  # not imported for build-fmu without it
                 from .inputs import cache_folder
                 cache_folder()

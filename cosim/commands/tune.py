@@ -95,15 +95,23 @@ def main(args: argparse.Namespace) -> int:
     from ..tuning.report import format_tables
     from ..tuning.runner import default_storage, tune
     from ..tuning.spec import MAX_BUDGET, load_tune_spec
+    from ..tuning.structures import structure
     from ..tuning.study import public_url
     if args.budget is not None:
         inputs.bounded("--budget", args.budget, 1, MAX_BUDGET)
     check_cluster(args)
+    from ..ensemble.runner import worker_timeout
+    worker_timeout()  # checked whether or not --scheduler uses it
     if not args.study or not args.study.strip():
         raise ConfigError("--study", args.study, "must be a non-empty name")
     spec = load_tune_spec(None if args.config is None
                           else inputs.input_file("--config", args.config))
-    spec = spec.with_options(structures=_names(args.structure), budget=args.budget,
+    names = _names(args.structure)
+    if args.rules and all(structure(n, rules=True).continuous
+                          for n in names or [s.name for s in spec.structures]):
+        raise ConfigError("--rules", True, "tunes the rule consequents of the fuzzy structures "
+                                           "(fuzzy, fuzzy_adaptive), and none is tuned")
+    spec = spec.with_options(structures=names, budget=args.budget,
                              rules=args.rules, include_inner=args.include_inner)
     out = inputs.out_path("--out", args.out)
     inputs.creatable("--out", args.out, out)

@@ -49,6 +49,27 @@ __all__ = ["run_ensemble", "EnsembleResult", "dask_client", "columns_of", "open_
 WORKER_TIMEOUT = 60.0
 
 
+#: Seconds to wait for a TCP connection to a ``scheduler`` address (a refused
+#: one fails at once; Dask itself retries until ``worker_timeout()``).
+PROBE_TIMEOUT = 10.0
+
+
+def _probe(scheduler: str, timeout: float) -> None:
+    """A TCP, TLS or websocket ``scheduler`` address that accepts a connection
+    within ``timeout`` s; else a ConfigError naming ``--scheduler``."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+    scheme, location = parse_address(scheduler)
+    if scheme not in ("tcp", "tls", "ws", "wss"):
+        return
+    try:
+        socket.create_connection(parse_host_port(location), timeout=timeout).close()
+    except OSError as exc:
+        raise ConfigError("--scheduler", scheduler, f"cannot reach the Dask scheduler: "
+                                                    f"{exc.strerror or exc}") from None
+
+
 def worker_timeout() -> float:
     """``$QUADCOSIM_WORKER_TIMEOUT`` (s, a finite number > 0), else :data:`WORKER_TIMEOUT`."""
     given = os.environ.get("QUADCOSIM_WORKER_TIMEOUT")
@@ -87,11 +108,13 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     from distributed import Client, LocalCluster
     if scheduler is not None:
         timeout = worker_timeout()
+        _probe(scheduler, min(timeout, PROBE_TIMEOUT))
         try:
             client = Client(scheduler, timeout=timeout)
-        except (OSError, TimeoutError) as exc:
+        except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, a peer that is not Dask
+            said = (str(exc).splitlines() or [""])[0]
             raise ConfigError("--scheduler", scheduler, f"cannot reach the Dask scheduler: "
-                                                        f"{exc}") from None
+                                                        f"{type(exc).__name__}: {said}") from None
         try:
             try:
                 client.wait_for_workers(1, timeout=timeout)
@@ -125,6 +148,9 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
                 cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
                                        threads_per_worker=1, processes=True,
                                        dashboard_address=":0", silence_logs=logging.CRITICAL)
+            except Exception as exc:  # noqa: BLE001 - a Dask setting of the environment, named
+                _refuse_dask_settings(exc)
+                raise
             finally:
                 if main:
                     signal.pthread_sigmask(signal.SIG_SETMASK, mask)
@@ -133,6 +159,18 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _refuse_dask_settings(exc: Exception) -> None:
+    """A local cluster that did not start while ``DASK_*`` variables are set:
+    a ConfigError naming them and the first cause (else the error stays as it is)."""
+    names = sorted(k for k in os.environ if k.startswith("DASK_"))
+    if names:
+        while exc.__cause__ is not None:
+            exc = exc.__cause__
+        said = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        raise ConfigError("$" + ", $".join(names), os.environ[names[0]],
+                          f"the local Dask cluster did not start ({said[:200]})") from None
 
 
 def _fmu_data(blob: bytes) -> bytes:

@@ -168,10 +168,16 @@ def tune(spec: TuneSpec | str | Path | dict | None = None, client: Any = None, *
     fmu_path = Path(fmu_path)
     t0 = time.perf_counter()
     stage = stage or (lambda text: None)
-    studies = _open_studies(spec, out, storage, study)
+    made = _first_made(out)
+    studies = _open_studies(spec, out, storage, study, made)
     context = contextlib.nullcontext(client) if client is not None else \
         _quiet_tables(dask_client, scheduler, workers)
-    with context as c:
+    with contextlib.ExitStack() as stack:
+        try:
+            c = stack.enter_context(context)
+        except ConfigError:  # a cluster refused (a Dask setting): no folder left either
+            _remove(made)
+            raise
         parallel = max(1, sum(c.nthreads().values()))
         for s in spec.structures:
             stage(f"tuning {s.name}")
@@ -188,20 +194,32 @@ def tune(spec: TuneSpec | str | Path | dict | None = None, client: Any = None, *
     return TuneResult(spec, best, summary, out)
 
 
-def _open_studies(spec: TuneSpec, out: Path, storage: str, study: str) -> dict[str, Any]:
-    """Every structure's study, each checked before any trial runs, and
-    ``tune.json``; a study refused leaves no output folder that this call made."""
-    made = out.absolute()  # the first of its folders that this call makes
+def _first_made(out: Path) -> Path | None:
+    """The first of the folders up to ``out`` that do not exist yet (None: ``out`` exists)."""
+    if out.exists():
+        return None
+    made = out.absolute()
     while not made.parent.exists():
         made = made.parent
-    made = None if out.exists() else made
+    return made
+
+
+def _remove(made: Path | None) -> None:
+    if made is not None:
+        shutil.rmtree(made, ignore_errors=True)
+
+
+def _open_studies(spec: TuneSpec, out: Path, storage: str, study: str,
+                  made: Path | None) -> dict[str, Any]:
+    """Every structure's study, each checked before any trial runs, and
+    ``tune.json``; a study refused leaves no output folder that this call
+    made (``made``, the first of them)."""
     out.mkdir(parents=True, exist_ok=True)
     try:
         studies = {s.name: open_study(spec, s, storage, f"{study}-{s.name}")
                    for s in spec.structures}
     except ConfigError:
-        if made is not None:
-            shutil.rmtree(made, ignore_errors=True)
+        _remove(made)
         raise
     _write_state(out, spec, storage, study)
     return studies

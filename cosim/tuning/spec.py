@@ -216,6 +216,9 @@ def tune_spec_from_dict(data: dict[str, Any], source: str | None = None) -> Tune
     structures = tuple(structure(n, rules=rules, include_inner=include_inner,
                                  key=f"tune.structures[{i}]") for i, n in enumerate(names))
     check_distinct("tune.structures", [s.name for s in structures])
+    if rules and all(s.continuous for s in structures):
+        raise ConfigError("tune.rules", rules, "tunes the rule consequents of the fuzzy "
+                                               "structures, and tune.structures has none")
     scenario = check_scenario(t["scenario"], "tune.scenario")
     presets = [s.preset for s in structures]
     train = _set("train", t["train"], data, presets, scenario)

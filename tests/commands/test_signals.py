@@ -20,6 +20,7 @@ import sys
 import time
 import tomllib
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -168,3 +169,77 @@ def test_compare_sigterm_keeps_the_output_it_would_replace(tmp_path):
     _check_marked(tmp)
     time.sleep(0.5)  # the workers got SIGTERM from the parent before it exited
     assert _alive_with(str(tmp_path)) == []
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_while_the_command_is_imported(tmp_path, sig):
+    """Signalled once the interpreter reports (``-X importtime``) that the
+    command's module is being imported: the one line, not a traceback."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONPROFILEIMPORTTIME="1")
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.commands.cli", "tune", "--out", "o"],
+                            cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    for line in proc.stderr:
+        if line.rstrip().endswith("cosim.checks"):  # imported by cosim.commands.tune
+            break
+    os.killpg(proc.pid, sig)
+    rest = [ln for ln in proc.stderr.read().splitlines() if not ln.startswith("import time:")]
+    assert proc.wait(timeout=60) == 128 + sig
+    assert rest == [f"quadcosim tune: interrupted by {signal.Signals(sig).name} while starting; "
+                    "nothing was written"]
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command,marker,sig", [
+    ("ensemble", "o.partial/ensemble.json", signal.SIGINT),
+    ("tune", "o/tune.json", signal.SIGTERM),
+], ids=["ensemble-SIGINT", "tune-SIGTERM"])
+def test_a_signal_while_the_local_cluster_starts(tmp_path, command, marker, sig):
+    """Half a second after the last file written before the cluster starts: the
+    command ends (it ran to its end before, or printed a Dask traceback), one line."""
+    (tmp_path / "e.toml").write_text("[simulation]\nstop_time = 0.5\n[ensemble]\nruns = 4\n")
+    config = ["--config", "e.toml"] if command == "ensemble" else []
+    proc = _start([command, *config, "--out", "o", "--workers", "2", "--no-plots"], tmp_path)
+    _wait_for((tmp_path / marker).is_file, proc)
+    time.sleep(0.5)
+    os.killpg(proc.pid, sig)
+    _, stderr = proc.communicate(timeout=120)
+    lines = stderr.decode().splitlines()
+    assert proc.returncode == 128 + sig, stderr
+    assert len(lines) == 1 and lines[0].startswith(
+        f"quadcosim {command}: interrupted by {signal.Signals(sig).name}"), lines
+
+
+def test_a_signal_before_main_is_raised_as_main_starts(capsys, monkeypatch):
+    from cosim.commands import cli
+    monkeypatch.setattr(cli._Early, "signum", None)
+    cli._early(signal.SIGTERM, None)  # what the handler of the program's first moments does
+    assert cli.main(["run", "--preset", "pd"]) == 143
+    assert capsys.readouterr().err == ("quadcosim run: interrupted by SIGTERM while starting; "
+                                       "nothing was written\n")
+    monkeypatch.setattr(cli._Early, "signum", signal.SIGINT)
+    assert cli.main(["--no-such-command"]) == 130  # before its name is known
+    assert capsys.readouterr().err.startswith("quadcosim: interrupted by SIGINT while starting")
+
+
+def test_an_interruption_a_finalizer_swallowed_is_raised_again():
+    """A handler that runs inside a finalizer raises there, and the interpreter only
+    prints what a finalizer raises: the signal is handled once more."""
+    import gc
+
+    from cosim.commands import interrupt
+
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here
+
+    with pytest.raises(interrupt.Interrupted, match="SIGINT"):
+        with interrupt.handled():
+            Finalized()
+            gc.collect()
+            for _ in range(200):
+                time.sleep(0.01)
+    seen = []  # what else a finalizer raises goes to the hook as before
+    interrupt._unraisable(seen.append)(SimpleNamespace(exc_value=ValueError("not ours")))
+    assert [str(s.exc_value) for s in seen] == ["not ours"]

@@ -161,6 +161,11 @@ def test_failed_evaluations_are_kept_as_failed_trials_and_three_in_a_row_stop(tm
     failed = study.get_trials(states=(optuna.trial.TrialState.FAIL,))
     assert len(finished_trials(study)) == 4 and len(failed) == 1
     assert failed[0].user_attrs["error"] == "RuntimeError: worker lost"
+    before = [(t.number, t.state, t.params, t.value) for t in study.get_trials()]
+    optimise(spec, s, open_study(spec, s, f"sqlite:///{tmp_path / 'f.db'}", "t"), flaky,
+             parallel=1)  # the failure replayed as recorded: nothing runs again
+    assert len(calls) == 5 and [(t.number, t.state, t.params, t.value)
+                                for t in study.get_trials()] == before
 
     def broken(params):
         raise ValueError("no FMU")

@@ -8,7 +8,7 @@ import pytest
 
 from cosim.checks import ConfigError
 from cosim.tuning.spec import tune_spec_from_dict
-from cosim.tuning.study import (finished_trials, objective, open_study, optimise,
+from cosim.tuning.study import (_Sequence, finished_trials, objective, open_study, optimise,
                                 recorded_trials, trial_changes)
 
 from .test_spec import SMALL, _with
@@ -58,7 +58,7 @@ def test_cma_es_finds_an_analytic_minimum_and_the_first_trial_is_published(tmp_p
     # random search would land this close with a chance of about 6 % in 60 trials
     assert study.best_trial.params["kp"] == pytest.approx(0.5, rel=0.1)
     assert study.best_trial.params["kd"] == pytest.approx(0.2, rel=0.1)
-    assert type(study.sampler).__name__ == "CmaEsSampler"
+    assert type(_Sequence(spec, s, study, 1).mirror.sampler).__name__ == "CmaEsSampler"
     # the same command again: continued, nothing more to run at this budget
     again = open_study(spec, s, storage, "t-pd")
     optimise(spec, s, again, _bowl, parallel=2)

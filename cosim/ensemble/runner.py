@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from ..checks import ConfigError, regular_file
-from ..results import OutputError, check_replaceable, versions, write_json
+from ..results import OutputError, check_replaceable, critical, versions, write_json
 from .chunk import prepare_fmu, run_chunk
 from .spec import EnsembleSpec, key_type, load_spec, spec_from_dict
 from .store import MAX_FMU_BYTES, STATE, Store, chunk_plan, table_of
@@ -47,6 +47,27 @@ __all__ = ["run_ensemble", "EnsembleResult", "dask_client", "columns_of", "open_
 #: Seconds to wait for a first worker at a ``scheduler`` address (unless
 #: ``$QUADCOSIM_WORKER_TIMEOUT`` says otherwise: :func:`worker_timeout`).
 WORKER_TIMEOUT = 60.0
+
+
+#: Seconds to wait for a TCP connection to a ``scheduler`` address (a refused
+#: one fails at once; Dask itself retries until ``worker_timeout()``).
+PROBE_TIMEOUT = 10.0
+
+
+def _probe(scheduler: str, timeout: float) -> None:
+    """A TCP, TLS or websocket ``scheduler`` address that accepts a connection
+    within ``timeout`` s; else a ConfigError naming ``--scheduler``."""
+    import socket
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+    scheme, location = parse_address(scheduler)
+    if scheme not in ("tcp", "tls", "ws", "wss"):
+        return
+    try:
+        socket.create_connection(parse_host_port(location), timeout=timeout).close()
+    except OSError as exc:
+        raise ConfigError("--scheduler", scheduler, f"cannot reach the Dask scheduler: "
+                                                    f"{exc.strerror or exc}") from None
 
 
 def worker_timeout() -> float:
@@ -103,11 +124,13 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     from distributed import Client, LocalCluster
     if scheduler is not None:
         timeout = worker_timeout()
+        _probe(scheduler, min(timeout, PROBE_TIMEOUT))
         try:
             client = Client(scheduler, timeout=timeout)
-        except (OSError, TimeoutError) as exc:
+        except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, a peer that is not Dask
+            said = (str(exc).splitlines() or [""])[0]
             raise ConfigError("--scheduler", scheduler, f"cannot reach the Dask scheduler: "
-                                                        f"{exc}") from None
+                                                        f"{type(exc).__name__}: {said}") from None
         try:
             try:
                 client.wait_for_workers(1, timeout=timeout)
@@ -123,22 +146,47 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     # a row of the table, and a worker that outlives the scheduler when the
     # command is interrupted would print a heartbeat traceback.
     # The worker processes ignore SIGINT, which a terminal's Ctrl-C sends to
-    # the whole process group: this process ends them (an ignored signal stays
-    # ignored in a child, and Python and asyncio then install no handler).
+    # the whole process group: this process ends them. They start with it
+    # blocked (the threads that start them are made now and keep this thread's
+    # mask, and a child keeps it; multiprocessing's resource tracker, started
+    # first, would unblock it in the thread that starts it), so that this
+    # process still sees a Ctrl-C; a signal during the start is raised once
+    # the cluster can be closed.
     main = threading.current_thread() is threading.main_thread()
-    handler = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    if main:
+        from multiprocessing import resource_tracker
+        resource_tracker.ensure_running()
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if main else None
+    cluster = None
     try:
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=":0",
-                               silence_logs=logging.CRITICAL)
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, handler)
-    try:
+        with critical():
+            try:
+                cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                       threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.CRITICAL)
+            except Exception as exc:  # noqa: BLE001 - a Dask setting of the environment, named
+                _refuse_dask_settings(exc)
+                raise
+            finally:
+                if main:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         with Client(cluster) as client:
             yield client
     finally:
-        cluster.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _refuse_dask_settings(exc: Exception) -> None:
+    """A local cluster that did not start while ``DASK_*`` variables are set:
+    a ConfigError naming them and the first cause (else the error stays as it is)."""
+    names = sorted(k for k in os.environ if k.startswith("DASK_"))
+    if names:
+        while exc.__cause__ is not None:
+            exc = exc.__cause__
+        said = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        raise ConfigError("$" + ", $".join(names), os.environ[names[0]],
+                          f"the local Dask cluster did not start ({said[:200]})") from None
 
 
 def _fmu_data(blob: bytes) -> bytes:

@@ -24,6 +24,9 @@ FAULTS = {
     "segfault": "*(volatile int *)0 = 1",
     "exit": "_exit(3)",
     "hang": "for (;;) pause()",
+    # not a fault: the step waits until the file named by $CRASHING_FMU_RELEASE exists
+    "wait": "const char *f = getenv(\"CRASHING_FMU_RELEASE\"); "
+            "while (f && access(f, F_OK) != 0) usleep(1000)",
 }
 
 WRAPPER = r"""

@@ -384,10 +384,11 @@ def fmt_num(v: float, digits: int = 4) -> str:
     return "n/a" if not math.isfinite(v) else f"{v:.{digits}g}"
 
 
-def fmt_pct(v: float) -> str:
-    """An improvement (%) signed, to one decimal; n/a for NaN (shared with the
-    report and with compare's seeds, :mod:`cosim.experiment.seeds`)."""
-    return "n/a" if not math.isfinite(v) else f"{v:+.1f}"
+def fmt_pct(v: float | None) -> str:
+    """An improvement (%) signed, to one decimal; n/a for NaN or None (JSON's
+    NaN: no pair complete) (shared with the report and with compare's seeds,
+    :mod:`cosim.experiment.seeds`)."""
+    return "n/a" if v is None or not math.isfinite(v) else f"{v:+.1f}"
 
 
 def text_table(header: list[str], rows: list[list[str]]) -> list[str]:

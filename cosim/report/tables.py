@@ -107,10 +107,10 @@ def seeds_table(section: Mapping[str, Any]) -> str:
     its 95 % CI, the seeds where the claim holds with its Wilson interval."""
     rows = []
     for p, e in section["presets"].items():
-        lo, hi = e["claim_ci"]
+        lo, hi = (math.nan if v is None else 100 * v for v in e["claim_ci"])  # None: JSON's NaN
         rows.append([p, _ci(e["improvement_pct"]["x"]), _ci(e["improvement_pct"]["y"]),
                      _ci(e["improvement_pct"]["z"]),
-                     f"{e['claim_held']}/{e['claim_samples']} [{100 * lo:.0f}, {100 * hi:.0f} %]",
+                     f"{e['claim_held']}/{e['claim_samples']} [{lo:.0f}, {hi:.0f} %]",
                      f"{100 * e['divergence_rate']:.1f}"])
     return table(["preset", "x vs pd % [95 % CI]", "y vs pd % [95 % CI]",
                   "z vs pd % [95 % CI]", "claim holds [95 % CI]", "diverged %"], rows,

@@ -262,18 +262,24 @@ def test_warnings_as_errors_do_not_break_a_run(here):
 # ------------------------------------------------------------ concurrent runs
 
 def test_two_runs_into_the_same_new_out_one_is_refused(here):
-    """Two real processes: the second is refused at once, the first's results are kept."""
+    """Two real processes: the second is refused at once, the first's results are kept
+    (the first's FMU waits from 0.5 s on until the second has been refused)."""
     import time
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    (here / "long.toml").write_text("[simulation]\nstop_time = 3.0\n")
+
+    from tests.crashing_fmu import crashing_fmu
+    release = here.parent / f"{here.name}.release"
+    env = dict(os.environ, PYTHONPATH=str(ROOT), CRASHING_FMU_RELEASE=str(release))
+    (here / "long.toml").write_text("[simulation]\nstop_time = 1.0\n")
     first = subprocess.Popen([sys.executable, "-m", "cosim.commands.cli", *RUN, "--config",
-                              "long.toml", "--out", "D"], cwd=here, env=env,
+                              "long.toml", "--out", "D", "--fmu", str(crashing_fmu(-1, "wait", 0.5))],
+                             cwd=here, env=env,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not (here / "D.lock").exists() and first.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     second = real(here, ["run", "--preset", "fuzzy", "--scenario", "ideal", "--no-plots",
                          "--config", "c.toml", "--out", "D"])
+    release.touch()
     out, err = first.communicate(timeout=300)
     assert first.returncode == 0, err
     assert second.returncode == 2, second.stderr

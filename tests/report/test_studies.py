@@ -38,3 +38,20 @@ def test_a_preset_without_a_complete_run_gets_no_box():
     fig = studies.distributions(cols, "disturbed", metrics=("rmse_x",))
     box, = fig.data
     assert box.name == "pd" and box.median == (0.2,) and box.lowerfence == (0.1,)
+
+
+def test_the_seeds_table_of_an_ensemble_whose_every_run_failed():
+    """No complete pair: the section's figures are NaN, or None once read back
+    from summary.json; the table says n/a, it does not raise."""
+    import json
+    import math
+
+    from cosim.report.tables import seeds_table
+    nan = {"mean": math.nan, "ci_low": math.nan, "ci_high": math.nan, "wilcoxon_p": math.nan}
+    section = {"seeds": 3, "scenario": "disturbed", "presets": {"fuzzy": {
+        "improvement_pct": {a: nan for a in "xyz"}, "claim_ci": [math.nan, math.nan],
+        "claim_held": 0, "claim_samples": 0, "divergence_rate": 0.0}}}
+    read_back = json.loads(json.dumps(section).replace("NaN", "null"))
+    for s in (section, read_back):
+        text = seeds_table(s)
+        assert "n/a [n/a, n/a]" in text and "0/0" in text, text

@@ -2,7 +2,7 @@
 description and variables, and the process's pool of unpacked copies.
 
 Within a process an FMU file is read and extracted once (:func:`unpacked`;
-the folder is removed at exit), and a loaded library with fmpy's function
+the folder is removed when that process ends, a forked worker too), and a loaded library with fmpy's function
 table is handed on from user to user (:func:`take_library`,
 :func:`give_back`): a run's set-up is then the instantiation alone, which
 matters for many short runs. :func:`extract_to` extracts a private copy
@@ -10,8 +10,8 @@ whose lifetime its user owns (the model-exchange instance).
 """
 from __future__ import annotations
 
-import atexit
 import ctypes
+import multiprocessing.util
 import re
 import shutil
 import tempfile
@@ -46,7 +46,9 @@ def unpacked(fmu_path: str | Path) -> tuple[Any, str]:
     """``(model description, extracted folder)`` of a co-simulation FMU file,
     checked (:class:`FMULoadError`), read and extracted once per process and
     file version (path, size, modification time); the folder is removed when
-    the process exits."""
+    the process that made it exits (a multiprocessing finalizer: a forked
+    worker, which ends without running ``atexit``, removes its own folder, and
+    one that inherited its parent's leaves it to the parent)."""
     path = Path(fmu_path).resolve()
     st = path.stat()
     key = (str(path), st.st_size, st.st_mtime_ns)
@@ -55,7 +57,7 @@ def unpacked(fmu_path: str | Path) -> tuple[Any, str]:
         if done is None:
             md = _model_description(path)
             folder = tempfile.mkdtemp(prefix="quadcosim-fmu-")
-            atexit.register(shutil.rmtree, folder, True)
+            multiprocessing.util.Finalize(None, shutil.rmtree, (folder, True), exitpriority=0)
             try:
                 extract(str(path), folder)
             except Exception as exc:  # noqa: BLE001 - zipfile, zlib, OSError

@@ -119,3 +119,27 @@ def test_run_command_takes_an_fmi3_fmu(fmus, tmp_path, capsys):
     assert runs[3] == runs[2] and runs[3]["status"] == "complete"
     signals = "fuzzy-ideal.parquet"
     assert (out[3] / signals).read_bytes() == (out[2] / signals).read_bytes()
+
+
+def _unpack_in_worker(path):
+    from cosim.fmi.archive import unpacked
+    return unpacked(path)[1]
+
+
+def test_a_forked_workers_unpacked_copy_is_removed_when_it_ends(fmus, tmp_path):
+    """A forked pool worker ends without running ``atexit``: the folder it
+    extracted is removed all the same; the one it inherited stays its parent's."""
+    import multiprocessing
+    import os
+    import shutil
+
+    from cosim.fmi.archive import unpacked
+    own = tmp_path / "own.fmu"  # a file version this process has not unpacked
+    shutil.copy(fmus[2], own)
+    inherited = unpacked(fmus[3])[1]
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        made, shared = pool.map(_unpack_in_worker, [own, fmus[3]])
+        assert os.path.isdir(made) and shared == inherited
+        pool.close()
+        pool.join()
+    assert not os.path.exists(made) and os.path.isdir(inherited)

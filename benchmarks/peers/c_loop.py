@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import os
+import shutil
 import subprocess
 import tempfile
 from pathlib import Path
@@ -32,16 +33,20 @@ COLUMNS = ("time", "x", "y", "z", "x_ref", "y_ref", "z_ref")
 
 @functools.cache
 def library() -> ctypes.CDLL:
-    """``c_loop.c`` compiled (-O2) into a temporary folder, loaded."""
+    """``c_loop.c`` compiled (-O2) into a temporary folder, loaded; the folder
+    is removed once the library is loaded (the process keeps its mapping)."""
     cc = os.environ.get("CC", "cc")
     folder = Path(tempfile.mkdtemp(prefix="quadcosim-c-loop-"))
     lib = folder / "c_loop.so"
     cmd = [cc, "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Werror", "-D_DEFAULT_SOURCE",
            str(SOURCE), "-o", str(lib), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"compiling {SOURCE.name} failed: {' '.join(cmd)}\n{proc.stderr}")
-    dll = ctypes.CDLL(str(lib))
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {SOURCE.name} failed: {' '.join(cmd)}\n{proc.stderr}")
+        dll = ctypes.CDLL(str(lib))
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
     dll.closed_loop.restype = ctypes.c_int
     dll.closed_loop.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_void_p,
                                 ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,

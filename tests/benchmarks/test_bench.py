@@ -1,7 +1,12 @@
 """`quadcosim bench`: the suite on a tiny horizon (structure, RMSE checks), bad input.
 
 No timing is asserted: the figures are the benchmark's output, not a test.
+The suite's sizes are small too: the fuzzy evaluators timed on
+:data:`FUZZY_POINTS` inputs, the table build on a :data:`TABLE_GRID` grid
+(the 401 x 401 build takes seconds in NumPy). The ensembles' and the
+tuning's figures are tested in test_bench_figures.py.
 """
+import functools
 import json
 import statistics
 import sys
@@ -10,18 +15,27 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks import suite
+from benchmarks import compiled, fuzzy_costs, suite
 from cosim.commands import bench, cli
 
-STOP = 0.2  # s: 200 steps
+STOP = 0.1  # s: 100 steps
 REPEAT = 2
+#: inputs of the fuzzy evaluators' per-call figures (scikit-fuzzy gets its least, 20)
+FUZZY_POINTS = 400
+#: the grid of the table build's figure
+TABLE_GRID = (101, 101)
 
 
 @pytest.fixture(scope="module")
 def bench_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench") / "report.json"
-    status = cli.main(["bench", "--stop-time", str(STOP), "--repeat", str(REPEAT),
-                       "--out", str(out), "--ensemble-runs", "0", "--tune-trials", "0"])
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(fuzzy_costs, "measure",
+                   functools.partial(fuzzy_costs.measure, points=FUZZY_POINTS))
+        mp.setattr(fuzzy_costs, "table_build",
+                   functools.partial(fuzzy_costs.table_build, TABLE_GRID))
+        status = cli.main(["bench", "--stop-time", str(STOP), "--repeat", str(REPEAT),
+                           "--out", str(out), "--ensemble-runs", "0", "--tune-trials", "0"])
     return status, out
 
 
@@ -83,9 +97,9 @@ def test_smoke_report_structure(bench_run):
         assert fz[key] > 0
     assert fz["skfuzzy_run_s"] == pytest.approx(fz["skfuzzy_us"] * 1e-6 * 4 * n)
     tb = fz["table_build"]
-    assert tb["grid"] == [401, 401] and tb["numpy_s"] > 0 and tb["numba_s"] > 0
+    assert tb["grid"] == list(TABLE_GRID) and tb["numpy_s"] > 0 and tb["numba_s"] > 0
     assert tb["speedup"] == pytest.approx(tb["numpy_s"] / tb["numba_s"])
-    assert "fuzzy table build (Kp + Kd, 401 x 401): NumPy" in suite.render(report)
+    assert "fuzzy table build (Kp + Kd, 101 x 101): NumPy" in suite.render(report)
     assert {t["target"] for t in report["targets"]} == {
         "project_wall", "ratio_numpy_loop", "ratio_python_control", "project_memory",
         "compiled_vs_c_loop", "compiled_speedup", "many_vs_c_loop", "summary_memory_growth",
@@ -267,7 +281,14 @@ def test_default_report_name_is_fresh(tmp_path, monkeypatch):
     assert b.name in (a.name[:-len(".json")] + "-2.json",) or b.name[6:21] != a.name[6:21]
 
 
-def test_engine_compiled_times_only_the_compiled_engine(tmp_path):
+def test_engine_compiled_times_only_the_compiled_engine(bench_run, tmp_path, monkeypatch):
+    """The figures that do not depend on the engine (the compiled engine's
+    cold and warm start-up, the fuzzy evaluators') are the smoke run's,
+    measured once in this module."""
+    smoke = json.loads(bench_run[1].read_text())
+    monkeypatch.setattr(compiled, "startup", lambda: smoke["compiled"]["startup"])
+    monkeypatch.setattr(fuzzy_costs, "measure", lambda n_steps: dict(smoke["fuzzy"]))
+    monkeypatch.setattr(fuzzy_costs, "table_build", lambda repeat: smoke["fuzzy"]["table_build"])
     out = tmp_path / "r.json"
     assert cli.main(["bench", "--stop-time", "0.1", "--repeat", "1", "--peers", "c_loop",
                      "--engine", "compiled", "--out", str(out), "--ensemble-runs", "0",
@@ -281,39 +302,3 @@ def test_engine_compiled_times_only_the_compiled_engine(tmp_path):
         "compiled_vs_c_loop", "many_vs_c_loop", "summary_memory_growth", "run_command_wall",
         "run_command_vs_import", "help_wall"}
     assert report["single_run"]["engine"] == "compiled"
-
-
-def test_the_ensembles_figures_on_a_small_ensemble():
-    """benchmarks/ensemble.py on 4 runs of 0.1 s: the structure and the counts
-    (the figures themselves are the benchmark's output, not asserted)."""
-    from benchmarks import ensemble
-    e2e = ensemble.end_to_end(4, 0.1, cold=False, fill=False)
-    assert e2e["warm"]["complete"] == 4 and e2e["warm"]["wall_s"] > 0
-    sc = ensemble.scaling(4, 0.1)
-    for w in ("1", "2"):
-        assert sc[w]["complete"] == 4 and sc[w]["worker_peak_mb"] > 50
-        assert sc[w]["runs_per_s"] == pytest.approx(4 / sc[w]["wall_s"])
-    assert sc["efficiency"] == pytest.approx(sc["2"]["runs_per_s"] / (2 * sc["1"]["runs_per_s"]))
-    report = {"ensemble": {"runs": 4, "stop_time": 0.1, "preset": "fuzzy",
-                           "scenario": "disturbed", "end_to_end": e2e, "scaling": sc}}
-    lines = "\n".join(suite._ensemble_lines(report))
-    assert "4 runs (fuzzy, disturbed, 0.1 s)" in lines and "parallel efficiency" in lines
-
-
-def test_the_tunings_figures_on_a_small_study():
-    """benchmarks/tuning.py on 3 trials of 0.2 s runs: the figures, consistent with
-    each other, in the lines and the targets."""
-    from benchmarks import tuning
-    tuning.TRAIN_RUNS, old = 2, tuning.TRAIN_RUNS
-    try:
-        report = tuning.measure(3, 0.2)
-    finally:
-        tuning.TRAIN_RUNS = old
-    for name in tuning.STRUCTURES:
-        e = report[name]
-        assert e["trials_s"] > 0 and e["s_per_trial"] == pytest.approx(e["trials_s"] / 3)
-        assert 0 < e["trial_latency_s"] and e["best_objective"] <= e["published_objective"]
-    text = "\n".join(tuning.lines(report))
-    assert "3 trials of 2 runs" in text and "fuzzy:" in text
-    targets = suite._targets({"work": {"stop_time": 0.2}, "tune": report})
-    assert [t["target"] for t in targets] == ["tune_trial"]  # the 200-trial one needs 200

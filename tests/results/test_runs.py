@@ -11,18 +11,26 @@ import pytest
 from cosim import default_config, simulate
 from cosim.recorder import SimulationResult
 from cosim.results import (read_csv, read_parquet, read_run, run_description, run_file_name,
-                           write_csv, write_parquet, write_run)
+                           write_parquet, write_run)
 
 
 @pytest.fixture(scope="module")
 def realistic():
-    """A 30 s realistic run: noise, wind and disturbances make every column busy."""
-    return simulate(default_config(), preset="fuzzy", scenario="realistic", engine="compiled")
+    """A 10 s realistic run: noise, wind and disturbances make every column busy."""
+    cfg = default_config().replace(simulation__stop_time=10.0)
+    return simulate(cfg, preset="fuzzy", scenario="realistic", engine="compiled")
 
 
-def test_a_parquet_run_equals_its_csv_bit_for_bit_in_every_column(realistic, tmp_path):
-    pq_path = write_run(tmp_path / "r.parquet", realistic, {"preset": "fuzzy"})
-    csv_path = write_run(tmp_path / "r.csv", realistic)
+@pytest.fixture(scope="module")
+def written(realistic, tmp_path_factory):
+    """The run written once as Parquet and as CSV (the CSV takes seconds)."""
+    tmp = tmp_path_factory.mktemp("written")
+    return (write_run(tmp / "r.parquet", realistic, {"preset": "fuzzy"}),
+            write_run(tmp / "r.csv", realistic))
+
+
+def test_a_parquet_run_equals_its_csv_bit_for_bit_in_every_column(realistic, written):
+    pq_path, csv_path = written
     from_pq, from_csv = read_run(pq_path), read_run(csv_path)
     assert list(from_pq) == list(from_csv) == realistic.names
     for i, name in enumerate(realistic.names):
@@ -30,9 +38,10 @@ def test_a_parquet_run_equals_its_csv_bit_for_bit_in_every_column(realistic, tmp
         assert from_pq[name].dtype == np.float64
         assert from_pq[name].view(np.uint64).tolist() == realistic.data[:, i].view(np.uint64).tolist()
         assert from_pq[name].view(np.uint64).tolist() == from_csv[name].view(np.uint64).tolist()
-    # BYTE_STREAM_SPLIT + zstd: measured 11.9 MB for the realistic run's 45 MB of CSV
+    # BYTE_STREAM_SPLIT + zstd: measured 11.9 MB for the 30 s realistic run's 45 MB of
+    # CSV (3.8x), 3.7x for these 10 s
     assert pq_path.stat().st_size < csv_path.stat().st_size / 3.5
-    assert not list(tmp_path.glob("*.tmp"))
+    assert not list(pq_path.parent.glob("*.tmp"))
 
 
 def test_the_metadata_holds_units_status_and_description(realistic, tmp_path):
@@ -84,6 +93,5 @@ def test_bad_formats_and_files_are_named(realistic, tmp_path):
         read_run(tmp_path / "ints.parquet")
 
 
-def test_csv_still_reads_as_before(realistic, tmp_path):
-    path = write_csv(tmp_path / "r.csv", realistic)
-    assert np.array_equal(read_csv(path)["x"], realistic["x"])
+def test_csv_still_reads_as_before(realistic, written):
+    assert np.array_equal(read_csv(written[1])["x"], realistic["x"])

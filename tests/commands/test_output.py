@@ -165,8 +165,21 @@ def test_export_refuses_bad_files_in_one_line(runs, tmp_path, capsys, case, mess
         assert target.read_bytes() == before
 
 
-def test_linearize_run_reads_a_parquet_file_as_its_csv(runs, tmp_path):
+def test_linearize_run_reads_a_parquet_file_as_its_csv(runs, tmp_path, monkeypatch):
+    """The Parquet file through the whole command; the CSV hands the analysis
+    the same operating point and references (the analysis, a deterministic
+    function of them and seconds long, then gives the Parquet file's report)."""
+    from cosim.commands import linearize
     _, out = runs
+    real, given = linearize.analyse, {}
+
+    def analyse(cfg, *, point, refs, **kw):
+        given[point.label.split()[0]] = point, refs
+        if "report" not in given:
+            given["report"] = real(cfg, point=point, refs=refs, **kw)
+        return given["report"]
+
+    monkeypatch.setattr(linearize, "analyse", analyse)
     reports = {}
     for fmt in ("parquet", "csv"):
         o = tmp_path / fmt
@@ -175,7 +188,9 @@ def test_linearize_run_reads_a_parquet_file_as_its_csv(runs, tmp_path):
         report = json.loads((o / "linearization.json").read_text())
         assert report["figures"] == [] and not list(o.glob("*.png"))  # --no-plots
         reports[fmt] = report["operating_point"]
-    label = reports["parquet"].pop("label")
-    assert label == "fuzzy-realistic.parquet at t = 0.25 s"
-    assert reports["csv"].pop("label") == "fuzzy-realistic.csv at t = 0.25 s"
-    assert reports["parquet"] == reports["csv"]
+    assert reports["parquet"]["label"] == "fuzzy-realistic.parquet at t = 0.25 s"
+    (pq_point, pq_refs), (csv_point, csv_refs) = (given[f"fuzzy-realistic.{f}"]
+                                                  for f in ("parquet", "csv"))
+    assert csv_point.label == "fuzzy-realistic.csv at t = 0.25 s"
+    assert {**csv_point.as_dict(), "label": None} == {**pq_point.as_dict(), "label": None}
+    assert csv_refs == pq_refs and len(pq_refs) > 0

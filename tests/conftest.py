@@ -1,14 +1,25 @@
-"""The suite's order: the slowest test files first.
+"""The suite's order (the slowest test files first) and its temporary folder.
 
 scripts/test.sh runs pytest-xdist with ``--dist loadfile``: whole files go to
 the workers in collection order, so a long file collected last runs alone
 at the end while the other worker idles. :data:`SLOWEST` (measured with
 ``pytest --durations``; docs/testing.md) are collected first, the rest in
 their usual order; the order inside a file does not change.
+
+Every process of the session (the workers, the commands they start, their
+children) makes its temporary files in one folder of pytest's own temporary
+folder (``TMPDIR``, set before the workers start): a process the tests kill
+cannot remove its FMU copies, and those stay there, not in /tmp, where
+pytest removes old sessions' folders. The ones left at the end are named in
+the summary.
 """
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parent
 
@@ -35,3 +46,25 @@ def pytest_collection_modifyitems(session, config, items):
     rank = {str(ROOT / name): i for i, name in enumerate(SLOWEST)}
     last = len(SLOWEST)
     items.sort(key=lambda item: rank.get(str(item.path), last))  # a stable sort
+
+
+#: the session's temporary folder, in the controller's stash
+_TMP = pytest.StashKey[Path]()
+
+
+@pytest.hookimpl(trylast=True)  # after pytest's tmp_path plugin
+def pytest_configure(config):
+    if hasattr(config, "workerinput"):  # an xdist worker: the controller has set TMPDIR
+        return
+    folder = config._tmp_path_factory.getbasetemp() / "tmp"
+    folder.mkdir(exist_ok=True)
+    os.environ["TMPDIR"] = tempfile.tempdir = str(folder)
+    config.stash[_TMP] = folder
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    folder = config.stash.get(_TMP, None)
+    left = sorted(p.name for p in folder.glob("quadcosim*")) if folder else []
+    if left:
+        terminalreporter.write_line(f"temporary folders left by the tests' processes in "
+                                    f"{folder}: {', '.join(left)}", yellow=True)

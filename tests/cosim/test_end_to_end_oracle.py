@@ -25,6 +25,7 @@ from benchmarks.peers import numpy_loop
 from cosim import default_config
 from cosim.experiment.claim import claim
 from cosim.experiment.comparison import run_comparison
+from tests.fixtures import unmeasured_process
 
 ROOT = Path(__file__).resolve().parents[2]
 PRESETS = ("fuzzy", "pd", "pd_error_rate", "fixed_mid", "fuzzy_velocity")
@@ -52,7 +53,8 @@ def oracle():
     cases += [("disturbed", p, 0, None) for p in PRESETS]
     cases += [("disturbed", p, s, None) for s in SEEDS[1:] for p in ("fuzzy", "pd")]
     cases += [("disturbed", p, 0, STRONG) for p in ("fuzzy", "pd")]
-    with ProcessPoolExecutor(max_workers=2) as pool:
+    # the oracle runs no measured code: its processes without coverage's tracer
+    with ProcessPoolExecutor(max_workers=2, initializer=unmeasured_process) as pool:
         runs = pool.map(oracle_run, *zip(*[(p, s, a) for _, p, s, a in cases]))
         return dict(zip(cases, runs))
 

@@ -11,6 +11,7 @@ import pytest
 from controllers.fuzzy import tables
 from controllers.fuzzy import (TABLE_KD, TABLE_KP, FuzzyGainScheduler, RuleBase,
                                default_rule_bases, evaluate_exact, load_rule_bases)
+from tests.fixtures import unmeasured
 
 RB = default_rule_bases()
 
@@ -74,7 +75,8 @@ def test_exact_matches_scikit_fuzzy(name):
     sk = skfuzzy_system(rb)
     pts = oracle_points(rb, 200, seed=1 if name == "kp" else 2)
     ours = evaluate_exact(rb, pts[:, 0], pts[:, 1])
-    theirs = np.array([sk(e, d) for e, d in pts])
+    with unmeasured():  # scikit-fuzzy is pure Python: the tracer doubles its time
+        theirs = np.array([sk(e, d) for e, d in pts])
     err = np.abs(ours - theirs)
     assert err.max() < 2e-3, (err.max(), pts[err.argmax()])
     # In fact the agreement is much closer (scikit-fuzzy samples the output).
@@ -94,7 +96,8 @@ def test_exact_matches_scikit_fuzzy_with_trapezoids_and_other_rules():
     sk = skfuzzy_system(rb)
     pts = oracle_points(rb, 200, seed=3)
     ours = evaluate_exact(rb, pts[:, 0], pts[:, 1])
-    theirs = np.array([sk(e, d) for e, d in pts])
+    with unmeasured():  # scikit-fuzzy is pure Python: the tracer doubles its time
+        theirs = np.array([sk(e, d) for e, d in pts])
     assert np.abs(ours - theirs).max() < 2e-3
 
 

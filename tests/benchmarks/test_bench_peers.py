@@ -27,6 +27,7 @@ from controllers.parameters import QuadcopterParameters
 from controllers.reference_derivatives import ReferenceDerivatives
 from controllers.thrust_hsmc import ThrustHSMC
 from fmu import start_values
+from tests.fixtures import unmeasured
 from tests.fmu_helpers import OMEGAS, STATES, VR, get, make_instance
 
 PEERS = {"numpy_loop": numpy_loop, "python_control": python_control}
@@ -43,7 +44,8 @@ def project():
 
 @pytest.fixture(scope="module")
 def peer_runs():
-    return {name: peer.prepare(HORIZON)() for name, peer in PEERS.items()}
+    with unmeasured():  # the peers run no measured code (benchmarks/peers)
+        return {name: peer.prepare(HORIZON)() for name, peer in PEERS.items()}
 
 
 def test_constants_are_the_projects_defaults():
@@ -114,11 +116,13 @@ def test_mamdani_agrees_with_the_exact_evaluator():
     E = np.concatenate([E, rng.uniform(-1.0, 1.0, 500)])
     D = np.concatenate([D, rng.uniform(-10.0, 10.0, 500)])
     both = eq.fuzzy_gains()
-    pairs = np.array([both(a, b) for a, b in zip(E, D)])
+    with unmeasured():
+        pairs = np.array([both(a, b) for a, b in zip(E, D)])
     for k, name in enumerate(("kp", "kd")):
         exact = np.array([rbs[name].evaluate(a, b) for a, b in zip(E, D)])
         one = eq.mamdani(name)
-        mine = np.array([one(a, b) for a, b in zip(E, D)])
+        with unmeasured():
+            mine = np.array([one(a, b) for a, b in zip(E, D)])
         np.testing.assert_allclose(mine, pairs[:, k], rtol=0, atol=1e-13)  # sums' order
         lo, hi = rbs[name].output_range
         assert np.abs(mine - exact).max() < 5e-6 * (hi - lo), name

@@ -10,8 +10,8 @@ Every process of the session (the workers, the commands they start, their
 children) makes its temporary files in one folder of pytest's own temporary
 folder (``TMPDIR``, set before the workers start): a process the tests kill
 cannot remove its FMU copies, and those stay there, not in /tmp, where
-pytest removes old sessions' folders. The ones left at the end are named in
-the summary.
+pytest removes old sessions' folders. The ones left when the workers have
+ended are named in the summary.
 """
 from __future__ import annotations
 
@@ -63,8 +63,12 @@ def pytest_configure(config):
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    """The folders left once the workers have ended (without workers, -n 0, this
+    process still has its own FMU copies, removed when it exits)."""
     folder = config.stash.get(_TMP, None)
-    left = sorted(p.name for p in folder.glob("quadcosim*")) if folder else []
+    if folder is None or not config.pluginmanager.has_plugin("dsession"):
+        return
+    left = sorted(p.name for p in folder.glob("quadcosim*"))
     if left:
         terminalreporter.write_line(f"temporary folders left by the tests' processes in "
                                     f"{folder}: {', '.join(left)}", yellow=True)

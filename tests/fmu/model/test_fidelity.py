@@ -8,7 +8,6 @@ finite differences, CVODE on the Model Exchange interface; and the defaults
 against the FMU before the options, bit for bit."""
 from __future__ import annotations
 
-import ctypes
 import math
 
 import numpy as np
@@ -18,6 +17,7 @@ from scipy.integrate import solve_ivp
 
 from tests.baseline_fmu import baseline_fmu
 from tests.fmi_api import APIS
+from tests.fixtures import unmeasured
 from tests.fmu.api.test_errors import expect_error
 from tests.fmu.model.test_payload import GYRATION, loaded
 from tests.fmu_helpers import (ALL_STATES, INPUTS, LAGS, NX, OMEGA_0, OMEGAS, STATES, U_OUT, VR,
@@ -263,7 +263,8 @@ def test_defaults_fly_the_spiral_of_the_fmu_before_the_options_bit_for_bit():
     old.enterInitializationMode()
     old.exitInitializationMode()
     new, _ = make_instance()
-    runs = [fly_spiral(fmu, dt=1e-3, t_end=30.0) for fmu in (old, new)]
+    with unmeasured():  # the FMUs through fmpy and the tests' tracker: nothing measured
+        runs = [fly_spiral(fmu, dt=1e-3, t_end=30.0) for fmu in (old, new)]
     assert np.array_equal(runs[0][1], runs[1][1]) and np.array_equal(runs[0][2], runs[1][2])
     assert abs(runs[1][1][-1, 2] - 15.0) < 0.1  # the helix was flown
     assert get(new, U_OUT).tolist() == old.getReal([VR[u] for u in U_OUT])

@@ -15,7 +15,7 @@ from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 
 from tests.baseline_fmu import baseline_fmu
-from tests.fmi_api import ERROR
+from tests.fixtures import unmeasured
 from tests.fmu_helpers import (INPUTS, OMEGAS, STATES, U_OUT, VR, Params, callbacks,
                                checked_jacobian, fmu_path,
                                reference_trajectory, tracker_rotor_speeds, Log)
@@ -58,9 +58,11 @@ def test_pick_up_and_drop_match_a_dop853_integration(api):
     reference = np.empty_like(states)
     reference[0] = states[0]
     cuts = [0] + [int(round(t0 / dt)) for t0, _ in schedule[1:]] + [n]
-    for a, b in zip(cuts, cuts[1:]):
-        p = loaded(P, masses[a], GYRATION)
-        reference[a:b + 1] = reference_trajectory(reference[a], times[a:b + 1], omegas[a:b], p)
+    with unmeasured():  # DOP853 on the tests' model
+        for a, b in zip(cuts, cuts[1:]):
+            p = loaded(P, masses[a], GYRATION)
+            reference[a:b + 1] = reference_trajectory(reference[a], times[a:b + 1], omegas[a:b],
+                                                      p)
     err = np.abs(states - reference).max(axis=0)
     assert err[:6].max() < 1e-9, f"position/angle error {err[:6]}"
     assert err[6:].max() < 1e-8, f"rate error {err[6:]}"

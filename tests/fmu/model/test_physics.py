@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from tests.fixtures import unmeasured
 from tests.fmu_helpers import (INPUTS, OMEGAS, STATES, U_OUT, VR, Params, applied_inputs, fly_spiral,
                          get, make_instance, reference_trajectory)
 
@@ -17,10 +18,11 @@ LEVEL = {f"{s}_0": 0.0 for s in STATES}
 def test_spiral_matches_dop853_reference_over_30_s():
     """Closed-loop spiral at 1 ms steps, rotor speeds replayed into DOP853."""
     fmu, _ = make_instance()
-    times, states, omegas = fly_spiral(fmu, dt=1e-3, t_end=30.0)
+    with unmeasured():  # the FMU through fmpy, the tests' tracker and model: nothing measured
+        times, states, omegas = fly_spiral(fmu, dt=1e-3, t_end=30.0)
+        ref = reference_trajectory(states[0], times, omegas)
     assert np.ptp(omegas, axis=0).min() > 50.0  # genuinely time-varying speeds
     assert abs(states[-1, 2] - 15.0) < 0.1  # it did fly the helix up to z = 15 m
-    ref = reference_trajectory(states[0], times, omegas)
     err = np.abs(states - ref).max(axis=0)
     assert err[0:3].max() < 1e-7, f"position error {err[0:3]} m"
     assert err[3:6].max() < 1e-7, f"angle error {err[3:6]} rad"

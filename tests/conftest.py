@@ -28,6 +28,7 @@ SLOWEST = (
     "cosim/test_end_to_end_oracle.py",
     "report/test_pages.py",
     "benchmarks/test_bench.py",
+    "benchmarks/test_bench_figures.py",
     "analysis/test_linearize_options.py",
     "commands/test_compare.py",
     "ensemble/test_cli.py",
@@ -37,7 +38,6 @@ SLOWEST = (
     "compiled/test_reliability.py",
     "commands/test_signals.py",
     "commands/test_compare_output.py",
-    "results/test_runs.py",
     "ensemble/test_report.py",
 )
 

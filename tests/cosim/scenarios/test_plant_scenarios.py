@@ -93,7 +93,8 @@ def test_the_recorded_wind_is_the_wind_block_and_the_rotors_follow_the_configure
                     "plant = {tau_motor = 0.05}\nnoise = false\n[wind]\nturbulence = \"severe\"\n")
     from cosim import load_config
     cfg = load_config(path)
-    r = simulate(cfg, "pd", "realistic", fmu_path=fmu_path())
+    # the Python master: a 3 s run of its own diagram, cheaper than compiling its loop
+    r = simulate(cfg, "pd", "realistic", fmu_path=fmu_path(), engine="python")
     assert r.complete
     wind = Wind(mean=[5.0, 0.0, 0.0], turbulence="severe", seed=cfg.seed + 2000003,
                 duration=4.0)
@@ -160,12 +161,14 @@ def test_bad_scenario_values_name_their_key(table, key, message):
 
 def test_a_scenario_takes_the_parts_of_another():
     """[scenarios.realistic] payload = true: the realistic plant picks up the
-    [payload] schedule's load (its mass shows in the thrust it needs)."""
+    [payload] schedule's load (its mass shows in the thrust it needs). The
+    Python master: two 3 s runs of diagrams of their own (compiling their loops
+    took ten times longer; the engines' equality is tests/compiled's)."""
     base = default_config().replace(simulation__stop_time=3.0, payload__times=[1.0],
                                     payload__masses=[0.3])
     loaded = simulate(base.replace(scenarios__realistic__payload=True), "fuzzy_adaptive",
-                      "realistic", fmu_path=fmu_path())
-    plain = simulate(base, "fuzzy_adaptive", "realistic", fmu_path=fmu_path())
+                      "realistic", fmu_path=fmu_path(), engine="python")
+    plain = simulate(base, "fuzzy_adaptive", "realistic", fmu_path=fmu_path(), engine="python")
     assert "m_payload" not in plain and list(np.unique(loaded["m_payload"])) == [0.0, 0.3]
     assert np.array_equal(loaded["x"][:1000], plain["x"][:1000])  # the same run until 1 s
     # hover thrust: (m + m_payload) g, found by the adaptive law at the end

@@ -415,8 +415,9 @@ def test_simulate_with_an_unusable_fmu_raises_its_reason(fmus):
 def test_compare_without_pd_says_undetermined_and_why(world, capsys):
     cfg = world.file("c.toml", SHORT + "[compare]\npresets = ['fuzzy', 'fixed_mid']\n"
                                        "settle_time = 0.1\n")
+    # the Python master: 0.2 s runs of presets of their own, cheaper than compiling their loops
     assert cli.main(["compare", "--config", cfg, "--out", "o", "--no-plots", "--seeds", "2",
-                     "--jobs", "1", "--no-linearize"]) == 0
+                     "--jobs", "1", "--no-linearize", "--engine", "python"]) == 0
     last = capsys.readouterr().out.strip().splitlines()
     verdict = next(line for line in last if line.startswith("claim ("))
     assert verdict.endswith("UNDETERMINED (the presets do not include pd: the claim compares "

@@ -57,7 +57,10 @@ The tables:
                   ``kp``, ``kd`` (the fixed-gain presets), ``attitude`` and
                   ``thrust`` (over ``[controller.attitude]`` and
                   ``[controller.thrust]``), ``fuzzy`` (the fuzzy presets: when
-                  not empty, it replaces ``[fuzzy]``).
+                  not empty, it replaces ``[fuzzy]``). A table of another
+                  name with the one key ``policy = "file.npz"`` declares a
+                  learned policy as a preset of that name (not from the
+                  paper: ``controllers.policy``, ``cosim.diagram``).
 
 The tables are data: :data:`DEFAULTS` (every key's default), :data:`TYPES`
 (the type of every leaf), :data:`FREE_TABLES` (the tables whose names are
@@ -97,7 +100,10 @@ __all__ = [
     "TRAJECTORY_KINDS",
     "SIGNALS",
     "ALL_SIGNALS",
+    "POLICY_KEY",
+    "POLICY_DESCRIPTION",
     "check_preset",
+    "policy_presets",
     "check_scenario",
     "fuzzy_message",
 ]
@@ -309,7 +315,7 @@ DEFAULTS: dict[str, Any] = {
     },
     "compare": {
         "presets": list(PRESET_NAMES),
-        "scenarios": ["ideal", "disturbed", "wind", "realistic"],
+        "scenarios": ["ideal", "disturbed", "wind", "realistic", "estimated"],
         "robustness": ["payload", "mismatch"],
         "altitude_tolerance": 0.05,
         "settle_time": 10.0,
@@ -329,6 +335,7 @@ DEFAULTS: dict[str, Any] = {
         "seed": -1,
     },
     "sensors": {  # docs/estimation.md: each default's source
+        "grade": "",
         "imu_rate": 1000.0,
         "gyro_noise_density": 8.7266e-5,
         "gyro_bias_instability": 2.0944e-5,
@@ -428,6 +435,7 @@ TYPES: dict[str, str] = {
                                         "position_latency position_dropout baro_rate baro_std "
                                         "yaw_rate yaw_std").split()},
     "sensors.seed": INTEGER,
+    "sensors.grade": STRING,
     **{f"estimator.{k}": NUMBER for k in ("std_position_0", "std_velocity_0", "std_angle_0")},
     **{f"scenarios.{name}.{part}": BOOLEAN for name in SCENARIOS for part in SCENARIO_PARTS},
     **{f"presets.{name}.{gain}": NUMBER for name, table in PRESET_DEFAULTS.items()
@@ -451,9 +459,25 @@ FREE_TABLES: dict[str, tuple[str, ...] | None] = {
 }
 
 
-def check_preset(name: Any, key: str = "preset") -> str:
-    if not isinstance(name, str) or name not in PRESETS:
-        raise ConfigError(key, name, f"unknown preset (known: {', '.join(PRESETS)})")
+#: The key of a ``[presets.<name>]`` table that declares a learned policy (its ``.npz`` file).
+POLICY_KEY = "policy"
+#: How a policy preset is described wherever presets are listed (``{file}``: its file).
+POLICY_DESCRIPTION = ("NOT FROM THE PAPER: a learned policy ({file}, an MLP) in place of "
+                      "fuzzy's outer loop, on fuzzy's inner loops")
+
+
+def policy_presets(tables: dict | None) -> dict[str, str]:
+    """The policy presets of a merged ``[presets]`` table: name -> its file
+    as written (relative to the configuration file)."""
+    return {name: t[POLICY_KEY] for name, t in (tables or {}).items() if POLICY_KEY in t}
+
+
+def check_preset(name: Any, key: str = "preset", tables: dict | None = None) -> str:
+    """``name`` if it is a preset of ``controllers.presets`` or a policy
+    preset of the merged ``[presets]`` table ``tables``, else a ConfigError."""
+    known = [*PRESETS, *policy_presets(tables)]
+    if not isinstance(name, str) or name not in known:
+        raise ConfigError(key, name, f"unknown preset (known: {', '.join(known)})")
     return name
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import default_config, simulate
+from cosim import default_config
 from tests.compiled.test_engine import _close, assert_same, both
 
 

@@ -4,7 +4,6 @@ input. (compare's runs, figures, report and linearisation of a new scenario
 are checked on tests/commands/test_compare.py's one compare, which has one.)"""
 from __future__ import annotations
 
-
 from cosim.commands import cli
 from cosim.experiment.claim import claim
 

@@ -7,8 +7,8 @@ Builds the FMU if needed, runs every preset of ``[compare] presets``
 (default: ``fuzzy``, ``pd``, the ablations ``pd_error_rate``,
 ``fixed_mid``, ``fuzzy_velocity``, and ``fuzzy_adaptive``, ``pd_adaptive``,
 which are not from the paper) in every scenario of ``[compare] scenarios``
-(default the paper's ``ideal`` and ``disturbed``, and ``wind`` and
-``realistic`` beyond it) on the configured trajectory (default: the 30 s
+(default the paper's ``ideal`` and ``disturbed``, and ``wind``,
+``realistic`` and ``estimated`` beyond it) on the configured trajectory (default: the 30 s
 spiral), prints the RMSE per axis next to the paper's Tables 4 and 5 (the
 paper's claim is checked on the paper's scenarios), and, for the robustness
 table, runs every preset in the scenarios of ``[compare] robustness``

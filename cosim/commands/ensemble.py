@@ -68,8 +68,9 @@ def tty_progress(stream=None):
 
 
 def _check_arguments(args: argparse.Namespace) -> None:
-    from ..ensemble.runner import run_timeout
-    run_timeout()  # $QUADCOSIM_RUN_TIMEOUT, if set, is a duration
+    from ..ensemble.runner import run_timeout, worker_timeout
+    run_timeout()  # $QUADCOSIM_RUN_TIMEOUT and $QUADCOSIM_WORKER_TIMEOUT, if set,
+    worker_timeout()  # are durations (whether or not --scheduler uses the latter)
     if args.runs is not None:
         from ..ensemble.spec import MAX_RUNS
         inputs.bounded("--runs", args.runs, 1, MAX_RUNS)
@@ -112,9 +113,13 @@ def main(args: argparse.Namespace) -> int:
     interrupt.stage(f"running {spec.n_runs} runs")
     progress = tty_progress() if sys.stderr.isatty() else None
     t0 = time.perf_counter()
-    result = run_ensemble(spec, out=store, force=args.force, resume=resume,
-                          scheduler=args.scheduler, workers=args.workers, fmu_path=fmu_path,
-                          engine=args.engine, figures=not args.no_plots, progress=progress)
+    try:
+        result = run_ensemble(spec, out=store, force=args.force, resume=resume,
+                              scheduler=args.scheduler, workers=args.workers, fmu_path=fmu_path,
+                              engine=args.engine, figures=not args.no_plots, progress=progress)
+    except ConfigError:  # refused before any run (the cluster's settings): nothing left
+        store.discard()
+        raise
     if not args.no_plots:
         from ..report import write_report_html
         interrupt.stage("writing report.html")

@@ -225,6 +225,14 @@ class Store:
         os.replace(tmp, self.work / "Quadcopter.fmu")
         write_json(self.work / STATE, {"format": FORMAT, **state})
 
+    def discard(self) -> None:
+        """Remove the working folder this call made, if no chunk is in it yet
+        (a refusal after :meth:`start`, e.g. a local cluster that cannot
+        start, leaves nothing behind)."""
+        if not self.resume and self.left is not None and not any((self.work / "runs").iterdir()):
+            shutil.rmtree(self.work, ignore_errors=True)
+            self.left = None
+
     @property
     def fmu(self) -> Path:
         return (self.path if self.committed else self.work) / "Quadcopter.fmu"

@@ -270,3 +270,32 @@ def test_run_isolate_keeps_the_rows_up_to_a_crash_as_a_partial_run(here, capsys,
         assert np.array_equal(rows[name][:-1], good[name][:n - 1]), name
         assert rows[name][-1] == good[name][n - 1] or np.isnan(rows[name][-1]), name
     assert rows["x"][-1] == good["x"][n - 1]
+
+
+@pytest.mark.parametrize("value", ["abc", "-1"])
+def test_ensemble_refuses_a_worker_timeout_that_is_not_a_duration(here, capsys, monkeypatch,
+                                                                   value):
+    """Without --scheduler too, as tune does: found before any folder exists."""
+    monkeypatch.setenv("QUADCOSIM_WORKER_TIMEOUT", value)
+    (here / "e.toml").write_text("[ensemble]\nruns = 2\npresets = [\"pd\"]\n")
+    refused(here, capsys, ["ensemble", "--config", "e.toml", "--out", "E"],
+            "environment variable 'QUADCOSIM_WORKER_TIMEOUT'", f"(got '{value}')")
+
+
+def test_an_ensemble_whose_local_cluster_cannot_start_leaves_no_folder(here, capsys,
+                                                                       monkeypatch):
+    """A Dask setting the local cluster refuses (as in tests/tuning/test_hostile_tune.py):
+    one line naming it, and no ``E.partial`` left to block the same --out."""
+    import distributed
+
+    def fails(*args, **kwargs):
+        try:
+            raise KeyError("Invalid time unit: notatime")
+        except KeyError as exc:
+            raise RuntimeError("Nanny failed to start.") from exc
+
+    monkeypatch.setattr(distributed, "LocalCluster", fails)
+    monkeypatch.setenv("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT", "notatime")
+    (here / "e.toml").write_text("[ensemble]\nruns = 2\npresets = [\"pd\"]\n")
+    refused(here, capsys, ["ensemble", "--config", "e.toml", "--out", "E", "--workers", "1"],
+            "environment variable 'DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT'", "(got 'notatime')")

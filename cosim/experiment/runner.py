@@ -141,10 +141,16 @@ class _Beside:
             raise value
         return value
 
+    #: how long a child still drawing is given to end on SIGTERM before SIGKILL (s)
+    TERM_WAIT = 5.0
+
     def close(self) -> None:
         self._receive.close()
         if self._child.is_alive():
-            self._child.terminate()
+            self._child.terminate()  # (a SIGTERM handler it inherited may defer it)
+            self._child.join(self.TERM_WAIT)
+            if self._child.is_alive():
+                self._child.kill()
         self._child.join()
 
 

@@ -101,6 +101,8 @@ def _damage(work: Path, case: str) -> None:
         shutil.copy(chunk, runs / "chunk-00001.parquet")
     elif case == "chunk not Parquet":
         chunk.write_bytes(b"PAR1 damaged")
+    elif case == "chunk without metadata":  # this ensemble's columns, no owner recorded
+        pq.write_table(pq.read_table(chunk).replace_schema_metadata(None), chunk)
     elif case == "runs missing":
         shutil.rmtree(runs)
     elif case == "runs a file":
@@ -130,6 +132,7 @@ def _damage(work: Path, case: str) -> None:
     ("chunk a copy of another", ["chunk-00001.parquet does not hold the runs of chunk 1",
                                  "a copy of another chunk?"]),
     ("chunk not Parquet", ["chunk-00000.parquet is not a Parquet chunk file"]),
+    ("chunk without metadata", ["chunk-00000.parquet was not written by this ensemble"]),
     ("runs missing", ["e.partial/runs is missing"]),
     ("runs a file", ["e.partial/runs is not a folder"]),
     ("not JSON", ["e.partial/ensemble.json cannot be read as JSON"]),

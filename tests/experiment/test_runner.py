@@ -71,9 +71,20 @@ def test_a_child_that_ends_without_a_word_is_an_error_naming_its_exit_status(mon
         side.close()
 
 
-def test_closing_a_child_still_drawing_ends_it_at_once(monkeypatch, tmp_path):
+@pytest.mark.parametrize("term", ["default", "deferred"])
+def test_closing_a_child_still_drawing_ends_it_at_once(monkeypatch, tmp_path, term):
+    """Even when the child inherited a SIGTERM handler that defers the signal (as the
+    command line's does inside a critical section): then SIGKILL after TERM_WAIT."""
+    import signal
     monkeypatch.setattr(runner, "_figures", lambda *args: time.sleep(60))
-    side = _beside(tmp_path)
+    monkeypatch.setattr(runner._Beside, "TERM_WAIT", 0.5)
+    if term == "deferred":  # the child forked with it
+        previous = signal.signal(signal.SIGTERM, lambda *a: None)
+    try:
+        side = _beside(tmp_path)
+    finally:
+        if term == "deferred":
+            signal.signal(signal.SIGTERM, previous)
     t0 = time.monotonic()
     side.close()
     assert time.monotonic() - t0 < 30

@@ -62,3 +62,10 @@ def test_the_dependencies_kind_is_carried_over():
     assert (first.tag, first.get("valueReference"), first.get("dependencies"),
             first.get("dependenciesKind")) == ("Output", vr_of_x, vr_of_x, "constant")
     assert all(u.get("dependenciesKind") is None for u in out[1:])
+
+
+def test_build_refuses_an_out_below_a_file(tmp_path, capsys):
+    (tmp_path / "f").write_text("")
+    args = argparse.Namespace(out=tmp_path / "f" / "fmu", sanitize=False, fmi_version=2)
+    assert fb.main(args) == 2
+    assert f"{tmp_path / 'f'} is a file, not a folder" in capsys.readouterr().err

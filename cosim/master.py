@@ -209,6 +209,22 @@ class LoopGenerator:
     def begin_step(self, depth: int) -> None:
         """What a step does first (nothing here)."""
 
+    def buffered_row(self, depth: int, time_cell: str, cell) -> None:
+        """The compiled targets' row: every ``every``-th step from ``next_k``, the
+        time into ``time_cell`` and slot ``j`` into ``cell(j)`` (every slot but
+        the lead columns, written after the plant's step), then what the row
+        adds to the figures (the target's ``_accumulate``)."""
+        self.emit(depth, "row = -1")
+        self.emit(depth, "if k == next_k:")
+        self.emit(depth + 1, "row = nrow")
+        self.emit(depth + 1, f"{time_cell} = t")
+        for j in self.slots:
+            if j not in self.lead:
+                self.emit(depth + 1, f"{cell(j)} = v{j}")
+        for line in ("nrow += 1", "next_k += every", "info[3] = nrow"):
+            self.emit(depth + 1, line)
+        self._accumulate(depth, "row")
+
 
 class PythonLoop(LoopGenerator):
     """The Python master's loop: the blocks' ``step`` as globals ``f<i>``, the

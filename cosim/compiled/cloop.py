@@ -186,16 +186,7 @@ class CLoop(LoopGenerator):
         self.blocks[len(self.lines)] = name
 
     def record(self, depth: int) -> None:
-        self.emit(depth, "row = -1")
-        self.emit(depth, "if k == next_k:")
-        self.emit(depth + 1, "row = nrow")
-        self.emit(depth + 1, "buf[row] = t")
-        for j in self.slots:
-            if j not in self.lead:
-                self.emit(depth + 1, f"buf[{j} * nbuf + row] = v{j}")
-        for line in ("nrow += 1", "next_k += every", "info[3] = nrow"):
-            self.emit(depth + 1, line)
-        self._accumulate(depth, "row")
+        self.buffered_row(depth, "buf[row]", lambda j: f"buf[{j} * nbuf + row]")
 
     def plant_step(self, depth: int) -> None:
         a, z = self.schedule.slices[self.plant]

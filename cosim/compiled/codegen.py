@@ -122,16 +122,7 @@ class NumbaLoop(LoopGenerator):
     def record(self, depth: int) -> None:
         """The row (every slot but the lead columns, written after the plant's
         step), and what it adds to the figures."""
-        self.emit(depth, "row = -1")
-        self.emit(depth, "if k == next_k:")
-        self.emit(depth + 1, "row = nrow")
-        self.emit(depth + 1, "buf[row, 0] = t")
-        for j in self.slots:
-            if j not in self.lead:
-                self.emit(depth + 1, f"buf[row, {j}] = v{j}")
-        for line in ("nrow += 1", "next_k += every", "info[3] = nrow"):
-            self.emit(depth + 1, line)
-        self._accumulate(depth, "row")
+        self.buffered_row(depth, "buf[row, 0]", lambda j: f"buf[row, {j}]")
 
     def plant_step(self, depth: int) -> None:
         """The plant's inputs, its three FMI calls (a failed one stores the slots

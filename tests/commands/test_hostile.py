@@ -48,6 +48,22 @@ def refused(here: Path, capsys, argv: list[str], *needles: str) -> str:
     return refused_in(SimpleNamespace(snapshot=lambda: _files(here)), capsys, argv, *needles)
 
 
+def refusing_dask_setting(monkeypatch) -> None:
+    """A Dask setting the local cluster cannot start with. (Dask reads its
+    environment once, at import: the cluster's failure is the one a real process
+    gets, a KeyError from its time parser under a RuntimeError.)"""
+    import distributed
+
+    def fails(*args, **kwargs):
+        try:
+            raise KeyError("Invalid time unit: notatime")
+        except KeyError as exc:
+            raise RuntimeError("Nanny failed to start.") from exc
+
+    monkeypatch.setattr(distributed, "LocalCluster", fails)
+    monkeypatch.setenv("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT", "notatime")
+
+
 def real(here: Path, argv: list[str], **kwargs) -> subprocess.CompletedProcess:
     """The command in a real process, in ``here``."""
     env = dict(os.environ, PYTHONPATH=str(ROOT), **kwargs.pop("env", {}))

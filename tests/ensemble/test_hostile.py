@@ -20,7 +20,7 @@ from cosim.commands import cli
 from cosim.ensemble import store as store_module
 from cosim.ensemble.runner import run_ensemble
 from cosim.ensemble.spec import spec_from_dict
-from tests.commands.test_hostile import SHORT, refused
+from tests.commands.test_hostile import SHORT, refused, refusing_dask_setting
 from tests.crashing_fmu import crashing_fmu
 
 SPEC = {"ensemble": {"runs": 3, "presets": ["pd"], "scenarios": ["ideal"], "chunk_size": 1,
@@ -287,18 +287,9 @@ def test_ensemble_refuses_a_worker_timeout_that_is_not_a_duration(here, capsys, 
 
 def test_an_ensemble_whose_local_cluster_cannot_start_leaves_no_folder(here, capsys,
                                                                        monkeypatch):
-    """A Dask setting the local cluster refuses (as in tests/tuning/test_hostile_tune.py):
-    one line naming it, and no ``E.partial`` left to block the same --out."""
-    import distributed
-
-    def fails(*args, **kwargs):
-        try:
-            raise KeyError("Invalid time unit: notatime")
-        except KeyError as exc:
-            raise RuntimeError("Nanny failed to start.") from exc
-
-    monkeypatch.setattr(distributed, "LocalCluster", fails)
-    monkeypatch.setenv("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT", "notatime")
+    """A Dask setting the local cluster refuses: one line naming it, and no
+    ``E.partial`` left to block the same --out."""
+    refusing_dask_setting(monkeypatch)
     (here / "e.toml").write_text("[ensemble]\nruns = 2\npresets = [\"pd\"]\n")
     refused(here, capsys, ["ensemble", "--config", "e.toml", "--out", "E", "--workers", "1"],
             "environment variable 'DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT'", "(got 'notatime')")

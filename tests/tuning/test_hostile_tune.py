@@ -16,6 +16,7 @@ import pytest
 from cosim.checks import ConfigError
 from cosim.commands import cli
 from tests.commands.test_bad_input import refused as refused_in
+from tests.commands.test_hostile import refusing_dask_setting
 
 TINY = ('[simulation]\nstop_time = 0.5\n[tune]\nstructures = ["pd"]\nbudget = 1\n'
         '[tune.train]\nruns = 1\n[tune.train.vary]\n"simulation.seed" = {integers = [0, 9]}\n'
@@ -88,18 +89,7 @@ def test_a_worker_timeout_that_is_not_a_duration_is_refused_without_a_scheduler(
 
 
 def test_a_dask_setting_the_cluster_cannot_start_with_is_named(here, capsys, monkeypatch):
-    """(Dask reads its environment once, at import: the cluster's failure is the
-    one a real process gets, a KeyError from its time parser under a RuntimeError.)"""
-    import distributed
-
-    def fails(*args, **kwargs):
-        try:
-            raise KeyError("Invalid time unit: notatime")
-        except KeyError as exc:
-            raise RuntimeError("Nanny failed to start.") from exc
-
-    monkeypatch.setattr(distributed, "LocalCluster", fails)
-    monkeypatch.setenv("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT", "notatime")
+    refusing_dask_setting(monkeypatch)
     refused(here, capsys, TUNE + ["--workers", "1"],
             "environment variable 'DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT'",
             "the local Dask cluster did not start (KeyError: 'Invalid time unit: notatime')",

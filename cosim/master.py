@@ -209,6 +209,21 @@ class LoopGenerator:
     def begin_step(self, depth: int) -> None:
         """What a step does first (nothing here)."""
 
+    def checked_calls(self, depth: int, calls, owner: int) -> None:
+        """The compiled targets' FMI calls: each ``(code, call)`` of ``calls`` as
+        ``st = call``; a status above 1 (error, fatal) stores the call's code, the
+        status and the ``owner`` (0: the plant) in ``info``, the slots (the
+        target's ``store_slots``) and returns the step."""
+        for code, call in calls:
+            self.emit(depth, f"st = {call}")
+            self.emit(depth, "if st > 1:")
+            self.emit(depth + 1, f"info[1] = {code}")
+            self.emit(depth + 1, "info[2] = st")
+            if owner:
+                self.emit(depth + 1, f"info[4] = {owner}")
+            self.store_slots(depth + 1)
+            self.emit(depth + 1, "return k")
+
     def buffered_row(self, depth: int, time_cell: str, cell) -> None:
         """The compiled targets' row: every ``every``-th step from ``next_k``, the
         time into ``time_cell`` and slot ``j`` into ``cell(j)`` (every slot but

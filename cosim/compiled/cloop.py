@@ -179,7 +179,7 @@ class CLoop(LoopGenerator):
                 self.emit(depth, f"memcpy(prev, s{i}, {n} * sizeof(double))")
             self.emit(depth, f"if (qc_block{i}(consts[{i}], {f's{i}' if n else '0'}, t, x, y)):")
             self.emit(depth + 1, f"info[5] = {i + 1}")
-            self._copy_back(depth + 1)
+            self.store_slots(depth + 1)
             self.emit(depth + 1, "return k")
             for m, j in enumerate(range(a, z)):
                 self.emit(depth, f"v{j} = y[{m}]")
@@ -213,27 +213,19 @@ class CLoop(LoopGenerator):
                 f"((qc_fmi3_step){f}->step)({f}->comp, t, {h}, true, (bool *){f}->step_out, "
                 f"(bool *)({f}->step_out + 1), (bool *)({f}->step_out + 2), "
                 f"(double *)({f}->step_out + 8))")
-        for code, call in ((1, f"(({arrays}){f}->set)({f}->comp, {f}->vr_in, {len(ins)}, "
-                               f"{f}->u{tail})"),
-                           (2, step),
-                           (3, f"(({arrays}){f}->get)({f}->comp, {f}->vr_out, {len(outs)}, "
-                               f"{f}->y{out_tail})")):
-            self.emit(depth, f"st = {call}")
-            self.emit(depth, "if st > 1:")
-            self.emit(depth + 1, f"info[1] = {code}")
-            self.emit(depth + 1, "info[2] = st")
-            if owner:
-                self.emit(depth + 1, f"info[4] = {owner}")
-            self._copy_back(depth + 1)
-            self.emit(depth + 1, "return k")
+        self.checked_calls(depth, ((1, f"(({arrays}){f}->set)({f}->comp, {f}->vr_in, "
+                                       f"{len(ins)}, {f}->u{tail})"),
+                                   (2, step),
+                                   (3, f"(({arrays}){f}->get)({f}->comp, {f}->vr_out, "
+                                       f"{len(outs)}, {f}->y{out_tail})")), owner)
         for m, j in enumerate(outs):
             self.emit(depth, f"v{j} = {f}->y[{m}]")
 
     def end(self) -> None:
-        self._copy_back(1)
+        self.store_slots(1)
         self.emit(1, "return k1")
 
-    def _copy_back(self, depth: int) -> None:
+    def store_slots(self, depth: int) -> None:
         for j in self.slots:
             self.emit(depth, f"values[{j}] = v{j}")
 

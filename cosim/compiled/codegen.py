@@ -149,25 +149,20 @@ class NumbaLoop(LoopGenerator):
         v = f"fmi{version}"
         step_call = (f"fmi2_do_step(do_step{tag}, comp{tag}, t, {h})" if version == 2 else
                      f"fmi3_do_step(do_step{tag}, comp{tag}, t, {h}, step_out{tag}_p)")
-        for code, call in ((1, f"{v}_array_call(set_real{tag}, comp{tag}, vr_in{tag}_p, "
-                               f"{len(ins)}, u{tag}_p)"),
-                           (2, step_call),
-                           (3, f"{v}_array_call(get_real{tag}, comp{tag}, vr_out{tag}_p, "
-                               f"{len(outs)}, y{tag}_p)")):
-            self.emit(depth, f"st = {call}")
-            self.emit(depth, "if st > 1:")
-            self.emit(depth + 1, f"info[1] = {code}")
-            self.emit(depth + 1, "info[2] = st")
-            if owner:
-                self.emit(depth + 1, f"info[4] = {owner}")
-            self._copy(depth + 1, "values[{}]", "v{}")
-            self.emit(depth + 1, "return k")
+        self.checked_calls(depth, ((1, f"{v}_array_call(set_real{tag}, comp{tag}, vr_in{tag}_p, "
+                                       f"{len(ins)}, u{tag}_p)"),
+                                   (2, step_call),
+                                   (3, f"{v}_array_call(get_real{tag}, comp{tag}, "
+                                       f"vr_out{tag}_p, {len(outs)}, y{tag}_p)")), owner)
         for m, j in enumerate(outs):
             self.emit(depth, f"v{j} = y{tag}[{m}]")
 
     def end(self) -> None:
-        self._copy(1, "values[{}]", "v{}")
+        self.store_slots(1)
         self.emit(1, "return k1")
+
+    def store_slots(self, depth: int) -> None:
+        self._copy(depth, "values[{}]", "v{}")
 
     def _copy(self, depth: int, to: str, of: str, reverse: bool = False) -> None:
         """``values[1], values[2] = v1, v2`` (``reverse``: the other way) for every slot."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -151,7 +152,8 @@ def _in_processes(jobs: int, tasks: list[tuple], done: Callable,
     # A multiprocessing pool, which (unlike concurrent.futures) can end its
     # workers at once when the parent is interrupted; the command's
     # initializer has the workers ignore SIGINT themselves.
-    pool = multiprocessing.get_context().Pool(jobs, initializer=initializer)
+    pool = multiprocessing.get_context().Pool(jobs, initializer=_worker_start,
+                                             initargs=(initializer,))
     try:
         pending = [pool.apply_async(_one, t) for t in tasks]
         for i, f in enumerate(pending, start=1):
@@ -166,6 +168,16 @@ def _in_processes(jobs: int, tasks: list[tuple], done: Callable,
         pool.close()
     finally:
         pool.join()
+
+
+def _worker_start(initializer: Callable[[], None] | None) -> None:
+    """A pool worker's start: SIGTERM's default action, so that ``terminate()``
+    ends it whatever Python handler it inherited or was given (one that does
+    not end it leaves the pool's ``join`` waiting: a suite run once hung there,
+    a worker waiting on the pool's queue lock); then ``initializer``."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if initializer is not None:
+        initializer()
 
 
 def all_scenarios(cfg: Config) -> list[str]:

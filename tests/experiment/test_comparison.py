@@ -60,3 +60,19 @@ def test_a_run_that_raises_or_an_interruption_ends_the_runs_and_is_raised(engine
     with pytest.raises(KeyboardInterrupt):
         run_comparison(CFG.replace(simulation__stop_time=0.01), fmu_path, jobs=2, engine=engine,
                        log=interrupt)
+
+
+def _mark_worker():
+    """An initializer: a file named after the worker process, in $MARK_DIR."""
+    import os
+    from pathlib import Path
+    (Path(os.environ["MARK_DIR"]) / str(os.getpid())).touch()
+
+
+def test_the_python_masters_pool_workers_run_the_initializer(fmu_path, tmp_path, monkeypatch):
+    import os
+    monkeypatch.setenv("MARK_DIR", str(tmp_path))
+    run_comparison(CFG.replace(simulation__stop_time=0.01), fmu_path, jobs=2, engine="python",
+                   initializer=_mark_worker)
+    marked = {int(p.name) for p in tmp_path.iterdir()}
+    assert len(marked) == 2 and os.getpid() not in marked

@@ -65,7 +65,12 @@ VERSIONS = {
 #: Sources of both versions (the headers of the model and the shared layer).
 COMMON_SOURCES = ("model.c", "fmi_common.c", "config.h", "fmi_model.h", "fmi_common.h")
 
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden")
+#: ``-O3 -flto``: the RK4 of ``fmi_common.c`` inlines ``model.c``'s functions
+#: (about a third of the plant's time less); ``-ffp-contract=off``: no fused
+#: multiply-adds (GCC's default in ISO C, not clang's), so that every operation
+#: rounds as written, on every machine: the same bits with any flags' speed.
+CFLAGS = ("-std=c99", "-O3", "-flto", "-ffp-contract=off", "-fPIC", "-Wall", "-Wextra",
+          "-Werror", "-fvisibility=hidden")
 SANITIZE_FLAGS = ("-O1", "-g", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
                   "-fno-sanitize-recover=all")
 

@@ -9,10 +9,11 @@ command's process and of every process below it (a Dask cluster's nannies
 and workers, a multiprocessing pool), summed: memory shared between them
 (the interpreter, numpy's and numba's libraries, forked pages) is counted
 once over the tree, not once per process as the sum of RSS counts it. It
-prints the peak of that sum and when it occurred, the peak of the summed RSS
-beside it, and the wall time. (PSS divides a page among all its sharers,
-processes outside the tree included: another interpreter of the same venv
-lowers the figure slightly. A peak shorter than the interval can be missed.)
+prints the peak of that sum and when it occurred, what each process held
+then, the peak of the summed RSS beside it, and the wall time. (PSS divides
+a page among all its sharers, processes outside the tree included: another
+interpreter of the same venv lowers the figure slightly. A peak shorter than
+the interval can be missed.)
 
 The form ``compare ARGS`` runs ``quadcosim compare ARGS`` through
 :data:`DRIVER` (``runpy``, exactly as the command line runs it) in a fresh
@@ -143,12 +144,14 @@ def _rollup(pid: int) -> tuple[int, int]:
     return pss, rss
 
 
-def sample(pid: int) -> tuple[float, int, int, int]:
-    """(time.monotonic(), summed PSS, summed RSS, processes) of ``pid``'s tree."""
+def sample(pid: int) -> tuple[float, int, int, int, dict[int, int]]:
+    """(time.monotonic(), summed PSS, summed RSS, processes, PSS of each
+    process by pid) of ``pid``'s tree."""
     t = time.monotonic()
     pids = _tree(pid)
     sizes = [_rollup(p) for p in pids]
-    return t, sum(s[0] for s in sizes), sum(s[1] for s in sizes), len(pids)
+    return (t, sum(s[0] for s in sizes), sum(s[1] for s in sizes), len(pids),
+            {p: s[0] for p, s in zip(pids, sizes)})
 
 
 def measure(argv: list[str], interval: float = 0.2, env: dict[str, str] | None = None,
@@ -160,7 +163,9 @@ def measure(argv: list[str], interval: float = 0.2, env: dict[str, str] | None =
     dict
         ``status``, ``wall_s``, ``cpu_s`` (user and system, the whole tree),
         ``peak_pss_mb`` (MB, 10^6 bytes) and
-        ``peak_at_s`` (seconds after the start), ``peak_rss_mb`` (the summed
+        ``peak_at_s`` (seconds after the start), ``peak_processes`` (what
+        the peak is made of: ``[who, PSS MB]`` per process, largest first,
+        ``who`` ``"command"`` or ``"child PID"``), ``peak_rss_mb`` (the summed
         RSS's peak), ``most_processes``, ``samples``, ``timeline`` (every
         sample's seconds and PSS, MB), ``stdout`` and ``stderr``; with ``marks`` (the
         file the driver appends to), ``parts``: per part ``wall_s``,
@@ -176,10 +181,12 @@ def measure(argv: list[str], interval: float = 0.2, env: dict[str, str] | None =
         time.sleep(interval)
     out, err = proc.communicate()
     wall, cpu = time.monotonic() - t0, _children_cpu() - cpu0
-    peak = max(samples, key=lambda s: s[1], default=(t0, 0, 0, 0))
+    peak = max(samples, key=lambda s: s[1], default=(t0, 0, 0, 0, {}))
     figures: dict[str, Any] = {
         "command": argv, "status": proc.returncode, "wall_s": wall, "cpu_s": cpu,
         "peak_pss_mb": peak[1] / 1e6, "peak_at_s": peak[0] - t0,
+        "peak_processes": [["command" if p == proc.pid else f"child {p}", size / 1e6]
+                           for p, size in sorted(peak[4].items(), key=lambda i: -i[1])],
         "peak_rss_mb": max((s[2] for s in samples), default=0) / 1e6,
         "most_processes": max((s[3] for s in samples), default=0), "samples": len(samples),
         "timeline": [[round(s[0] - t0, 2), round(s[1] / 1e6, 1)] for s in samples],
@@ -239,6 +246,9 @@ def lines(figures: dict[str, Any]) -> list[str]:
            f"{figures['peak_at_s']:.1f} s (summed RSS {figures['peak_rss_mb']:.0f} MB), "
            f"at most {figures['most_processes']} processes, {figures['samples']} samples, "
            f"exit {figures['status']}"]
+    if len(figures["peak_processes"]) > 1:
+        out.append("  at the peak: " + ", ".join(f"{who} {mb:.0f} MB"
+                                                 for who, mb in figures["peak_processes"]))
     for part, p in figures.get("parts", {}).items():
         out.append(f"  {part:<14} {p['wall_s']:6.1f} s  CPU here {p['cpu_s']:6.1f} s  "
                    f"peak PSS {p['peak_pss_mb']:5.0f} MB")

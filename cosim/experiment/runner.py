@@ -43,6 +43,18 @@ def release_memory() -> None:
         trim(0)
 
 
+def _release_rows(*groups) -> None:
+    """Each run's recorded rows (``results[scenario][preset].data``) replaced
+    by none of them: its file keeps them. Forked, the child that draws the
+    figures shares the parent's rows until either lets them go; once the
+    parent has, they are the child's alone, so it drops them after the
+    figures (about 120 MB for the default experiment)."""
+    for results in groups:
+        for runs in results.values():
+            for r in runs.values():
+                r.data = r.data[:0].copy()
+
+
 def _figures(cfg: Config, main_runs, robust_runs, out: Path) -> dict[str, str]:
     """The figures of the main and the robustness scenarios: key -> file name."""
     from .figures import compare_figures, robustness_figures
@@ -62,6 +74,7 @@ def _linearization(cfg: Config, out: Path, fmu_path, summary: dict[str, Any],
     report = linearization_report(cfg, out / "linearization", fmu_path=fmu_path, plots=plots)
     summary["linearization"] = str(report.relative_to(out))
     for s in option_scenarios(cfg):  # their plant too: rotor lag, Newton-Euler
+        release_memory()  # the last analysis's arrays, before the next one's
         report = linearization_report(cfg, out / f"linearization_{s}", fmu_path=fmu_path,
                                       scenario=s, plots=plots)
         summary.setdefault("linearization_scenarios", {})[s] = str(report.relative_to(out))
@@ -76,6 +89,7 @@ def _drawn(send, cfg: Config, main_runs, robust_runs, out: Path, fmu_path, figur
         initializer()
     try:
         figs = _figures(cfg, main_runs, robust_runs, out) if figures else {}
+        _release_rows(main_runs, robust_runs)  # only this process holds them now
         release_memory()
         entries: dict[str, Any] = {}
         if linearize:
@@ -209,9 +223,7 @@ def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | 
         summary["status"] = overall_status(results)
     side = (_Beside(cfg, main_runs, robust_runs, out, fmu_path, figures, linearize, initializer)
             if figures or linearize else None)
-    for runs in results.values():  # summed up, and drawn by the child: the files keep the rows
-        for r in runs.values():
-            r.data = r.data[:0].copy()
+    _release_rows(results)  # summed up, and drawn by the child
     release_memory()
     try:
         if seeds:

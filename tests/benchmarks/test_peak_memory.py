@@ -20,6 +20,10 @@ def test_the_peak_sums_the_tree_and_counts_its_processes():
     assert 0 < f["peak_at_s"] < f["wall_s"] and f["cpu_s"] > 0
     assert max(mb for _, mb in f["timeline"]) == round(f["peak_pss_mb"], 1)
     assert "parts" not in f
+    (first, big), (second, small) = f["peak_processes"]  # the child's 80 MB, the command's 60
+    assert first.startswith("child ") and second == "command" and big > small > 55
+    assert abs(big + small - f["peak_pss_mb"]) < 1e-6
+    assert "at the peak: child" in peak_memory.lines(f)[1]
 
 
 def test_compare_is_measured_in_its_parts(tmp_path, capsys):

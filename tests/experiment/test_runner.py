@@ -3,7 +3,9 @@ beside the seeds' ensemble: what it sends, what it raises, how it ends."""
 import os
 import pickle
 import time
+from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from cosim.experiment import runner
@@ -37,6 +39,30 @@ def test_the_child_sends_the_figures_and_the_linearisations_entries(monkeypatch,
         assert side.result() == ({}, {})
     finally:
         side.close()
+
+
+def test_the_child_lets_the_runs_rows_go_after_the_figures(monkeypatch, tmp_path):
+    main = {"ideal": {"fuzzy": SimpleNamespace(data=np.ones((3001, 4)))}}
+    robust = {"payload": {"pd": SimpleNamespace(data=np.ones((3001, 4)))}}
+    seen = tmp_path / "seen"
+
+    def figures(cfg, main_runs, robust_runs, out):
+        (out / "drawn").write_text(f"{len(main_runs['ideal']['fuzzy'].data)}")
+        return {}
+
+    def linearization(cfg, out, fmu_path, summary, plots):  # after the figures, in the child
+        seen.write_text(f"{main['ideal']['fuzzy'].data.shape} {robust['payload']['pd'].data.shape}")
+
+    monkeypatch.setattr(runner, "_figures", figures)
+    monkeypatch.setattr(runner, "_linearization", linearization)
+    side = runner._Beside(None, main, robust, tmp_path, "plant.fmu", True, True, None)
+    try:
+        side.result()
+    finally:
+        side.close()
+    assert (tmp_path / "drawn").read_text() == "3001"  # drawn from every row
+    assert seen.read_text() == "(0, 4) (0, 4)"  # then none kept: the files have them
+    assert main["ideal"]["fuzzy"].data.shape == (3001, 4)  # the child's copies, not these
 
 
 class Unpicklable(Exception):

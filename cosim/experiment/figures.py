@@ -9,7 +9,7 @@ colours and dashed lines.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import Callable, Mapping
 
 import matplotlib
 
@@ -206,36 +206,54 @@ def run_figures(results: Results, out: Path) -> dict[str, str]:
     return files
 
 
-def compare_figures(results: Results, out: Path, main=("pd", "fuzzy")) -> dict[str, str]:
+def compare_figures(results: Results, out: Path, main=("pd", "fuzzy"),
+                    drawn: Callable[[Mapping[str, SimulationResult]], None] | None = None
+                    ) -> dict[str, str]:
     """The paper's figures (main presets only, as the paper) plus the extras.
+
+    ``drawn(runs)`` is called once a scenario's figures are drawn (its rows
+    are not needed again: the gains' figure, which takes every scenario's,
+    is drawn first).
 
     Returns figure key -> file name.
     """
     out = Path(out)
     files: dict[str, str] = {}
+    gains = (fig_gains(results, out / "fuzzy_gains.png")
+             if any("fuzzy" in runs for runs in results.values()) else None)
     for scenario, runs in results.items():
-        mains = [p for p in main if p in runs]
-        if not mains:
-            continue
-        files[f"trajectory_{scenario}"] = fig_trajectory_3d(
-            runs, scenario, out / f"trajectory_3d_{scenario}.png", presets=mains)
-        for axis in ("x", "y", "z"):
-            files[f"error_{axis}_{scenario}"] = fig_error(
-                runs, scenario, axis, out / f"error_{axis}_{scenario}.png", presets=mains)
-        if len(runs) > len(mains):
-            for axis in ("x", "y"):
-                files[f"ablation_error_{axis}_{scenario}"] = fig_error(
-                    runs, scenario, axis, out / f"ablation_error_{axis}_{scenario}.png")
-        files[f"inputs_{scenario}"] = fig_inputs(runs, scenario, out / f"inputs_{scenario}.png",
-                                                 presets=mains)
-        files[f"rotors_{scenario}"] = fig_rotors(runs, scenario, out / f"rotors_{scenario}.png",
-                                                 presets=mains)
-        if scenario == "disturbed":
-            files["disturbances"] = fig_disturbances(runs[mains[0]], out / "disturbances.png")
-        if "wind" not in files and "wind_x" in runs[mains[0]]:  # the same [wind] everywhere
-            files["wind"] = fig_wind(runs[mains[0]], out / "wind.png")
-    if any("fuzzy" in runs for runs in results.values()):
-        files["gains"] = fig_gains(results, out / "fuzzy_gains.png")
+        files.update(_scenario_figures(runs, scenario, out, [p for p in main if p in runs],
+                                       "wind" not in files))
+        if drawn is not None:
+            drawn(runs)
+    if gains is not None:
+        files["gains"] = gains
+    return files
+
+
+def _scenario_figures(runs: Mapping[str, SimulationResult], scenario: str, out: Path,
+                      mains: list[str], wind: bool) -> dict[str, str]:
+    """compare_figures' figures of one scenario (the wind's too if ``wind``)."""
+    files: dict[str, str] = {}
+    if not mains:
+        return files
+    files[f"trajectory_{scenario}"] = fig_trajectory_3d(
+        runs, scenario, out / f"trajectory_3d_{scenario}.png", presets=mains)
+    for axis in ("x", "y", "z"):
+        files[f"error_{axis}_{scenario}"] = fig_error(
+            runs, scenario, axis, out / f"error_{axis}_{scenario}.png", presets=mains)
+    if len(runs) > len(mains):
+        for axis in ("x", "y"):
+            files[f"ablation_error_{axis}_{scenario}"] = fig_error(
+                runs, scenario, axis, out / f"ablation_error_{axis}_{scenario}.png")
+    files[f"inputs_{scenario}"] = fig_inputs(runs, scenario, out / f"inputs_{scenario}.png",
+                                             presets=mains)
+    files[f"rotors_{scenario}"] = fig_rotors(runs, scenario, out / f"rotors_{scenario}.png",
+                                             presets=mains)
+    if scenario == "disturbed":
+        files["disturbances"] = fig_disturbances(runs[mains[0]], out / "disturbances.png")
+    if wind and "wind_x" in runs[mains[0]]:  # the same [wind] everywhere
+        files["wind"] = fig_wind(runs[mains[0]], out / "wind.png")
     return files
 
 

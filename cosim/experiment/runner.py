@@ -47,18 +47,26 @@ def _release_rows(*groups) -> None:
     """Each run's recorded rows (``results[scenario][preset].data``) replaced
     by none of them: its file keeps them. Forked, the child that draws the
     figures shares the parent's rows until either lets them go; once the
-    parent has, they are the child's alone, so it drops them after the
-    figures (about 120 MB for the default experiment)."""
+    parent has, they are the child's alone, so it drops each scenario's once
+    its figures are drawn (about 105 MB in all for the default experiment)."""
     for results in groups:
         for runs in results.values():
             for r in runs.values():
                 r.data = r.data[:0].copy()
 
 
+def _drawn_scenario(runs) -> None:
+    """A scenario whose figures are drawn: its runs' rows let go, their memory
+    handed back."""
+    _release_rows({"": runs})
+    release_memory()
+
+
 def _figures(cfg: Config, main_runs, robust_runs, out: Path) -> dict[str, str]:
-    """The figures of the main and the robustness scenarios: key -> file name."""
+    """The figures of the main and the robustness scenarios: key -> file name
+    (each main scenario's rows released once its figures are drawn)."""
     from .figures import compare_figures, robustness_figures
-    figures = compare_figures(main_runs, out)
+    figures = compare_figures(main_runs, out, drawn=_drawn_scenario)
     figures.update(robustness_figures(
         robust_runs, out, cfg["compare"]["altitude_tolerance"],
         {sc: load_changes(cfg, sc) for sc in robust_runs}))

@@ -10,6 +10,7 @@ import pytest
 
 from cosim import default_config
 from cosim.commands import cli
+from cosim.experiment import figures as figures_module
 from cosim.experiment.claim import claim
 from cosim.experiment.comparison import run_comparison
 from cosim.experiment.figures import compare_figures, fig_gains, run_figures
@@ -60,7 +61,7 @@ def test_sequential_comparison_logs_each_run(fmu_path):
     assert claim({"ideal": {"pd": results["ideal"]["pd"].rmse()}})["holds"] is None
 
 
-def test_figures_skip_what_a_comparison_lacks(tmp_path, fmu_path):
+def test_figures_skip_what_a_comparison_lacks(tmp_path, fmu_path, monkeypatch):
     cfg = default_config().replace(simulation__stop_time=0.05, compare__presets=["pd_error_rate"],
                                    compare__scenarios=["ideal"], compare__robustness=[])
     runs = run_comparison(cfg, fmu_path, jobs=1)
@@ -68,6 +69,18 @@ def test_figures_skip_what_a_comparison_lacks(tmp_path, fmu_path):
     fuzzy = run_comparison(cfg.replace(compare__presets=["fuzzy"]), fmu_path, jobs=1)["ideal"]
     fig_gains({"ideal": fuzzy, "disturbed": runs["ideal"]}, tmp_path / "gains.png")
     assert (tmp_path / "gains.png").is_file()  # the scenario without fuzzy is skipped
+    rows, drawn = len(fuzzy["fuzzy"].data), []
+
+    def let_go(scenario_runs):  # what compare's child does once a scenario is drawn
+        drawn.append(len(scenario_runs["fuzzy"].data))
+        scenario_runs["fuzzy"].data = scenario_runs["fuzzy"].data[:0]
+
+    gains = []  # the rows the gains' figure is drawn from: every scenario's, before any goes
+    monkeypatch.setattr(figures_module, "fig_gains", lambda results, path: gains.append(
+        [len(r["fuzzy"].data) for r in results.values()]) or path.name)
+    files = compare_figures({"ideal": fuzzy, "disturbed": dict(fuzzy)}, tmp_path, drawn=let_go)
+    assert gains == [[rows, rows]] and drawn == [rows, 0] and rows > 0  # one run: let go once
+    assert list(files)[-1] == "gains"
 
 
 def test_output_folders_that_cannot_be_used(tmp_path):

@@ -81,6 +81,7 @@ typedef struct {
 typedef struct {
     double w[4]; /* rad/s */
     double U[4];
+    double torque[3]; /* U2 / Ix, U3 / Iy, U4 / Iz (inertia with the payload): eq. (4) */
 } Held;
 
 #endif

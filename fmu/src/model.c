@@ -381,8 +381,11 @@ Held model_hold(const ModelData *d)
     Held h;
     double x[MODEL_NX];
     model_get_states(d, x);
+    double I[3];
     rotor_speeds(d->r, x, h.w, NULL);
     mixer(d->r, h.w, h.U, NULL);
+    body(d->r, I);
+    for (int k = 0; k < 3; k++) h.torque[k] = h.U[k + 1] / I[k];
     return h;
 }
 
@@ -397,13 +400,16 @@ void model_derivatives_held(const ModelData *d, const Held *h, const double x[],
     const double *r = d->r;
     double I[3];
     const double m = body(r, I), Ix = I[0], Iy = I[1], Iz = I[2];
-    double w_lag[4], U_lag[4];
-    const double *w = h->w, *U = h->U; /* they depend on x only through a lag */
+    double w_lag[4], U_lag[4], torque_lag[3];
+    /* they depend on x only through a lag */
+    const double *w = h->w, *U = h->U, *torque = h->torque;
     if (lagged(r)) {
         rotor_speeds(r, x, w_lag, NULL);
         mixer(r, w_lag, U_lag, NULL);
+        for (int k = 0; k < 3; k++) torque_lag[k] = U_lag[k + 1] / I[k];
         w = w_lag;
         U = U_lag;
+        torque = torque_lag;
     }
     const double cph = cos(x[3]), sph = sin(x[3]);
     const double cth = cos(x[4]), sth = sin(x[4]);
@@ -416,9 +422,9 @@ void model_derivatives_held(const ModelData *d, const Held *h, const double x[],
     dx[8] = cph * cth * U[0] / m - r[vr_g] - r[vr_drag_z] * (x[8] - r[vr_wind_z]) / m;
     rotor_lag(r, x, &dx[N_RIGID]);
     if (r[vr_newton_euler] == 0.0) { /* rotation, eq. (4) */
-        dx[9] = q * s * (Iy - Iz) / Ix + U[1] / Ix;
-        dx[10] = p * s * (Iz - Ix) / Iy + U[2] / Iy;
-        dx[11] = p * q * (Ix - Iy) / Iz + U[3] / Iz;
+        dx[9] = q * s * (Iy - Iz) / Ix + torque[0];
+        dx[10] = p * s * (Iz - Ix) / Iy + torque[1];
+        dx[11] = p * q * (Ix - Iy) / Iz + torque[2];
     } else {
         RigidBody b;
         newton_euler(r, x, U, signed_sum(w), signed_sum(&dx[N_RIGID]), &b, &dx[9]);

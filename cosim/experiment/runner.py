@@ -140,13 +140,15 @@ class _Beside:
         args = (send, cfg, main_runs, robust_runs, out, fmu_path, figures, linearize, initializer)
         self._child = context.Process(target=_drawn, args=args, daemon=True,
                                       name="quadcosim-figures")
-        # the objects of this process out of the collector's reach: the child's
-        # collections would otherwise write to (and so copy) every page holding one
+        # the objects of this process out of the collector's reach, in both
+        # processes until the child is done: a collection (of either) would
+        # otherwise write to (and so copy) every page holding one
         gc.freeze()
         try:
             self._child.start()
-        finally:
+        except BaseException:
             gc.unfreeze()
+            raise
         send.close()
 
     def result(self) -> tuple[dict[str, str], dict[str, Any]]:
@@ -167,6 +169,7 @@ class _Beside:
     TERM_WAIT = 5.0
 
     def close(self) -> None:
+        gc.unfreeze()
         self._receive.close()
         if self._child.is_alive():
             self._child.terminate()  # (a SIGTERM handler it inherited may defer it)

@@ -1,5 +1,7 @@
 """The child of run_experiment that draws the figures and the linearisation
 beside the seeds' ensemble: what it sends, what it raises, how it ends."""
+import gc
+import multiprocessing.context
 import os
 import pickle
 import time
@@ -63,6 +65,25 @@ def test_the_child_lets_the_runs_rows_go_after_the_figures(monkeypatch, tmp_path
     assert (tmp_path / "drawn").read_text() == "3001"  # drawn from every row
     assert seen.read_text() == "(0, 4) (0, 4)"  # then none kept: the files have them
     assert main["ideal"]["fuzzy"].data.shape == (3001, 4)  # the child's copies, not these
+
+
+def test_this_processs_objects_stay_frozen_while_the_child_draws(monkeypatch, tmp_path):
+    monkeypatch.setattr(runner, "_figures", lambda *a: {})
+    side = _beside(tmp_path, linearize=False)
+    try:
+        assert gc.get_freeze_count() > 0  # the collector leaves the pages the child shares
+        side.result()
+    finally:
+        side.close()
+    assert gc.get_freeze_count() == 0
+
+    def no_fork(self):
+        raise OSError("Resource temporarily unavailable")
+
+    monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", no_fork)
+    with pytest.raises(OSError, match="temporarily"):
+        _beside(tmp_path)
+    assert gc.get_freeze_count() == 0  # a child that did not start: nothing left frozen
 
 
 class Unpicklable(Exception):

@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from ..recorder import SimulationResult  # noqa: E402
 from ..results import save_figure  # noqa: E402
 
-__all__ = ["run_figures", "compare_figures", "robustness_figures"]
+__all__ = ["run_figures", "compare_figures", "robustness_figures", "SIGNALS"]
 
 Results = Mapping[str, Mapping[str, SimulationResult]]
 
@@ -32,6 +32,13 @@ SCENARIO_TITLE = {"ideal": "ideal conditions", "disturbed": "disturbances on U1.
                   "mismatch": "model copy lighter than the plant",
                   "wind": "wind and drag", "realistic": "realistic plant and wind",
                   "estimated": "disturbances, controllers on the EKF's estimate"}
+#: Every signal the figures of :func:`compare_figures` and
+#: :func:`robustness_figures` read (``time`` aside): what compare's child keeps.
+SIGNALS = ("x", "y", "z", "x_ref", "y_ref", "z_ref",
+           *(f"U{i}_{kind}" for i in range(1, 5) for kind in ("applied", "cmd")),
+           *(f"Omega{i}{kind}" for i in range(1, 5) for kind in ("", "_actual")),
+           *(f"dU{i}" for i in range(1, 5)), "wind_x", "wind_y", "wind_z",
+           "kp_x", "kd_x", "kp_y", "kd_y")
 # Figure numbers of the paper per scenario.
 PAPER_FIG = {"ideal": {"3d": 8, "x": 9, "y": 10, "z": 11},
              "disturbed": {"3d": 13, "x": 14, "y": 15, "z": 16}}

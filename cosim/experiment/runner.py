@@ -55,6 +55,16 @@ def _release_rows(*groups) -> None:
                 r.data = r.data[:0].copy()
 
 
+def _drawn_signals(results) -> dict[str, dict[str, Any]]:
+    """Each run with only the columns the figures read (``figures.SIGNALS``):
+    what the child inherits and holds alone once this process has let the
+    runs go (about 45 of their 105 MB in the default experiment)."""
+    from ..results.runs import kept_signals
+    from .figures import SIGNALS
+    return {s: {p: kept_signals(r, list(SIGNALS)) for p, r in runs.items()}
+            for s, runs in results.items()}
+
+
 def _drawn_scenario(runs) -> None:
     """A scenario whose figures are drawn: its runs' rows let go, their memory
     handed back."""
@@ -232,9 +242,13 @@ def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | 
     if robust_runs:
         summary["robustness"] = robustness_summary(cfg, robust_runs, files, altitude)
         summary["status"] = overall_status(results)
-    side = (_Beside(cfg, main_runs, robust_runs, out, fmu_path, figures, linearize, initializer)
+    drawn = _drawn_signals(results) if figures else {s: {} for s in results}
+    _release_rows(results)  # summed up; before the fork, so that the child holds none
+    release_memory()
+    side = (_Beside(cfg, {s: drawn[s] for s in main_runs}, {s: drawn[s] for s in robust_runs},
+                    out, fmu_path, figures, linearize, initializer)
             if figures or linearize else None)
-    _release_rows(results)  # summed up, and drawn by the child
+    _release_rows(drawn)  # drawn by the child
     release_memory()
     try:
         if seeds:

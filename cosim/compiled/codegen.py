@@ -194,7 +194,8 @@ before the first call (cosim.compiled.engine).
 """
 from numba import njit
 
-from cosim.compiled.fmi import fmi2_array_call, fmi2_do_step, fmi3_array_call, fmi3_do_step
+from cosim.compiled.fmi import (borrowed, fmi2_array_call, fmi2_do_step, fmi3_array_call,
+                                fmi3_do_step)
 
 '''
 

@@ -4,7 +4,10 @@ The compiled loop gets each function's address as an integer and calls it
 through these numba intrinsics, which cast the address to the C function's
 type (``fmi2Functions.h``, ``fmi3Functions.h``) and call it. Nothing
 process-specific is baked into the compiled code, so numba can cache it on
-disk.
+disk. :func:`borrowed` hands a loop an array that it only reads and
+writes through, without the atomic reference counts numba keeps on every
+array a function binds or views (a loop over many FMU instances would pay
+them per instance and per step).
 
     fmi2Status fmi2SetReal(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[])
     fmi2Status fmi2GetReal(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[])
@@ -20,10 +23,10 @@ disk.
 from __future__ import annotations
 
 from llvmlite import ir
-from numba.core import types
+from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-__all__ = ["fmi2_array_call", "fmi2_do_step", "fmi3_array_call", "fmi3_do_step"]
+__all__ = ["fmi2_array_call", "fmi2_do_step", "fmi3_array_call", "fmi3_do_step", "borrowed"]
 
 _I32 = ir.IntType(32)
 _I64 = ir.IntType(64)
@@ -98,5 +101,22 @@ def fmi3_do_step(typingctx, function, instance, t, h, outputs):  # pragma: no co
         at = [builder.inttoptr(builder.add(out, ir.Constant(_I64, k)), _PTR) for k in (0, 1, 2, 8)]
         # a C bool argument: 1 in the low byte, zero-extended (both ABIs' reading)
         return builder.call(fn, [builder.inttoptr(c, _PTR), t_, h_, ir.Constant(_I32, 1), *at])
+
+    return sig, codegen
+
+
+@intrinsic
+def borrowed(typingctx, array):  # pragma: no cover
+    # numba runs this while it compiles a loop, not when it loads one from the disk cache
+    """``array`` without its memory's owner: the same data, shape and strides,
+    its views and the functions it is passed to counting no references (the
+    caller keeps ``array`` alive while it uses the result)."""
+    sig = array(array)
+
+    def codegen(context, builder, signature, args):
+        a = context.make_array(array)(context, builder, value=args[0])
+        a.meminfo = cgutils.get_null_value(a.meminfo.type)
+        a.parent = cgutils.get_null_value(a.parent.type)
+        return a._getvalue()
 
     return sig, codegen

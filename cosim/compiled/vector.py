@@ -41,6 +41,10 @@ from .codegen import load_loop
 
 __all__ = ["VectorKernel", "Observe", "DIVERGENCE_SIGNALS"]
 
+#: the arrays of the loop's ``arrays`` argument, in this order
+_ARRAYS = ("values", "k", "info", "fvals", "calls", "vr_in", "u", "vr_out", "y", "step_out",
+           "obs", "reward", "taus", "weights")
+
 #: the signals of ``info[i, 0]`` when ``status[i]`` is 1
 DIVERGENCE_SIGNALS = ("phi", "theta", "x", "y", "z")
 
@@ -102,10 +106,16 @@ class VectorKernel:
     def _source(self) -> str:
         # few arguments: CPython passes more than about 30 through a list numba refuses
         self.emit(0, "def loop(lo, hi, period, t0, h, max_err, arrays, active, status, blocks):")
+        # one's arrays borrowed (cosim.compiled.fmi.borrowed): no reference counts per instance
+        self.emit(1, f"({', '.join(_ARRAYS)}) = arrays")
+        self.emit(1, f"shared = ({', '.join(f'borrowed({a})' for a in _ARRAYS)})")
+        pairs = "".join(f"(blocks[{2 * j}], borrowed(blocks[{2 * j + 1}])), "
+                        for j in range(len(self.blocks)))
+        self.emit(1, f"own = ({pairs})")
         self.emit(1, "for i in range(lo, hi):")
         self.emit(2, "if active[i]:")
         self.emit(3, "try:")
-        self.emit(4, "status[i] = one(i, period, t0, h, max_err, arrays, blocks)")
+        self.emit(4, "status[i] = one(i, period, t0, h, max_err, shared, own)")
         self.emit(3, "except Exception:  # a law's NonFiniteInput")
         self.emit(4, "status[i] = 3")
         self.emit(1, "return 0")
@@ -113,8 +123,7 @@ class VectorKernel:
         self.emit(0, "")
         self.emit(0, "@njit(cache=True, nogil=True)")
         self.emit(0, "def one(i, period, t0, h, max_err, arrays, blocks):")
-        self.emit(1, "(values, k, info, fvals, calls, vr_in, u, vr_out, y, step_out, obs, reward, "
-                     "taus, weights) = arrays")
+        self.emit(1, f"({', '.join(_ARRAYS)}) = arrays")
         self._begin()
         self.emit(1, "kk = k[i]")
         self.emit(1, "end = kk + period")
@@ -139,9 +148,9 @@ class VectorKernel:
             self.emit(1, f"{name}_i = {name}[i]")
             self.emit(1, f"{name}_p = {name}_i.ctypes.data")
         for j, name in enumerate(self.blocks):
-            c = f"blocks[{2 * j}]"
+            c = f"blocks[{j}][0]"
             self.emit(1, f"cc{j} = {c}[i]" if name in self.per_instance else f"cc{j} = {c}")
-            self.emit(1, f"ss{j} = blocks[{2 * j + 1}][i]")
+            self.emit(1, f"ss{j} = blocks[{j}][1][i]")
         for j in range(1, self.schedule.n_values):
             self.emit(1, f"v{j} = values[i, {j}]")
 

@@ -34,7 +34,6 @@ input).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from ..metrics import TILT_LIMIT
 from .codegen import load_loop
@@ -235,6 +234,3 @@ class VectorKernel:
         self.emit(1, f"thrust = ({a}[2] - weights[0]) / weights[0]")
         self.emit(1, f"effort = {a}[0] * {a}[0] + {a}[1] * {a}[1] + thrust * thrust")
         self.emit(1, "reward[i] = -(e0 * e0 + e1 * e1 + e2 * e2) - weights[1] * effort")
-
-    def __call__(self, *args: Any) -> None:
-        self.loop(*args)

@@ -88,11 +88,20 @@ class CompiledBatch:
         self.obs = np.zeros((n, first.observation_space.shape[0]))
         self.reward = np.zeros(n)
         self.weights = np.array([first.U1_hover, first.effort_weight])
-        #: the instances' ranges stepped at once, one thread each (the loop releases the GIL)
+        #: the instances' ranges stepped at once, one thread each (the loop releases the GIL):
+        #: the first by the caller's thread, the others by the pool's
         threads = max(1, min(os.cpu_count() or 1, n // MIN_PER_THREAD))
         edges = np.linspace(0, n, threads + 1).round().astype(int)
         self.ranges = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
-        self.pool = ThreadPoolExecutor(threads) if threads > 1 else None
+        self.pool = ThreadPoolExecutor(threads - 1) if threads > 1 else None
+        self.active = np.zeros(n, dtype=bool)
+        arrays = (self.values, self.k, self.info, self.fvals, self.calls, self.vr_in, self.u,
+                  self.vr_out, self.y, self.step_out, self.obs, self.reward, self.taus.ravel(),
+                  self.weights)
+        blocks = tuple(x for pair in zip(self.constants, self.states) for x in pair)
+        #: the loop's arguments after the range (the same arrays at every step)
+        self._args = (self.period, self.t0, self.h, self.max_err, arrays, self.active,
+                      self.status, blocks)
 
     def load(self, i: int) -> None:
         """Copy instance ``i``'s state from its environment (after its reset)."""
@@ -114,19 +123,19 @@ class CompiledBatch:
         active ones) and the messages of those that terminated."""
         self.states[self.action_slot][:] = actions
         self.status[:] = 0
-        arrays = (self.values, self.k, self.info, self.fvals, self.calls, self.vr_in, self.u,
-                  self.vr_out, self.y, self.step_out, self.obs, self.reward, self.taus.ravel(),
-                  self.weights)
-        blocks = tuple(x for pair in zip(self.constants, self.states) for x in pair)
-        args = (self.period, self.t0, self.h, self.max_err, arrays, active, self.status, blocks)
-        if self.pool is None:
-            self.kernel(0, len(self.envs), *args)
-        else:
-            list(self.pool.map(lambda r: self.kernel(*r, *args), self.ranges))
-        terminated = active & (self.status != 0)
+        self.active[:] = active
+        loop, args = self.kernel.loop, self._args
+        others = [self.pool.submit(loop, lo, hi, *args) for lo, hi in self.ranges[1:]]
+        loop(*self.ranges[0], *args)
+        for f in others:
+            f.result()
+        ended = self.status != 0
+        terminated = active & ended
         truncated = active & ~terminated & (self.k + self.period > self.n_steps)
-        messages = {int(i): self.message(int(i)) for i in np.flatnonzero(terminated)}
         obs, reward = self.obs.copy(), self.reward.copy()
+        if not ended.any():
+            return obs, reward, terminated, truncated, {}
+        messages = {int(i): self.message(int(i)) for i in np.flatnonzero(terminated)}
         raised = np.flatnonzero(self.status == 3)  # the law raised: the step's start
         if raised.size:
             obs[raised] = self.observations(raised)

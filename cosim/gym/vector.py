@@ -114,14 +114,14 @@ class TrackVectorEnv(VectorEnv):
         resetting = self._autoreset
         stepping = ~resetting
         box = self.single_action_space
-        inside = ((actions >= box.low) & (actions <= box.high)).all(axis=1)  # NaN is not
-        if not inside.all() and not inside[stepping].all():
+        inside = (actions >= box.low) & (actions <= box.high)  # NaN is not
+        if not inside.all() and not (inside := inside.all(axis=1))[stepping].all():
             i = int(np.flatnonzero(stepping & ~inside)[0])
             raise ValueError(f"action {actions[i].tolist()!r} of environment {i} is not in the "
                              f"action space: phi_ref and theta_ref in [{box.low[0]:g}, "
                              f"{box.high[0]:g}] rad, U1 in [0, {box.high[2]:g}] N")
         reset_obs, reset_info = {}, {}
-        for i in np.flatnonzero(resetting):
+        for i in np.flatnonzero(resetting) if resetting.any() else ():
             reset_obs[i], reset_info[i] = self.envs[i].reset()
             batch.load(int(i))
         obs, rewards, terminated, truncated, ended = batch.step(actions, stepping)

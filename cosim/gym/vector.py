@@ -63,6 +63,9 @@ class TrackVectorEnv(VectorEnv):
         self.observation_space = batch_space(first.observation_space, num_envs)
         self.action_space = batch_space(first.action_space, num_envs)
         self._autoreset = np.zeros(num_envs, dtype=bool)
+        # the action space's bounds row by row (a broadcasting comparison is several times slower)
+        self._low = np.tile(first.action_space.low, (num_envs, 1))
+        self._high = np.tile(first.action_space.high, (num_envs, 1))
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict | None = None):
@@ -114,7 +117,7 @@ class TrackVectorEnv(VectorEnv):
         resetting = self._autoreset
         stepping = ~resetting
         box = self.single_action_space
-        inside = (actions >= box.low) & (actions <= box.high)  # NaN is not
+        inside = (actions >= self._low) & (actions <= self._high)  # NaN is not
         if not inside.all() and not (inside := inside.all(axis=1))[stepping].all():
             i = int(np.flatnonzero(stepping & ~inside)[0])
             raise ValueError(f"action {actions[i].tolist()!r} of environment {i} is not in the "

@@ -79,15 +79,16 @@ class _Kept:
                 "to continue")
 
 
-def _names(given: list[str] | None) -> list[str] | None:
+def _names(given: list[str] | None, spec) -> list[str] | None:
     if given is None:
         return None
     names = [n.strip() for item in given for n in item.split(",")]
+    from ..tuning.spec import spec_policies
     from ..tuning.structures import structure
     if not all(names):
         raise ConfigError("--structure", ",".join(given), "an empty structure name")
-    for n in names:
-        structure(n)  # an unknown one is refused naming --structure
+    for n in names:  # an unknown one, or a policy preset of the spec, is refused naming --structure
+        structure(n, policies=spec_policies(spec.given))
     return names
 
 
@@ -106,7 +107,7 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError("--study", args.study, "must be a non-empty name")
     spec = load_tune_spec(None if args.config is None
                           else inputs.input_file("--config", args.config))
-    names = _names(args.structure)
+    names = _names(args.structure, spec)
     if args.rules and all(structure(n, rules=True).continuous
                           for n in names or [s.name for s in spec.structures]):
         raise ConfigError("--rules", True, "tunes the rule consequents of the fuzzy structures "

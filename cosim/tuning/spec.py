@@ -43,12 +43,13 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config
-from ..schema import check_scenario
+from ..schema import POLICY_KEY, check_scenario
 from ..checks import ConfigError, check_distinct, check_integer, fingerprint, read_toml
 from ..ensemble.spec import EnsembleSpec, spec_from_dict
 from .structures import STRUCTURES, Structure, structure
 
-__all__ = ["TuneSpec", "load_tune_spec", "tune_spec_from_dict", "DEFAULT_TUNE", "MAX_BUDGET"]
+__all__ = ["TuneSpec", "load_tune_spec", "tune_spec_from_dict", "spec_policies", "DEFAULT_TUNE",
+           "MAX_BUDGET"]
 
 #: Most trials of one structure.
 MAX_BUDGET = 100_000
@@ -124,6 +125,8 @@ class TuneSpec:
         """The base configuration's tables with the tables of every structure
         in ``best`` (structure name -> its parameters) on top: ``best.toml``."""
         tables = copy.deepcopy(self.base_tables)
+        for name in spec_policies(tables):  # found from the output folder too: its absolute path
+            tables["presets"][name][POLICY_KEY] = self.base["presets"][name][POLICY_KEY]
         for s in self.structures:
             if s.name in best:
                 _merge(tables, s.tables(best[s.name]))
@@ -173,7 +176,8 @@ def _flag(key: str, value: Any) -> bool:
     return value
 
 
-def _set(name: str, given: Any, base: dict, presets: list[str], scenario: str) -> EnsembleSpec:
+def _set(name: str, given: Any, base: dict, presets: list[str], scenario: str,
+         source: str | None) -> EnsembleSpec:
     """The ensemble spec of ``[tune.<name>]``; its errors name ``tune.<name>.*``."""
     key = f"tune.{name}"
     if not isinstance(given, dict):
@@ -187,7 +191,7 @@ def _set(name: str, given: Any, base: dict, presets: list[str], scenario: str) -
         runs = given.get("runs", 1)
         ensemble["chunk_size"] = runs if isinstance(runs, int) and 1 <= runs <= 10_000 else 1
     try:
-        return spec_from_dict({**base, "ensemble": ensemble})
+        return spec_from_dict({**base, "ensemble": ensemble}, source)
     except ConfigError as exc:
         if not exc.key.startswith("ensemble"):
             raise
@@ -213,16 +217,18 @@ def tune_spec_from_dict(data: dict[str, Any], source: str | None = None) -> Tune
     if not isinstance(names, list) or not names:
         raise ConfigError("tune.structures", names, f"must be a non-empty list of structures "
                                                     f"(known: {', '.join(STRUCTURES)})")
+    policies = spec_policies(data)
     structures = tuple(structure(n, rules=rules, include_inner=include_inner,
-                                 key=f"tune.structures[{i}]") for i, n in enumerate(names))
+                                 key=f"tune.structures[{i}]", policies=policies)
+                       for i, n in enumerate(names))
     check_distinct("tune.structures", [s.name for s in structures])
     if rules and all(s.continuous for s in structures):
         raise ConfigError("tune.rules", rules, "tunes the rule consequents of the fuzzy "
                                                "structures, and tune.structures has none")
     scenario = check_scenario(t["scenario"], "tune.scenario")
     presets = [s.preset for s in structures]
-    train = _set("train", t["train"], data, presets, scenario)
-    test = _set("test", t["test"], data, presets, scenario)
+    train = _set("train", t["train"], data, presets, scenario, source)
+    test = _set("test", t["test"], data, presets, scenario, source)
     held = {json.dumps(p, sort_keys=True): i for i, p in enumerate(train.samples)}
     for i, p in enumerate(test.samples):
         j = held.get(json.dumps(p, sort_keys=True))
@@ -240,6 +246,14 @@ def tune_spec_from_dict(data: dict[str, Any], source: str | None = None) -> Tune
                                                t["divergence_penalty"], True),
                     rules=rules, include_inner=include_inner, train=train, test=test,
                     source=source, base_tables=data, given=given)
+
+
+def spec_policies(data: dict[str, Any]) -> dict[str, str]:
+    """The policy presets of a tune spec's tables (``[presets.<name>] policy``):
+    name -> its file as written (none where the tables are not yet checked)."""
+    presets = data.get("presets")
+    return {name: t[POLICY_KEY] for name, t in presets.items()
+            if isinstance(t, dict) and POLICY_KEY in t} if isinstance(presets, dict) else {}
 
 
 def load_tune_spec(path: str | Path | None, key: str = "--config") -> TuneSpec:

@@ -204,9 +204,15 @@ STRUCTURES = tuple(_DESCRIPTIONS)
 
 
 def structure(name: Any, *, rules: bool = False, include_inner: bool = False,
-              key: str = "--structure") -> Structure:
+              key: str = "--structure", policies: dict[str, str] | None = None) -> Structure:
     """The structure ``name``; an unknown name, or ``rules`` for a structure
-    without a rule base, is a ConfigError naming ``key``."""
+    without a rule base, is a ConfigError naming ``key``, and so is a policy
+    preset of ``policies`` (its name -> its file): a learned policy has no
+    gains to tune."""
+    if isinstance(name, str) and name in (policies or {}):
+        raise ConfigError(key, name, f"preset {name} is a learned policy ({policies[name]}): it "
+                                     f"has no gains to tune (structures: {', '.join(STRUCTURES)}"
+                                     "; compare and ensemble run it beside them)")
     if not isinstance(name, str) or name not in _DESCRIPTIONS:
         raise ConfigError(key, name, f"unknown structure (known: {', '.join(STRUCTURES)})")
     preset, text = _DESCRIPTIONS[name]

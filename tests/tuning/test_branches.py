@@ -54,9 +54,10 @@ def test_the_progress_line_shows_the_best_and_the_time_left():
     lines = stream.getvalue()
     assert "\rtune pd: 1/4 trials, best 0.25 m (trial 0), 2.00 s/trial, 6 s left" in lines
     assert lines.endswith("\n") and "0 s left" in lines
-    assert _names(["pd,fixed", " fuzzy"]) == ["pd", "fixed", "fuzzy"]
+    spec = tune_spec_from_dict(SMALL)
+    assert _names(["pd,fixed", " fuzzy"], spec) == ["pd", "fixed", "fuzzy"]
     with pytest.raises(ConfigError, match="'--structure': an empty structure name"):
-        _names(["pd,"])
+        _names(["pd,"], spec)
 
 
 def test_a_damaged_state_file_is_refused(tmp_path):

@@ -150,6 +150,28 @@ def test_the_probe_leaves_other_schemes_to_dask():
 
 # ------------------------------------------------------------ no effect
 
+def test_a_policy_preset_has_no_gains_to_tune(here, capsys):
+    """A learned policy ([presets.<name>] policy) is refused as a structure,
+    naming it; beside a tuned structure its file is found from the spec's
+    folder, and best.toml names it by its absolute path (it is written elsewhere)."""
+    from cosim.tuning.spec import load_tune_spec
+    root = Path(__file__).resolve().parents[2]
+    (here / "sub").mkdir()
+    (here / "sub" / "clone.npz").write_bytes((root / "configs/policies/ppo_spiral.clone.npz")
+                                             .read_bytes())
+    policy = '[presets.clone]\npolicy = "clone.npz"\n'
+    (here / "sub" / "t.toml").write_text(TINY + policy)
+    (here / "sub" / "c.toml").write_text(TINY.replace('["pd"]', '["pd", "clone"]') + policy)
+    for argv, key in ((["--structure", "clone"], "'--structure'"), ([], "'tune.structures[1]'")):
+        config = "sub/t.toml" if argv else "sub/c.toml"
+        refused(here, capsys, ["tune", "--config", config, "--out", "o", *argv], key,
+                "preset clone is a learned policy (clone.npz): it has no gains to tune")
+    spec = load_tune_spec(here / "sub" / "t.toml")
+    file = str((here / "sub" / "clone.npz").absolute())
+    assert spec.base["presets"]["clone"]["policy"] == file
+    assert spec.tuned_tables({})["presets"]["clone"]["policy"] == file
+
+
 def test_rules_without_a_fuzzy_structure_are_refused(here, capsys):
     refused(here, capsys, TUNE + ["--rules"], "'--rules'", "none is tuned")
     refused(here, capsys, ["tune", "--rules", "--structure", "fixed,pd", "--out", "o"],

@@ -111,6 +111,10 @@ def test_configs_tune_toml_is_the_built_in_spec_written_out():
     from pathlib import Path
     path = Path(__file__).resolve().parents[2] / "configs" / "tune.toml"
     written, built_in = load_tune_spec(path), load_tune_spec(None)
-    assert {**written.describe(), "source": None} == built_in.describe()
+    described = written.describe()
+    for name in ("train", "test"):  # the sets' configurations are the file's too
+        assert described[name]["source"] == str(path)
+        described[name]["source"] = None
+    assert {**described, "source": None} == built_in.describe()
     assert written.train.samples == built_in.train.samples
     assert written.test.samples == built_in.test.samples

@@ -17,6 +17,8 @@ Replace a block without touching the master::
 """
 from __future__ import annotations
 
+import copy
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,7 +34,7 @@ from .signals import APPLIED, ESTIMATED, STATES
 
 __all__ = ["Diagram", "paper_diagram", "fmu_block", "check_block_tables", "check_block_fmus",
            "resolve_policy_files", "CONTROLLERS", "CONTROLLER_SIDE", "OUTER_LOOP", "SETPOINTS",
-           "POLICY_INNER"]
+           "POLICY_INNER", "loaded_policy"]
 
 
 def _split(ref: str) -> tuple[str, str]:
@@ -335,12 +337,32 @@ def resolve_policy_files(cfg) -> None:
 
 
 def _policy_block(cfg, name: str, value: str | None = None) -> Any:
-    from controllers.policy import load_policy
     path = cfg["presets"][name][POLICY_KEY]
     try:
-        return load_policy(path)
+        return loaded_policy(path)
     except ValueError as exc:
         raise ConfigError(f"presets.{name}.{POLICY_KEY}", value or path, str(exc)) from None
+
+
+#: the policies read: path -> ((modification time (ns), size (bytes)), the MLPPolicy)
+_POLICIES: dict[str, tuple[tuple[int, int], Any]] = {}
+
+
+def loaded_policy(path: str) -> Any:
+    """``controllers.policy.load_policy(path)``, the file read once while its
+    modification time and size stay the same (a configuration is made for
+    every run of an ensemble): a copy of the policy first read, its state
+    its own."""
+    from controllers.policy import load_policy
+    try:
+        st = os.stat(path)
+    except OSError:
+        return load_policy(path)  # its error, naming the file
+    stamp = (st.st_mtime_ns, st.st_size)
+    held = _POLICIES.get(path)
+    if held is None or held[0] != stamp:
+        held = _POLICIES[path] = (stamp, load_policy(path))
+    return copy.deepcopy(held[1])
 
 
 def _policy_diagram(cfg, preset: str, sc: Scenario, inner: Diagram) -> Diagram:

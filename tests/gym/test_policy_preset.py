@@ -146,3 +146,28 @@ def test_the_command_line_exits_2_naming_the_key_and_the_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "presets.ppo.policy" in err and str(tmp_path / "missing.npz") in err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_policy_file_is_read_once_while_it_stays_the_same(tmp_path, monkeypatch):
+    """A configuration is made per run of an ensemble: the file is read again
+    only when its modification time or size changes; each block its own copy."""
+    import os
+
+    import controllers.policy
+    from cosim.diagram import loaded_policy
+    path = tmp_path / "p.npz"
+    np.savez(path, **weights(seed=1))
+    reads = []
+    monkeypatch.setattr(controllers.policy, "load_policy",
+                        lambda p: reads.append(p) or load_policy(p))
+    a, b = loaded_policy(str(path)), loaded_policy(str(path))
+    assert len(reads) == 1 and a is not b and a.state is not b.state
+    assert a.constants == b.constants == load_policy(path).constants
+    a.state[0] = 1.0
+    assert b.state[0] == 0.0 and a.step.args[1] is a.state
+    np.savez(path, **weights(seed=2))  # the same size: a new modification time
+    os.utime(path, ns=(1, 1))
+    c = loaded_policy(str(path))
+    assert len(reads) == 2 and c.constants == load_policy(path).constants != a.constants
+    with pytest.raises(ValueError, match="not found"):
+        loaded_policy(str(tmp_path / "gone.npz"))

@@ -44,6 +44,7 @@ import functools
 import hashlib
 import os
 import shutil
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +59,9 @@ from .laws import code_digest
 
 __all__ = ["CLoop", "CTargetError", "c_lines", "constants_struct", "load_c_loop", "BoundLoop",
            "c_compiler", "FMU_FIELDS"]
+
+#: One build at a time in a process (compare runs its runs in threads).
+_BUILDING = threading.Lock()
 
 #: the fields of ``qc_fmu`` that ``FMUPlant.compiled_calls`` gives, in its order
 FMU_FIELDS = ("set", "step", "get", "comp", "vr_in", "u", "vr_out", "y", "step_out")
@@ -427,13 +431,15 @@ def load_c_loop(schedule: Schedule, fmi_version: int, fmus: dict[str, int],
     cc = c_compiler()
     h.update(f"{cc}\0{os.stat(cc).st_mtime_ns if cc else 0}".encode())
     index = folder / "cloop" / f"{h.hexdigest()[:24]}.path"
-    path = Path(index.read_text()) if index.is_file() else None
-    if path is None or not path.is_file():
-        path = _build(loop, order, blocks, fmus, folder)
-        index.parent.mkdir(parents=True, exist_ok=True)
-        tmp = index.with_name(f"{index.name}.{os.getpid()}.tmp")
-        tmp.write_text(str(path))
-        os.replace(tmp, index)
+    with _BUILDING:  # compare's threads: one build per loop, and ast.parse is not
+        # thread-safe in CPython 3.11 ("AST constructor recursion depth mismatch")
+        path = Path(index.read_text()) if index.is_file() else None
+        if path is None or not path.is_file():
+            path = _build(loop, order, blocks, fmus, folder)
+            index.parent.mkdir(parents=True, exist_ok=True)
+            tmp = index.with_name(f"{index.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+            tmp.write_text(str(path))
+            os.replace(tmp, index)
     return LoopLibrary(path, schedule, order, shapes)
 
 

@@ -190,21 +190,29 @@ class FirmwareLink:
     def _send(self, body: bytes) -> None:
         os.write(self._write, body + struct.pack("<I", zlib.crc32(body)))
 
+    def _available(self, most: int, wait: float) -> bytes:
+        """At most ``most`` bytes the firmware wrote, waiting up to ``wait`` s (b"": none)."""
+        ready, _, _ = select.select([self._read], [], [], wait)
+        return os.read(self._read, most) if ready else b""
+
     def _frame(self, size: int, what: str) -> tuple[bytes, ...]:
         """The next ``size`` bytes from the firmware, their CRC checked: (body,)."""
         data = b""
         deadline = time.monotonic() + self.timeout
         while len(data) < size:
             left = deadline - time.monotonic()
-            if self.proc.poll() is not None:
+            # asked before reading: all that a stopped QEMU wrote (a refusal's reply) is read
+            stopped = self.proc.poll() is not None
+            chunk = self._available(size - len(data), 0.0 if stopped else min(max(left, 0.0), 0.05))
+            data += chunk
+            if chunk:
+                continue
+            if stopped:
                 raise PILError(f"QEMU stopped (status {self.proc.returncode}) while the host "
                                f"waited for {what}: {self.log() or 'no output'}")
             if left <= 0:
                 raise PILError(f"no answer from the firmware in {self.timeout:g} s while the "
                                f"host waited for {what} (QEMU killed)")
-            ready, _, _ = select.select([self._read], [], [], min(left, 0.05))
-            if ready:
-                data += os.read(self._read, size - len(data))
         body, crc = data[:-4], struct.unpack("<I", data[-4:])[0]
         if zlib.crc32(body) != crc:
             raise PILError(f"{what} has a bad checksum")

@@ -5,8 +5,11 @@ and an unknown machine are refused, a missing QEMU names the apt command."""
 from __future__ import annotations
 
 import os
+import struct
 import sys
+import zlib
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import pytest
 
@@ -86,6 +89,25 @@ def test_the_frames_go_both_ways_and_out_of_order_is_refused(tmp_path):
         with pytest.raises(PILError, match="refused frame 7: a sequence number out of order"):
             link.step(7, 0.0, (0.0, 0.0))
         assert link.proc is None and _gone(pid)
+
+
+def test_a_reply_written_just_before_qemu_stopped_is_read_before_the_stop_is_said():
+    """The firmware writes its refusal and exits at once: the host may see
+    QEMU gone before it has read the reply (no QEMU needed)."""
+    link = FirmwareLink("unused.elf", "mps2-an386", 0, 2, 1, timeout=1.0)
+    read, write = os.pipe()
+    os.set_blocking(read, False)
+    body = b"refusal!"
+    os.write(write, body + struct.pack("<I", zlib.crc32(body)))
+    link._read, link.proc = read, SimpleNamespace(poll=lambda: 1, returncode=1)
+    try:
+        assert link._frame(len(body) + 4, "the reply to frame 7") == (body,)
+        with pytest.raises(PILError, match=r"QEMU stopped \(status 1\) while the host waited "
+                                           r"for the next frame: no output"):
+            link._frame(8, "the next frame")
+    finally:
+        os.close(read)
+        os.close(write)
 
 
 @pytest.mark.parametrize("body, message", [

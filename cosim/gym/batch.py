@@ -14,7 +14,7 @@ sources rebuilt from the seed), whose state is then copied in.
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
+import threading
 from typing import Any
 
 import numpy as np
@@ -27,7 +27,7 @@ from ..signals import STATES
 from .diagram import POLICY
 from .env import _SEEDED, OBSERVATION, TrackEnv
 
-__all__ = ["CompiledBatch", "MIN_PER_THREAD"]
+__all__ = ["CompiledBatch", "RangeThread", "MIN_PER_THREAD"]
 
 #: the fewest instances a thread steps (fewer: one thread)
 MIN_PER_THREAD = 32
@@ -89,11 +89,10 @@ class CompiledBatch:
         self.reward = np.zeros(n)
         self.weights = np.array([first.U1_hover, first.effort_weight])
         #: the instances' ranges stepped at once, one thread each (the loop releases the GIL):
-        #: the first by the caller's thread, the others by the pool's
+        #: the first by the caller's thread, each other by a RangeThread
         threads = max(1, min(os.cpu_count() or 1, n // MIN_PER_THREAD))
         edges = np.linspace(0, n, threads + 1).round().astype(int)
         self.ranges = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
-        self.pool = ThreadPoolExecutor(threads - 1) if threads > 1 else None
         self.active = np.zeros(n, dtype=bool)
         arrays = (self.values, self.k, self.info, self.fvals, self.calls, self.vr_in, self.u,
                   self.vr_out, self.y, self.step_out, self.obs, self.reward, self.taus.ravel(),
@@ -102,6 +101,8 @@ class CompiledBatch:
         #: the loop's arguments after the range (the same arrays at every step)
         self._args = (self.period, self.t0, self.h, self.max_err, arrays, self.active,
                       self.status, blocks)
+        self.workers = [RangeThread(self.kernel.loop, lo, hi, self._args)
+                        for lo, hi in self.ranges[1:]]
 
     def load(self, i: int) -> None:
         """Copy instance ``i``'s state from its environment (after its reset)."""
@@ -124,11 +125,13 @@ class CompiledBatch:
         self.states[self.action_slot][:] = actions
         self.status[:] = 0
         self.active[:] = active
-        loop, args = self.kernel.loop, self._args
-        others = [self.pool.submit(loop, lo, hi, *args) for lo, hi in self.ranges[1:]]
-        loop(*self.ranges[0], *args)
-        for f in others:
-            f.result()
+        for w in self.workers:
+            w.start()
+        try:
+            self.kernel.loop(*self.ranges[0], *self._args)
+        finally:  # the other ranges done (or failed) before anything else touches the arrays
+            for w in self.workers:
+                w.wait()
         ended = self.status != 0
         terminated = active & ended
         truncated = active & ~terminated & (self.k + self.period > self.n_steps)
@@ -144,8 +147,8 @@ class CompiledBatch:
 
     def close(self) -> None:
         """Stop the threads (safe twice)."""
-        if self.pool is not None:
-            self.pool.shutdown()
+        for w in self.workers:
+            w.close()
 
     def observations(self, rows: np.ndarray) -> np.ndarray:
         """The observations of the instances ``rows`` from their slots
@@ -187,3 +190,51 @@ class CompiledBatch:
             return {"error": f"FMUError at t = {t:.6g} s: {err}"}
         return {"error": f"NonFiniteInput at t = {t:.6g} s: a block's law met a non-finite "
                          "input"}
+
+
+class RangeThread:
+    """A thread that runs ``loop(lo, hi, *args)`` each time it is started.
+
+    :meth:`start` lets it run once, :meth:`wait` waits for that run and
+    raises what it raised. Two locks hand the run over (a thread pool's
+    futures and queue took twice the CPU time per step).
+    """
+
+    def __init__(self, loop, lo: int, hi: int, args: tuple):
+        self._go, self._done = threading.Lock(), threading.Lock()
+        self._go.acquire()
+        self._done.acquire()
+        self._error: BaseException | None = None
+        self._open = True
+        self._thread = threading.Thread(target=self._run, args=(loop, lo, hi, args),
+                                        name=f"quadcosim-range-{lo}-{hi}", daemon=True)
+        self._thread.start()
+
+    def _run(self, loop, lo: int, hi: int, args: tuple) -> None:
+        while True:
+            self._go.acquire()
+            if not self._open:
+                return
+            try:
+                loop(lo, hi, *args)
+            except BaseException as exc:  # noqa: BLE001 - the caller's wait raises it
+                self._error = exc
+            self._done.release()
+
+    def start(self) -> None:
+        """Run the loop once (the caller then calls :meth:`wait`)."""
+        self._go.release()
+
+    def wait(self) -> None:
+        """Wait for the run :meth:`start` began; raise what it raised."""
+        self._done.acquire()
+        error, self._error = self._error, None
+        if error is not None:
+            raise error
+
+    def close(self) -> None:
+        """End the thread (safe twice)."""
+        if self._open:
+            self._open = False
+            self._go.release()
+            self._thread.join()

@@ -93,3 +93,33 @@ def test_the_compiled_vector_env_equals_the_python_one(short_cfg, fmu_path, monk
     assert ends.tolist() == [[0, 0, 0, 5], [5, 5, 5, 0]]
     for venv in envs.values():
         venv.close()
+
+
+def test_a_range_thread_runs_its_loop_each_time_and_hands_back_its_error():
+    """The compiled batch's other threads: a run per start, on its own
+    thread, what it raised raised by the wait, and it runs again after."""
+    import threading
+
+    from cosim.gym.batch import RangeThread
+    seen, fail = [], [False]
+
+    def loop(lo, hi, fail):
+        if fail[0]:
+            raise RuntimeError("the loop failed")
+        seen.append((lo, hi, threading.current_thread().name))
+
+    w = RangeThread(loop, 3, 7, (fail,))
+    for _ in range(2):
+        w.start()
+        w.wait()
+    fail[0] = True
+    w.start()
+    with pytest.raises(RuntimeError, match="the loop failed"):
+        w.wait()
+    fail[0] = False
+    w.start()
+    w.wait()
+    assert seen == [(3, 7, "quadcosim-range-3-7")] * 3
+    w.close()
+    w.close()
+    assert not w._thread.is_alive()

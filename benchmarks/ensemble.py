@@ -101,6 +101,30 @@ def scaling(runs: int = 1000, stop_time: float = 30.0) -> dict[str, Any]:
     return out
 
 
+PLANNED_VARY = {"simulation.seed": "per_run", "plant.m": {"uniform": [1.35, 1.65]},
+                "plant.Ix": {"normal": [0.0015, 0.0001], "clip": [0.001, 0.002]},
+                "trajectory.kind": {"choice": ["spiral", "figure_eight"]}}
+
+
+def planning(runs: int = 100_000, peer: int = 500) -> dict[str, Any]:
+    """Seconds per 10^5 sample points to check a spec (``spec_from_dict`` of
+    docs/ensembles.md's example: two drawn plant keys, a choice, a per_run
+    seed), against its peer in the same process: building every sample's
+    configuration (``Config.with_values``, the check before the column-wise
+    one of ``cosim.ensemble.samplecheck``), timed on ``peer`` samples."""
+    from cosim.ensemble.samplecheck import refusal
+    from cosim.ensemble.spec import spec_from_dict
+    t0 = time.perf_counter()
+    spec = spec_from_dict({"ensemble": {"runs": runs, "vary": PLANNED_VARY}})
+    columnwise = (time.perf_counter() - t0) / runs * 1e5
+    t0 = time.perf_counter()
+    for i, sample in enumerate(spec.samples[:peer]):
+        refusal(spec.base, sample, i)
+    per_sample = (time.perf_counter() - t0) / peer * 1e5
+    return {"runs": runs, "columnwise_s_per_1e5": columnwise,
+            "per_sample_s_per_1e5": per_sample, "speedup": per_sample / columnwise}
+
+
 def measure(runs: int = 1000, stop_time: float = 30.0, cold: bool = True) -> dict[str, Any]:
     """Both figures: ``end_to_end`` and ``scaling``."""
     return {"runs": runs, "stop_time": stop_time, "preset": PRESET, "scenario": SCENARIO,
@@ -109,4 +133,7 @@ def measure(runs: int = 1000, stop_time: float = 30.0, cold: bool = True) -> dic
 
 
 if __name__ == "__main__":  # pragma: no cover - a quick look: python -m benchmarks.ensemble
-    print(json.dumps(measure(int(sys.argv[1]) if len(sys.argv) > 1 else 1000), indent=1))
+    if sys.argv[1:2] == ["planning"]:  # python -m benchmarks.ensemble planning [RUNS]
+        print(json.dumps(planning(*map(int, sys.argv[2:3])), indent=1))
+    else:
+        print(json.dumps(measure(int(sys.argv[1]) if len(sys.argv) > 1 else 1000), indent=1))

@@ -58,6 +58,7 @@ import numpy as np
 from ..config import Config, config_from_dict
 from ..schema import FREE_TABLES, TYPES, check_preset, check_scenario
 from ..checks import ConfigError, check_distinct, check_integer, fingerprint, read_toml
+from .samplecheck import first_refused
 
 __all__ = ["EnsembleSpec", "load_spec", "spec_from_dict", "SAMPLINGS", "DISTRIBUTIONS",
            "MAX_RUNS"]
@@ -123,22 +124,24 @@ class Distribution:
         u = np.asarray(u, dtype=float)
         if self.kind == "uniform":
             lo, hi = self.params
-            return [float(v) for v in lo + u * (hi - lo)]
+            return (lo + u * (hi - lo)).tolist()
         if self.kind == "normal":
             from scipy import stats
             mean, std = self.params
             # u = 0 exactly (a probability-zero draw) would give -inf: the smallest float
             u = np.clip(u, np.nextafter(0.0, 1.0), np.nextafter(1.0, 0.0))
             if self.clip is None:
-                return [float(v) for v in stats.norm.ppf(u, mean, std)]
+                return np.asarray(stats.norm.ppf(u, mean, std), dtype=float).tolist()
             a, b = ((c - mean) / std for c in self.clip)
             v = stats.truncnorm.ppf(u, a, b, loc=mean, scale=std)
-            return [float(x) for x in np.clip(v, *self.clip)]  # rounding only: ppf is inside
+            return np.clip(v, *self.clip).astype(float).tolist()  # rounding only: ppf is inside
         n = self.params[1] - self.params[0] + 1 if self.kind == "integers" else len(self.params)
         k = np.minimum((u * n).astype(np.int64), n - 1)
         if self.kind == "integers":
-            return [int(self.params[0] + i) for i in k]
-        return [copy.deepcopy(self.params[i]) for i in k]
+            return [self.params[0] + i for i in k.tolist()]
+        if all(isinstance(v, (str, int, float)) for v in self.params):  # immutable: shared
+            return [self.params[i] for i in k.tolist()]
+        return [copy.deepcopy(self.params[i]) for i in k.tolist()]
 
     def grid_size(self) -> int:
         """How many levels :meth:`grid` has, without building them."""
@@ -403,14 +406,13 @@ def spec_from_dict(data: dict[str, Any], source: str | None = None) -> EnsembleS
             raise ConfigError("ensemble.vary", runs, f"a grid of {runs} runs (the product of "
                                                      f"the levels: {sizes}); at most {MAX_RUNS}")
         grids = [d.grid() for d in drawn]
-        points = [dict(zip([d.key for d in drawn], combo)) for combo in itertools.product(*grids)]
+        drawn_columns = [list(c) for c in zip(*itertools.product(*grids))] if drawn else []
     else:
         runs = check_integer("ensemble.runs", spec["runs"], 1, MAX_RUNS)
         if spec["sampling"] == "sobol":
             _check_sobol(runs, len(drawn))
         u = _unit_design(spec, drawn, runs) if drawn else np.zeros((runs, 0))
-        columns = [d.from_unit(u[:, j]) for j, d in enumerate(drawn)]
-        points = [{d.key: columns[j][i] for j, d in enumerate(drawn)} for i in range(runs)]
+        drawn_columns = [d.from_unit(u[:, j]) for j, d in enumerate(drawn)]
     for d in drawn:  # the ends of each distribution first: the message names it
         for v in d.extremes():
             try:
@@ -418,15 +420,14 @@ def spec_from_dict(data: dict[str, Any], source: str | None = None) -> EnsembleS
             except ConfigError as exc:
                 raise ConfigError(_key(d.key), d.describe(),
                                   f"takes the value {v!r}, which is refused: {exc}") from None
-    per_run = [d.key for d in vary.values() if d.kind == "per_run"]
-    samples = []
-    for i, point in enumerate(points):
-        sample = {k: (i if k in per_run else point[k]) for k in vary}
-        try:
-            base.with_values(sample)
-        except ConfigError as exc:
-            raise ConfigError(f"ensemble sample {i}", sample, f"is refused: {exc}") from None
-        samples.append(sample)
+    by_key = dict(zip([d.key for d in drawn], drawn_columns))
+    columns = {k: by_key[k] if d.kind != "per_run" else list(range(runs)) for k, d in vary.items()}
+    samples = [dict(zip(columns, values)) for values in zip(*columns.values())] if vary \
+        else [{} for _ in range(runs)]
+    refused = first_refused(base, samples, columns,
+                            {k for k, d in vary.items() if d.kind != "choice"})
+    if refused is not None:
+        raise refused
     return EnsembleSpec(base=base, runs=runs, sampling=spec["sampling"], seed=spec["seed"],
                         presets=presets, scenarios=scenarios, chunk_size=spec["chunk_size"],
                         vary=vary, samples=samples, source=source,

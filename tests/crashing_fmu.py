@@ -1,6 +1,8 @@
 """Plant FMUs whose binary misbehaves: the project's FMI 2.0 plant with
 ``fmi2Instantiate`` or ``fmi2DoStep`` wrapped so that, at a chosen call, it
-aborts, writes through a null pointer, calls ``_exit(3)`` or never returns.
+aborts, writes through a null pointer, calls ``_exit(3)`` or never returns
+(or, with a marker file, crashes the first time only, or again in every
+later process once it crashed).
 
 :func:`crashing_fmu` compiles ``fmu/src`` (``model.c``, ``fmi_common.c``,
 and ``fmi2.c`` with those two functions renamed ``real_...``) together with
@@ -24,12 +26,17 @@ FAULTS = {
     "segfault": "*(volatile int *)0 = 1",
     "exit": "_exit(3)",
     "hang": "for (;;) pause()",
+    # a segfault the first time only: the file named by $CRASHING_FMU_MARK marks it done
+    "once": "if (!marked()) { mark(); *(volatile int *)0 = 1; }",
+    # a segfault, and once it happened (the file marks it) in every later step but the first
+    "again": "mark(); *(volatile int *)0 = 1",
     # not a fault: the step waits until the file named by $CRASHING_FMU_RELEASE exists
     "wait": "const char *f = getenv(\"CRASHING_FMU_RELEASE\"); "
             "while (f && access(f, F_OK) != 0) usleep(1000)",
 }
 
 WRAPPER = r"""
+#include <fcntl.h>
 #include <signal.h>
 #include <stdlib.h>
 #include <unistd.h>
@@ -46,6 +53,16 @@ WRAPPER = r"""
    AT_TIME >= 0: in every fmi2DoStep from that communication point (s) on */
 static long steps = 0;
 
+static int marked(void) {
+    const char *f = getenv("CRASHING_FMU_MARK");
+    return f && access(f, F_OK) == 0;
+}
+
+static void mark(void) {
+    const char *f = getenv("CRASHING_FMU_MARK");
+    if (f) { close(open(f, O_CREAT | O_WRONLY, 0644)); }
+}
+
 FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
                                           fmi2String location,
                                           const fmi2CallbackFunctions *functions,
@@ -55,7 +72,9 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2St
 }
 
 FMI2_Export fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean last) {
-    if (++steps == AT || (AT_TIME >= 0 && t >= AT_TIME)) { FAULT; }
+    if (++steps == AT || (AT_TIME >= 0 && t >= AT_TIME) || (AGAIN && steps > 1 && marked())) {
+        FAULT;
+    }
     return real_fmi2DoStep(c, t, h, last);
 }
 """
@@ -73,7 +92,8 @@ def crashing_fmu(at: int, how: str, at_time: float = -1.0) -> Path:
     folder, suffix = platform_folder(2)
     library = work / f"Quadcopter{suffix}"
     subprocess.run([find_compiler(), "-std=gnu99", "-O1", "-fPIC", "-shared",
-                    f"-DAT={at}", f"-DAT_TIME={at_time!r}", f"-DFAULT={FAULTS[how]}", f"-I{SOURCE_DIR}",
+                    f"-DAT={at}", f"-DAT_TIME={at_time!r}", f"-DAGAIN={int(how == 'again')}",
+                    f"-DFAULT={FAULTS[how]}", f"-I{SOURCE_DIR}",
                     f"-I{fmi_header_dir(2)}", str(SOURCE_DIR / "model.c"),
                     str(SOURCE_DIR / "fmi_common.c"), str(work / "wrapper.c"),
                     "-o", str(library), "-lm"], check=True, capture_output=True)

@@ -198,13 +198,15 @@ def _interrupted(command: str | None, exc: KeyboardInterrupt) -> int:
 
 
 def _status_of(exc: Exception) -> int | None:
-    """2 for bad input, 1 for an FMU that cannot be built, None for anything else."""
+    """2 for bad input, 1 for an FMU that cannot be built or an isolated run
+    whose rows could not be kept, None for anything else."""
     from ..checks import ConfigError
+    from ..fmi.isolation import Crashed
     from ..results import OutputError
     from .inputs import FMUBuildFailed
     if isinstance(exc, (ConfigError, OutputError)):
         return 2
-    return 1 if isinstance(exc, FMUBuildFailed) else None
+    return 1 if isinstance(exc, (FMUBuildFailed, Crashed)) else None
 
 
 if __name__ == "__main__":

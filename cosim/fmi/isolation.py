@@ -192,15 +192,22 @@ def run_isolated(simulate: Callable[..., Any], cfg: Any, timeout: float | None =
     progress point (every 1000 steps) within ``timeout`` s (None: no
     limit), the rows up to the last one it reached, made again in a new
     child by the same run stopped there, as a ``partial`` result whose
-    ``error`` names how the child ended."""
+    ``error`` names how the child ended; :class:`Crashed` if that child
+    crashes too (the command's one line, exit 1)."""
     reached = [0]
     try:
         return _in_child(simulate, cfg, kwargs, timeout, reached.append)
     except Crashed as exc:
         crash = str(exc)
-    k = max(reached[-1], 1)
-    shorter = cfg.with_values({"simulation.stop_time": cfg.start_time + k * cfg.step})
-    result = _in_child(simulate, shorter, {**kwargs, "progress": None}, timeout)
+    # the shortest run the configuration takes: a controller period at least
+    k = max(reached[-1], cfg["simulation"]["controller_period"], 1)
+    t = cfg.start_time + k * cfg.step
+    shorter = cfg.with_values({"simulation.stop_time": t})
+    try:
+        result = _in_child(simulate, shorter, {**kwargs, "progress": None}, timeout)
+    except Crashed as exc:  # not the same crash point (a crash that depends on more than the steps)
+        raise Crashed(f"isolated run {crash}, and {exc} when its rows up to t = {t:g} s were "
+                      "made again in a new process: no rows are kept") from None
     t = float(result.time[-1])
     result.status = "partial"
     result.error = {"time": t, "message": f"isolated run {crash}; its rows are kept up to "

@@ -275,6 +275,45 @@ def test_run_isolate_keeps_the_rows_up_to_a_crash_as_a_partial_run(here, capsys,
     assert rows["x"][-1] == good["x"][n - 1]
 
 
+@pytest.mark.parametrize("at,at_time,period,kept", [(-1, 1.2, 1, 1.0), (5, -1.0, 10, 0.01)])
+def test_run_isolate_keeps_the_rows_of_a_crash_that_does_not_come_again(here, capsys,
+                                                                      monkeypatch, at, at_time,
+                                                                      period, kept):
+    """An FMU that segfaults the first time only (at 1.2 s, or at its 5th step
+    in a run of controller period 10, the shortest run that configuration
+    takes): the rows are made again up to the last progress point (or the
+    first controller period) and kept, exit 1, one line."""
+    from cosim.results import read_run
+    (here / "c.toml").write_text(f"[simulation]\nstop_time = 1.3\ncontroller_period = {period}\n")
+    monkeypatch.setenv("CRASHING_FMU_MARK", str(here / "crashed"))
+    status = cli.main(["run", "--preset", "pd", "--scenario", "ideal", "--config", "c.toml",
+                       "--out", "o", "--no-plots", "--isolate",
+                       "--fmu", str(crashing_fmu(at, "once", at_time))])
+    err = capsys.readouterr().err
+    assert status == 1 and len(err.splitlines()) == 1, err
+    assert "isolated run crashed with SIGSEGV after" in err and (here / "crashed").exists()
+    rows = read_run(here / "o" / "pd-ideal.partial.parquet")
+    assert abs(rows["time"][-1] - kept) < 1.5e-3 and len(rows["time"]) > kept * 900
+
+
+def test_run_isolate_whose_rows_crash_again_when_made_again_is_one_line(here, capsys,
+                                                                       monkeypatch):
+    """The first run segfaults at 1.2 s, the run that makes its rows again at
+    its 2nd step: exit 1, one line naming both crashes, no folder left."""
+    (here / "c.toml").write_text("[simulation]\nstop_time = 1.3\n")
+    monkeypatch.setenv("CRASHING_FMU_MARK", str(here / "crashed"))
+    status = cli.main(["run", "--preset", "pd", "--scenario", "ideal", "--config", "c.toml",
+                       "--out", "o", "--no-plots", "--isolate",
+                       "--fmu", str(crashing_fmu(-1, "again", 1.2))])
+    err = capsys.readouterr().err
+    assert status == 1, err
+    assert err.splitlines() == [err.strip()] and err.startswith(
+        "quadcosim run: error: isolated run crashed with SIGSEGV after "), err
+    assert ", and crashed with SIGSEGV after " in err and "when its rows up to t = 0.999 s were " \
+        "made again in a new process: no rows are kept" in err
+    assert sorted(p.name for p in here.iterdir()) == ["c.toml", "crashed"]
+
+
 @pytest.mark.parametrize("value", ["abc", "-1"])
 def test_ensemble_refuses_a_worker_timeout_that_is_not_a_duration(here, capsys, monkeypatch,
                                                                    value):

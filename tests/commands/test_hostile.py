@@ -305,3 +305,31 @@ def test_two_runs_into_the_same_new_out_one_is_refused(here):
     assert sorted(p.name for p in (here / "D").iterdir()) == [
         ".quadcosim-output", "pd-ideal.parquet", "summary.json"]
     assert sorted(p.name for p in here.iterdir()) == ["D", "c.toml", "long.toml"]  # no lock left
+
+
+def test_the_lock_of_a_run_killed_by_sigkill_is_taken_over_without_a_word(here, capsys):
+    """A real ``run`` killed (SIGKILL) while it holds ``D.lock`` leaves the lock
+    and nothing else; the next command into ``D`` takes it over (its process
+    is gone), exit 0, nothing on stderr: nothing of the killed run is there
+    to tell (a live holder is refused: the test above)."""
+    import signal
+    import time
+    env = dict(os.environ, PYTHONPATH=str(ROOT),
+               CRASHING_FMU_RELEASE=str(here.parent / f"{here.name}.never"))
+    first = subprocess.Popen([sys.executable, "-m", "cosim.commands.cli", *RUN, "--config",
+                              "c.toml", "--out", "D", "--fmu", str(crashing_fmu(-1, "wait", 0.1))],
+                             cwd=here, env=env, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while not (here / "D.lock").exists() and first.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    os.kill(first.pid, signal.SIGKILL)
+    assert first.wait(timeout=60) == -signal.SIGKILL
+    assert sorted(p.name for p in here.iterdir()) == ["D.lock", "c.toml"]
+    assert (here / "D.lock").read_text() == f"{first.pid}\n"
+    assert cli.main([*RUN, "--config", "c.toml", "--out", "D"]) == 0
+    out, err = capsys.readouterr()
+    assert err == "" and out.startswith("pd/ideal: RMSE x = ")
+    assert sorted(p.name for p in here.iterdir()) == ["D", "c.toml"]
+    assert sorted(p.name for p in (here / "D").iterdir()) == [
+        ".quadcosim-output", "pd-ideal.parquet", "summary.json"]

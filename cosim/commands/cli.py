@@ -83,14 +83,14 @@ def main(argv: list[str] | None = None) -> int:
     known = [a for a in given if not a.startswith("-")]
     command = known[0] if known and known[0] in COMMANDS else None
     with interrupt.handled():
-        interrupt.stage("starting")
-        try:
+        try:  # from here to the end a signal is the one line (_run's own except comes first)
+            interrupt.stage("starting")
             if _Early.signum is not None:
                 raise interrupt.Interrupted(_Early.signum)
             args = _parse(argv, command)
+            return _run(args)
         except KeyboardInterrupt as exc:
             return _interrupted(command, exc)
-        return _run(args)
 
 
 def _parse(argv: list[str] | None, command: str | None) -> argparse.Namespace:

@@ -222,6 +222,19 @@ def test_a_signal_before_main_is_raised_as_main_starts(capsys, monkeypatch):
     assert capsys.readouterr().err.startswith("quadcosim: interrupted by SIGINT while starting")
 
 
+def test_a_signal_between_the_parsing_and_the_command_is_the_one_line(capsys, monkeypatch):
+    """A signal in the few lines between main's parsing and the command's own
+    handling (or after it, while the locks are released) is the one line too."""
+    from cosim.commands import cli, interrupt
+
+    def signalled(args):
+        raise interrupt.Interrupted(signal.SIGTERM)
+    monkeypatch.setattr(cli, "_run", signalled)
+    assert cli.main(["run", "--preset", "pd", "--scenario", "ideal"]) == 143
+    assert capsys.readouterr().err == ("quadcosim run: interrupted by SIGTERM while starting; "
+                                       "nothing was written\n")
+
+
 def test_an_interruption_a_finalizer_swallowed_is_raised_again():
     """A handler that runs inside a finalizer raises there, and the interpreter only
     prints what a finalizer raises: the signal is handled once more."""

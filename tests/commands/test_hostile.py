@@ -307,6 +307,11 @@ def test_two_runs_into_the_same_new_out_one_is_refused(here):
     assert sorted(p.name for p in here.iterdir()) == ["D", "c.toml", "long.toml"]  # no lock left
 
 
+def names(folder: Path) -> list[str]:
+    """The files in ``folder`` but a measured run's coverage data."""
+    return sorted(p.name for p in folder.iterdir() if not p.name.startswith(".coverage"))
+
+
 def test_the_lock_of_a_run_killed_by_sigkill_is_taken_over_without_a_word(here, capsys):
     """A real ``run`` killed (SIGKILL) while it holds ``D.lock`` leaves the lock
     and nothing else; the next command into ``D`` takes it over (its process
@@ -325,11 +330,11 @@ def test_the_lock_of_a_run_killed_by_sigkill_is_taken_over_without_a_word(here, 
         time.sleep(0.02)
     os.kill(first.pid, signal.SIGKILL)
     assert first.wait(timeout=60) == -signal.SIGKILL
-    assert sorted(p.name for p in here.iterdir()) == ["D.lock", "c.toml"]
+    assert names(here) == ["D.lock", "c.toml"]
     assert (here / "D.lock").read_text() == f"{first.pid}\n"
     assert cli.main([*RUN, "--config", "c.toml", "--out", "D"]) == 0
     out, err = capsys.readouterr()
     assert err == "" and out.startswith("pd/ideal: RMSE x = ")
-    assert sorted(p.name for p in here.iterdir()) == ["D", "c.toml"]
+    assert names(here) == ["D", "c.toml"]
     assert sorted(p.name for p in (here / "D").iterdir()) == [
         ".quadcosim-output", "pd-ideal.parquet", "summary.json"]

@@ -311,7 +311,8 @@ def test_run_isolate_whose_rows_crash_again_when_made_again_is_one_line(here, ca
         "quadcosim run: error: isolated run crashed with SIGSEGV after "), err
     assert ", and crashed with SIGSEGV after " in err and "when its rows up to t = 0.999 s were " \
         "made again in a new process: no rows are kept" in err
-    assert sorted(p.name for p in here.iterdir()) == ["c.toml", "crashed"]
+    left = sorted(p.name for p in here.iterdir() if not p.name.startswith(".coverage"))
+    assert left == ["c.toml", "crashed"]  # (a measured run's children leave coverage data)
 
 
 @pytest.mark.parametrize("value", ["abc", "-1"])

@@ -104,3 +104,14 @@ def test_a_design_every_check_keeps_is_accepted_with_its_samples_in_order():
     assert [p["plant.m"] for p in s.samples] == [1.4, 1.4, 1.5, 1.5, 1.6, 1.6]
     assert s.samples[1]["trajectory.hover.position"] == [1.0, 1.0, 2.0]
     assert list(s.samples[0]) == list(vary)
+
+
+def test_a_drawn_choice_of_lists_gives_each_sample_its_own_copy():
+    points = [[0.0, 0.0, 1.0], [1.0, 1.0, 2.0]]
+    s = spec_from_dict({"ensemble": {"runs": 20, "vary": {
+        "trajectory.hover.position": {"choice": points}}}, **BASE})
+    values = [p["trajectory.hover.position"] for p in s.samples]
+    assert {tuple(v) for v in values} == {tuple(p) for p in points}
+    values[0].append(9.0)  # a sample's value is its own, not the spec's or another's
+    assert all(len(v) == 3 for v in values[1:]) and s.vary["trajectory.hover.position"].params[0] \
+        == points[0] == [0.0, 0.0, 1.0]

@@ -190,6 +190,37 @@ def test_a_signal_while_the_command_is_imported(tmp_path, sig):
     assert list(tmp_path.iterdir()) == []
 
 
+def _signal_on_import(argv, cwd: Path, module: str, sig: int) -> tuple[int, list[str]]:
+    """Start ``quadcosim`` (``-X importtime``), send ``sig`` as soon as the
+    interpreter reports ``module`` imported (read as it comes: no read-ahead);
+    its exit status and its lines but the import times."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONPROFILEIMPORTTIME="1")
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.commands.cli", *argv], cwd=cwd,
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    seen = b""
+    while not any(ln.rstrip().endswith(module.encode()) for ln in seen.splitlines()):
+        chunk = os.read(proc.stderr.fileno(), 65536)
+        assert chunk, f"never imported {module}"
+        seen += chunk
+    os.killpg(proc.pid, sig)
+    seen += proc.stderr.read()
+    lines = [ln for ln in seen.decode().splitlines() if not ln.startswith("import time:")]
+    return proc.wait(timeout=60), lines
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_in_the_first_moments_of_the_program_is_the_one_line(tmp_path, sig):
+    """Once the dispatcher's first import (argparse) is done, before main handles
+    signals itself: the early handler keeps the signal for main (the window
+    before it is the interpreter's own start and the two package __init__s)."""
+    status, lines = _signal_on_import(["run", "--out", "o"], tmp_path, "argparse", sig)
+    assert status == 128 + sig
+    assert lines == [f"quadcosim run: interrupted by {signal.Signals(sig).name} while "
+                     "starting; nothing was written"]
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("command,marker,sig", [
     ("ensemble", "o.partial/ensemble.json", signal.SIGINT),
     ("tune", "o/tune.json", signal.SIGTERM),

@@ -7,7 +7,8 @@ raises :class:`Crashed` naming the signal the child died of (``SIGSEGV``,
 ``SIGABRT``), its exit status (an FMU that calls ``exit``) or the time limit
 it exceeded (the child is then killed). The child stays for the next call,
 so that what it loaded (the compiled loops, the FMU's library) is loaded
-once; after a crash the next call forks a new one. A child never outlives
+once; after a crash the next call forks a new one (as it does when the
+child ended while it waited for a call). A child never outlives
 its caller: it ends when the pipe closes, and on Linux it is killed when the
 thread that forked it ends.
 
@@ -114,7 +115,12 @@ class Isolated:
         if self.pid is None:
             self._start()
         t0 = time.monotonic()
-        self.conn.send((function, args))
+        try:
+            self.conn.send((function, args))
+        except OSError:  # the child ended while it waited (killed): the call goes to a new one
+            self._reap(t0)
+            self._start()
+            self.conn.send((function, args))
         while True:
             left = None if timeout is None else max(t0 + timeout - time.monotonic(), 0.0)
             if not self.conn.poll(left):

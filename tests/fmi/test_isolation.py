@@ -2,6 +2,7 @@
 back, the child kept between calls; a crash, an exit or a hang named."""
 import os
 import signal
+import time
 
 import pytest
 
@@ -46,6 +47,22 @@ def test_a_crash_an_exit_or_a_hang_is_named_and_the_next_call_gets_a_new_child(a
         with pytest.raises(ProcessLookupError):
             os.kill(first, 0)  # gone, reaped
         assert child.call(_pid_then, ("return",), 30) != first
+    finally:
+        child.close()
+
+
+def test_a_child_killed_while_it_waits_for_a_call_is_replaced_for_the_call():
+    child = Isolated()
+    try:
+        first = child.call(_pid_then, ("return",), 30)
+        os.kill(first, signal.SIGKILL)  # between two calls (the kernel's OOM killer, a user)
+        for _ in range(500):  # until it is a zombie: its end of the pipe closed
+            with open(f"/proc/{first}/stat") as stat:
+                if stat.read().split(") ")[1].startswith("Z"):
+                    break
+            time.sleep(0.01)
+        second = child.call(_pid_then, ("return",), 30)  # the call has not run: run it
+        assert second not in (first, os.getpid())
     finally:
         child.close()
 

@@ -32,9 +32,17 @@ from typing import Any, Callable
 
 import numpy as np
 
+from controllers.presets import PRESETS
+
 from ..checks import ConfigError
 from ..config import Config
-from ..schema import FMU_PARAMETERS, PLANT_MAXIMA
+from ..schema import (ATTITUDE_GAINS, DERIVATIVE_FILTER, FMU_PARAMETERS, MODEL_PARAMETERS,
+                      PLANT_MAXIMA, THRUST_GAINS, TYPES)
+
+#: The number keys of each trajectory kind's table.
+TRAJECTORY_NUMBERS = {kind: [k.split(".")[2] for k, t in TYPES.items()
+                             if k.startswith(f"trajectory.{kind}.") and t == "number"]
+                      for kind in ("spiral", "figure_eight")}
 
 __all__ = ["OWN_RULES", "first_refused", "refusal"]
 
@@ -75,6 +83,14 @@ def _plant_rules() -> dict[str, Callable]:
     return rules
 
 
+def _table_rules(table: str, names, positive=(), non_negative=()) -> dict[str, Callable]:
+    """Each ``table.name``: > 0 if in ``positive``, >= 0 if in ``non_negative``,
+    else any finite number."""
+    return {f"{table}.{name}": _number_rule(0.0, True) if name in positive else
+            _number_rule(0.0, False) if name in non_negative else
+            _number_rule(-math.inf, False) for name in names}
+
+
 #: key -> the rule of its value alone, vectorised: a function of a column
 #: (a float or int64 array) giving the mask of the refused values. Each must
 #: refuse exactly what ``Config.with_values`` refuses of that key alone
@@ -84,10 +100,27 @@ OWN_RULES: dict[str, Callable] = {
     **{f"{t}.seed": _seed_rule(-1) for t in ("disturbance", "noise", "wind", "sensors")},
     **{f"noise.{name}": _number_rule(0.0, False)
        for name in ("std_position", "std_angle", "std_velocity", "std_rate")},
+    "disturbance.noise_fraction": _number_rule(0.0, False),
+    **_table_rules("trajectory.spiral", TRAJECTORY_NUMBERS["spiral"], ("period",), ("radius",)),
+    **_table_rules("trajectory.figure_eight", TRAJECTORY_NUMBERS["figure_eight"],
+                   ("period", "rise_time")),
+    **_table_rules("trajectory.square", ("segment_time", "yaw"), ("segment_time",)),
+    "trajectory.hover.yaw": _number_rule(-math.inf, False),
     **_plant_rules(),
+    # read by the controller blocks too
+    **_table_rules("controller.model", MODEL_PARAMETERS,
+                   [n for n in MODEL_PARAMETERS if not n.startswith("drag_")],
+                   [n for n in MODEL_PARAMETERS if n.startswith("drag_")]),
+    **{f"controller.{t}.{n}": _number_rule(0.0, True)
+       for t, names in (("attitude", ATTITUDE_GAINS), ("thrust", THRUST_GAINS),
+                        ("reference_derivatives", DERIVATIVE_FILTER)) for n in names},
+    **{f"mismatch.{n}": _number_rule(0.0, True) for n in ("mass_ratio", "inertia_ratio")},
+    **{f"presets.{p}.{g}": _number_rule(0.0, False)
+       for p in PRESETS for g in ("kp", "kd") if f"presets.{p}.{g}" in TYPES},
 }
 #: The keys of :data:`OWN_RULES` the controller blocks read together.
-_CONTROLLER_READ = tuple(k for k in OWN_RULES if k.startswith("plant."))
+CONTROLLER_READ = tuple(k for k in OWN_RULES
+                         if k.split(".")[0] in ("plant", "controller", "mismatch", "presets"))
 #: Most corners of the plant keys' box checked per combination.
 _MAX_CORNER_KEYS = 8
 
@@ -142,7 +175,7 @@ def first_refused(base: Config, samples: list[dict], columns: dict[str, list],
     runs = len(samples)
     own = [k for k in columns if k in OWN_RULES and k in drawn]
     coupled = {k: v for k, v in columns.items() if k not in own}
-    corner_keys = [k for k in own if k in _CONTROLLER_READ]
+    corner_keys = [k for k in own if k in CONTROLLER_READ]
     ids, firsts = _combinations(coupled, runs)
     n_corners = 2 ** len(corner_keys)
     if len(corner_keys) > _MAX_CORNER_KEYS or len(firsts) * n_corners >= runs:

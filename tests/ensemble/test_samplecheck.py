@@ -11,7 +11,7 @@ from scipy import stats
 
 from cosim.checks import ConfigError
 from cosim.config import config_from_dict
-from cosim.ensemble.samplecheck import OWN_RULES
+from cosim.ensemble.samplecheck import CONTROLLER_READ, OWN_RULES
 from cosim.ensemble.spec import spec_from_dict
 from cosim.schema import PLANT_MAXIMA
 
@@ -34,8 +34,11 @@ def refused_alone(base, key, value) -> bool:
 def probes(key: str) -> list:
     if key.endswith(".seed"):
         return [-2, -1, 0, 7, 2**63 - 1]
-    upper = PLANT_MAXIMA.get(key.removeprefix("plant."), math.inf)
-    edge = [upper, math.nextafter(upper, math.inf)] if math.isfinite(upper) else [1e300]
+    upper = PLANT_MAXIMA.get(key.removeprefix("plant."), math.inf) if key.startswith("plant.") \
+        else math.inf
+    # a huge value the controller blocks read overflows there: their rule, at the corners
+    huge = 1e3 if key in CONTROLLER_READ else 1e300
+    edge = [upper, math.nextafter(upper, math.inf)] if math.isfinite(upper) else [huge]
     return [-1.0, -0.0, 0.0, 0.5, *edge, math.inf, -math.inf, math.nan]
 
 
@@ -80,6 +83,30 @@ def test_a_combination_of_values_refused_together_late_in_a_grid_is_named(base):
     sample = {"simulation.stop_time": 1.03, "simulation.step": 0.05, "plant.m": 1.4}
     assert str(info.value) == expected(base, 3000, sample)
     assert "whole number of steps" in str(info.value)
+
+
+def test_values_the_controllers_refuse_together_are_found_at_the_corners(base):
+    # each value alone is kept; a mass over a mass ratio past the float range is not
+    runs, seed, lo, hi, ratios = 40, 10, 1.0, 1e160, [1.0, 1e-160]
+    vary = {"controller.model.m": {"uniform": [lo, hi]},
+            "mismatch.mass_ratio": {"choice": ratios}}
+    u = np.random.default_rng(seed).random((runs, 2))
+    samples = [{"controller.model.m": float(m), "mismatch.mass_ratio": ratios[int(c * 2)]}
+               for m, c in zip(lo + u[:, 0] * (hi - lo), u[:, 1])]
+    k = next(i for i, p in enumerate(samples) if refused_together(base, p))  # sample by sample
+    assert k > 0
+    with pytest.raises(ConfigError) as info:
+        spec_from_dict({"ensemble": {"runs": runs, "seed": seed, "vary": vary}, **BASE})
+    assert str(info.value) == expected(base, k, samples[k])
+    assert "gives no physical model copy" in str(info.value)
+
+
+def refused_together(base, sample) -> bool:
+    try:
+        base.with_values(sample)
+    except ConfigError:
+        return True
+    return False
 
 
 def test_a_continuous_draw_of_a_coupled_key_is_checked_sample_by_sample(base):

@@ -12,11 +12,13 @@ without building each one:
   are drawn (``uniform``, ``normal``, ``integers``, ``per_run``);
 * every other varied key is checked by building the configuration once per
   distinct combination of their values (a ``choice``, a few levels);
-* the controller blocks read the plant's values together (they refuse only
-  an overflow: a product or quotient of the values out of the float range,
-  which is largest at an end of each value's range), so each such
-  combination is built with the plant keys at every corner of the box their
-  columns span.
+* the controller blocks read some of those keys together
+  (:data:`CONTROLLER_READ`: the plant's values, the controllers' tables, the
+  mismatch ratios, the preset gains) and refuse what overflows there (a
+  product or quotient of them out of the float range, largest at an end of
+  each value's range), so each such combination is built with those keys at
+  every corner of the box their columns span (their values each own rule
+  keeps).
 
 If every check passes, no sample is refused. If one fails, the samples it
 can concern (those its rule refuses, those of a refused combination) are
@@ -121,7 +123,7 @@ OWN_RULES: dict[str, Callable] = {
 #: The keys of :data:`OWN_RULES` the controller blocks read together.
 CONTROLLER_READ = tuple(k for k in OWN_RULES
                          if k.split(".")[0] in ("plant", "controller", "mismatch", "presets"))
-#: Most corners of the plant keys' box checked per combination.
+#: Most keys of :data:`CONTROLLER_READ` whose corners are checked (2^8 per combination).
 _MAX_CORNER_KEYS = 8
 
 

@@ -287,7 +287,7 @@ def build_fmu(out_dir: Path | None = None, sanitize: bool = False, fmi_version: 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``quadcosim build-fmu``."""
-    parser.add_argument("--out", type=Path, default=None, metavar="DIR",
+    parser.add_argument("--out", default=None, metavar="DIR",  # a str: Path("") is "."
                         help="output folder (default: build/fmu, or build/fmu3 for FMI 3.0, "
                              "under the project root)")
     parser.add_argument("--fmi-version", type=int, choices=sorted(VERSIONS), default=2,
@@ -299,6 +299,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def _check_out_dir(out: Path) -> str | None:
     """Why ``--out`` cannot take the FMU (None: it can): a file on its path,
     or a ``Quadcopter.fmu`` there that this command did not write."""
+    if not str(out).strip():
+        return "is empty; give the name of a folder"
     folder = Path(os.path.abspath(out))
     first = folder
     while not os.path.lexists(first):

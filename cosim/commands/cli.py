@@ -72,6 +72,19 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def _print_message(self, message: str, file=None) -> None:
+        """argparse's, with a failed write of the help said (argparse drops it)."""
+        if not message:
+            return
+        file = file or sys.stderr
+        try:
+            file.write(message)
+            file.flush()
+        except OSError as exc:
+            if file is not sys.stdout:
+                raise
+            raise _StdoutFailed(exc) from None
+
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``quadcosim`` with these arguments (default: ``sys.argv``); the exit status.
@@ -87,7 +100,10 @@ def main(argv: list[str] | None = None) -> int:
             interrupt.stage("starting")
             if _Early.signum is not None:
                 raise interrupt.Interrupted(_Early.signum)
-            args = _parse(argv, command)
+            try:
+                args = _parse(argv, command)
+            except _StdoutFailed as exc:  # --help on a full disk or a closed pipe
+                return _stdout_failed(command, sys.stdout, exc)
             return _run(args)
         except KeyboardInterrupt as exc:
             return _interrupted(command, exc)
@@ -149,16 +165,22 @@ def _run(args: argparse.Namespace) -> int:
         sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
         return status
     except _StdoutFailed as exc:
-        try:  # the interpreter's own flush at exit must not fail again
-            os.dup2(os.open(os.devnull, os.O_WRONLY), stdout.fileno())
-        except (OSError, ValueError, AttributeError):  # no file descriptor (a test stream)
-            pass
-        from .common import fail
-        return fail(args.command, f"cannot write to standard output: {exc}", 2)
+        return _stdout_failed(args.command, stdout, exc)
     finally:
         sys.stdout = stdout
         from . import interrupt
         interrupt.release_outputs()
+
+
+def _stdout_failed(command: str | None, stream, exc: _StdoutFailed) -> int:
+    """The one line of a failed standard output, and 2."""
+    try:  # the interpreter's own flush at exit must not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
+    except (OSError, ValueError, AttributeError):  # no file descriptor (a test stream)
+        pass
+    print(f"quadcosim{' ' + command if command else ''}: error: cannot write to standard "
+          f"output: {exc}", file=sys.stderr)
+    return 2
 
 
 def _run_command(args: argparse.Namespace) -> int:

@@ -331,8 +331,10 @@ def output_folder(command: str, out: str | Path | None, force: bool,
                                            f"results/{command}-<timestamp> is always new)")
     if out is not None:
         out = out_path("--out", out)
+        creatable("--out", out, out)  # first: a name too long cannot even be looked at
     od = OutputDir(out if out is not None else default_out(command), force=force, command=command)
-    creatable("--out", od.path if out is None else out, od.path)
+    if out is None:
+        creatable("--out", od.path, od.path)
     if force:
         inputs_outside(od.path, inputs)
     if od.path.parent.is_dir():  # else claimed when it is made (no folder before the work)

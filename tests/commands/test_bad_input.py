@@ -202,6 +202,7 @@ def test_an_fmu_that_fails_on_a_plant_value_gives_its_log_line(world, capsys):
     (["--out", "plain.txt"], ["plain.txt", "not a folder"]),
     (["--out", "/proc/quadcosim-out"], ["'--out'", "/proc/quadcosim-out", "cannot be created"]),
     (["--out", "x" * 250], ["'--out'", "longer than"]),
+    (["--out", "x" * 300], ["'--out'", "longer than"]),  # more than the system's NAME_MAX
     (["--out", "full"], ["full", "already exists", "--force"]),
     (["--out", "full", "--force"], ["full", "not a quadcosim output"]),
     (["--force"], ["'--force'", "has no effect without --out"]),
@@ -373,6 +374,14 @@ def test_build_fmu_bad_out(world, capsys):
     os.rename(world.root / "good.fmu", world.root / "Quadcopter.fmu")  # the user's own FMU
     refused(world, capsys, ["build-fmu", "--out", "."], "Quadcopter.fmu",
             "not written by quadcosim build-fmu")
+    refused(world, capsys, ["build-fmu", "--out", ""], "'--out'", "is empty")  # not "."
+
+
+@pytest.mark.parametrize("argv", [["export", "run.parquet"], ["export-ssp", "--preset", "pd"]])
+def test_an_export_named_longer_than_the_system_allows_is_one_line(world, capsys, argv):
+    world.file("run.parquet", "")
+    suffix = ".csv" if argv[0] == "export" else ".ssp"
+    refused(world, capsys, argv + ["--out", "x" * 300 + suffix], "'--out'", "longer than")
 
 
 def test_a_real_process_with_an_unusable_fmu(world, fmus):

@@ -239,6 +239,15 @@ def test_standard_output_on_a_full_device_is_one_line(here):
     assert (here / "o" / "summary.json").is_file()  # the results themselves are complete
 
 
+@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"]])
+def test_the_help_on_a_full_device_is_one_line_too(here, argv):
+    with open("/dev/full", "w") as full:  # argparse itself would drop the failed write
+        proc = real(here, argv, stdout=full, stderr=subprocess.PIPE, capture_output=False)
+    command = "" if argv[0] == "--help" else f" {argv[0]}"
+    assert (proc.returncode, proc.stderr) == (2, f"quadcosim{command}: error: cannot write to "
+                                                 f"standard output: No space left on device\n")
+
+
 def test_a_closed_pipe_is_one_line_too(here, capsys, monkeypatch):
     class Closed:
         def write(self, text):

@@ -44,6 +44,7 @@ def _checked(args: argparse.Namespace) -> tuple[Path, Path]:
     shown = args.out if args.out is not None else str(out)
     if out.suffix != ".csv":
         raise ConfigError("--out", shown, "must name a .csv file")
+    inputs.creatable("--out", shown, out)  # first: a name too long cannot even be looked at
     if out.is_dir():
         raise ConfigError("--out", shown, "is a folder; give a file name")
     if out.exists() and not args.force:
@@ -51,7 +52,6 @@ def _checked(args: argparse.Namespace) -> tuple[Path, Path]:
     if out.exists() and not is_run_csv(out):
         raise ConfigError("--out", shown, "is not a CSV written by quadcosim; --force "
                                           "replaces only one")
-    inputs.creatable("--out", shown, out)
     return run, out
 
 

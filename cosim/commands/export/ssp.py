@@ -53,12 +53,12 @@ def main(args: argparse.Namespace) -> int:
     out = Path(args.out).expanduser()
     if out.suffix != ".ssp":
         raise ConfigError("--out", args.out, "must name a .ssp file")
+    inputs.creatable("--out", args.out, out)  # first: a name too long cannot even be looked at
     if out.is_dir():
         raise ConfigError("--out", args.out, "is a folder; give a file name")
     if out.exists() and not args.force:
         raise ConfigError("--out", args.out, "exists; --force replaces it")
     ticks = inputs.bounded("--ticks", args.ticks, 1, MAX_TICKS)
-    inputs.creatable("--out", args.out, out)
     try:
         path = export_ssp(preset, scenario, out, args.fmi_version, cfg, args.precision, ticks)
     except BuildError as exc:

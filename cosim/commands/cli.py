@@ -107,6 +107,11 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args)
         except KeyboardInterrupt as exc:
             return _interrupted(command, exc)
+        except ImportError as exc:  # a module's import cut short by the signal
+            signalled = _interruption_in(exc)
+            if signalled is None:
+                raise
+            return _interrupted(command, signalled)
 
 
 def _parse(argv: list[str] | None, command: str | None) -> argparse.Namespace:
@@ -203,7 +208,10 @@ def _run_command(args: argparse.Namespace) -> int:
         except Exception as exc:  # noqa: BLE001 - only the known kinds, others re-raised
             status = _status_of(exc)
             if status is None:
-                raise
+                signalled = _interruption_in(exc)
+                if signalled is None:
+                    raise
+                return _interrupted(args.command, signalled)
             from .common import fail
             return fail(args.command, str(exc), status)
 
@@ -217,6 +225,19 @@ def _interrupted(command: str | None, exc: KeyboardInterrupt) -> int:
         print(file=sys.stderr)
     print(interrupt.message(command, exc), file=sys.stderr)
     return exc.status
+
+
+def _interruption_in(exc: BaseException) -> KeyboardInterrupt | None:
+    """The interruption that ``exc`` was raised from (an extension module's
+    import, cut short by the signal's handler, fails with an ``ImportError``
+    from it), else None."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def _status_of(exc: Exception) -> int | None:

@@ -266,6 +266,34 @@ def test_a_signal_between_the_parsing_and_the_command_is_the_one_line(capsys, mo
                                        "nothing was written\n")
 
 
+@pytest.mark.parametrize("where", ["_run", "_parse"])
+def test_an_import_the_signal_cut_short_is_the_one_line(capsys, monkeypatch, where):
+    """The handler raising inside an extension module's initialisation makes
+    the import fail with an ImportError from the interruption (scipy's HiGHS
+    did, as an ensemble imported it)."""
+    from cosim.commands import cli, interrupt
+
+    def cut_short(*args):
+        try:
+            raise interrupt.Interrupted(signal.SIGINT)
+        except interrupt.Interrupted as exc:
+            raise ImportError("initialization failed") from exc
+    if where == "_run":
+        import cosim.commands.run as run_command
+        monkeypatch.setattr(run_command, "main", cut_short)
+    else:
+        monkeypatch.setattr(cli, "_parse", cut_short)
+    assert cli.main(["run", "--preset", "pd", "--scenario", "ideal", "--out", "o"]) == 130
+    err = capsys.readouterr().err
+    assert err.startswith("quadcosim run: interrupted by SIGINT") and err.count("\n") == 1, err
+
+    def broken(*args):
+        raise ImportError("a module that is not there")
+    monkeypatch.setattr(cli, "_parse", broken)
+    with pytest.raises(ImportError, match="not there"):  # without a signal: not hidden
+        cli.main(["run"])
+
+
 def test_an_interruption_a_finalizer_swallowed_is_raised_again():
     """A handler that runs inside a finalizer raises there, and the interpreter only
     prints what a finalizer raises: the signal is handled once more."""

@@ -47,35 +47,33 @@ __all__ = ["ExtendedKalmanFilter", "N_STATE", "imu_model", "euler_rates"]
 N_STATE = 15
 N = N_STATE
 _P = N                # the covariance, row major
-_F = _P + N * N       # the transition Jacobian
-_T = _F + N * N       # scratch
+_T = _P + N * N       # scratch: F P's rows 0..8, or a correction's row and column of P
 _K = _T + N * N       # the gain
-_W = _K + N           # the model's terms (imu_model's 39 values)
-_U = _W + 39          # the newest IMU sample: gyro, accelerometer
+_U = _K + N           # the newest IMU sample: gyro, accelerometer
 _HAVE = _U + 6        # 1.0 once an IMU sample is held
-_Z = _HAVE + 1        # this step's measurements: position, baro, yaw
+_TRIG = _HAVE + 1     # cos phi, sin phi, cos theta, sin theta of the estimate now
+_Z = _TRIG + 4        # this step's measurements: position, baro, yaw
 _COUNT = _Z + 5       # steps so far (the ring's write position)
 _RING = _COUNT + 1    # the last delay + 1 steps' estimated positions
 
 
 @compilable
-def euler_rates(phi, theta, wx, wy, wz):
-    """The Euler-angle rates (rad/s) of the body rates ``w`` at ``phi``, ``theta``."""
-    cph, sph = math.cos(phi), math.sin(phi)
-    cth, tth = math.cos(theta), math.tan(theta)
+def euler_rates(cph, sph, cth, tth, wx, wy, wz):
+    """The Euler-angle rates (rad/s) of the body rates ``w`` (rad/s) at the
+    angles phi, theta given by cos phi, sin phi, cos theta and tan theta."""
     return (wx + sph * tth * wy + cph * tth * wz, cph * wy - sph * wz,
             (sph * wy + cph * wz) / cth)
 
 
 @compilable
-def imu_model(phi, theta, psi, wx, wy, wz, fx, fy, fz, g):
-    """The prediction's terms at ``eta`` for the body rates ``w`` and specific
-    force ``f``: R (9, row major); dR/dphi f, dR/dtheta f, dR/dpsi f (3
-    each); W^-1 (9, row major); d(W^-1 w)/dphi, d(W^-1 w)/dtheta (3 each);
-    the acceleration R f - g e3 (3); the Euler-angle rates W^-1 w (3)."""
-    cph, sph = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cps, sps = math.cos(psi), math.sin(psi)
+def imu_model(cph, sph, cth, sth, cps, sps, wx, wy, wz, fx, fy, fz, g):
+    """The prediction's terms at the angles eta (given by their cosines and
+    sines) for the body rates ``w`` and specific force ``f``: R (9, row
+    major); dR/dphi f, dR/dtheta f (3 each), dR/dpsi f's x and y (its z is
+    0); W^-1's entries (0, 1), (0, 2), (2, 1), (2, 2) (the others are 0, 1,
+    cos phi and -sin phi); d(W^-1 w)/dphi (3), d(W^-1 w)/dtheta's first and
+    third (its second is 0); the acceleration R f - g e3 (3); the
+    Euler-angle rates W^-1 w (3). 32 values."""
     r00, r01, r02 = cth * cps, sph * sth * cps - cph * sps, cph * sth * cps + sph * sps
     r10, r11, r12 = cth * sps, sph * sth * sps + cph * cps, cph * sth * sps - sph * cps
     r20, r21, r22 = -sth, sph * cth, cph * cth
@@ -88,10 +86,10 @@ def imu_model(phi, theta, psi, wx, wy, wz, fx, fy, fz, g):
             cps * (-sth * fx + sph * cth * fy + cph * cth * fz),
             sps * (-sth * fx + sph * cth * fy + cph * cth * fz),
             -cth * fx - sph * sth * fy - cph * sth * fz,
-            -r10 * fx - r11 * fy - r12 * fz, r00 * fx + r01 * fy + r02 * fz, 0.0,
-            1.0, w01, w02, 0.0, cph, -sph, 0.0, w21, w22,
+            -r10 * fx - r11 * fy - r12 * fz, r00 * fx + r01 * fy + r02 * fz,
+            w01, w02, w21, w22,
             cph * tth * wy - sph * tth * wz, -sph * wy - cph * wz, (cph * wy - sph * wz) / cth,
-            u / (cth * cth), 0.0, u * sth / (cth * cth),
+            u / (cth * cth), u * sth / (cth * cth),
             r00 * fx + r01 * fy + r02 * fz, r10 * fx + r11 * fy + r12 * fz,
             r20 * fx + r21 * fy + r22 * fz - g,
             wx + w01 * wy + w02 * wz, cph * wy - sph * wz, w21 * wy + w22 * wz)
@@ -106,72 +104,91 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         raise NonFiniteInput("ExtendedKalmanFilter", gyro_x, gyro_y, gyro_z, accel_x, accel_y,
                              accel_z, imu_new, pos_x, pos_y, pos_z, pos_new, baro_z, baro_new,
                              yaw, yaw_new)
-    if imu_new != 0.0 and s[_HAVE] != 0.0:  # predict: the model's 39 terms unrolled into s
-        (s[_W], s[_W + 1], s[_W + 2], s[_W + 3], s[_W + 4], s[_W + 5], s[_W + 6], s[_W + 7],
-         s[_W + 8], s[_W + 9], s[_W + 10], s[_W + 11], s[_W + 12], s[_W + 13], s[_W + 14],
-         s[_W + 15], s[_W + 16], s[_W + 17], s[_W + 18], s[_W + 19], s[_W + 20], s[_W + 21],
-         s[_W + 22], s[_W + 23], s[_W + 24], s[_W + 25], s[_W + 26], s[_W + 27], s[_W + 28],
-         s[_W + 29], s[_W + 30], s[_W + 31], s[_W + 32], s[_W + 33], s[_W + 34], s[_W + 35],
-         s[_W + 36], s[_W + 37], s[_W + 38]) = imu_model(
-            s[6], s[7], s[8], 0.5 * (s[_U] + gyro_x) - s[9], 0.5 * (s[_U + 1] + gyro_y) - s[10],
+    if imu_new != 0.0 and s[_HAVE] != 0.0:  # predict: F's blocks unrolled into locals
+        cph, sph, cth, sth = s[_TRIG], s[_TRIG + 1], s[_TRIG + 2], s[_TRIG + 3]
+        (r00, r01, r02, r10, r11, r12, r20, r21, r22, d00, d10, d20, d01, d11, d21, d02, d12,
+         w01, w02, w21, w22, m0, m1, m2, n0, n2, a0, a1, a2, e0, e1, e2) = imu_model(
+            cph, sph, cth, sth, math.cos(s[8]), math.sin(s[8]),
+            0.5 * (s[_U] + gyro_x) - s[9], 0.5 * (s[_U + 1] + gyro_y) - s[10],
             0.5 * (s[_U + 2] + gyro_z) - s[11], accel_x - s[12], accel_y - s[13],
             accel_z - s[14], g)
-        for i in range(3):  # F's entries off the identity that vary (F, docstring)
-            for j in range(3):
-                s[_F + N * (3 + i) + 6 + j] = s[_W + 9 + 3 * j + i] * dt
-                s[_F + N * (3 + i) + 12 + j] = -s[_W + 3 * i + j] * dt
-                s[_F + N * (6 + i) + 9 + j] = -s[_W + 18 + 3 * i + j] * dt
-            s[_F + N * (6 + i) + 6] = (1.0 if i == 0 else 0.0) + s[_W + 27 + i] * dt
-            s[_F + N * (6 + i) + 7] = (1.0 if i == 1 else 0.0) + s[_W + 30 + i] * dt
-            s[_F + N * (6 + i) + 8] = 1.0 if i == 2 else 0.0
-            s[i] += s[3 + i] * dt
-            s[3 + i] += s[_W + 33 + i] * dt
-            s[6 + i] += s[_W + 36 + i] * dt
-        # T = F P on rows 0..8 (F's rows 9.. are the identity's): each row block
-        # (p, v, eta) over F's nonzero columns only, in the order of a full product
-        for j in range(N):
-            for i in range(3):
-                s[_T + N * i + j] = s[_P + N * i + j] + dt * s[_P + N * (3 + i) + j]
-                acc = s[_P + N * (3 + i) + j]
-                for k in range(3):
-                    acc += s[_F + N * (3 + i) + 6 + k] * s[_P + N * (6 + k) + j]
-                for k in range(3):
-                    acc += s[_F + N * (3 + i) + 12 + k] * s[_P + N * (12 + k) + j]
-                s[_T + N * (3 + i) + j] = acc
-                acc = 0.0
-                for k in range(6, 12):
-                    acc += s[_F + N * (6 + i) + k] * s[_P + N * k + j]
-                s[_T + N * (6 + i) + j] = acc
-        # P = T F^T, symmetric: its upper triangle on rows 0..8, mirrored; the
-        # columns 9.. are T's (F's rows 9.. are the identity's), the rest is P's
+        # F is the identity but: p from v (dt); v from eta (d dt) and from b_a
+        # (b = -R dt); eta from eta (f; theta's column and psi's row are the
+        # identity's) and from b_g (c = -W^-1 dt). Its terms that are 0 are left out.
+        d00, d10, d20, d01, d11, d21, d02, d12 = (d00 * dt, d10 * dt, d20 * dt, d01 * dt,
+                                                  d11 * dt, d21 * dt, d02 * dt, d12 * dt)
+        b00, b01, b02, b10, b11, b12, b20, b21, b22 = (
+            -r00 * dt, -r01 * dt, -r02 * dt, -r10 * dt, -r11 * dt, -r12 * dt, -r20 * dt,
+            -r21 * dt, -r22 * dt)
+        f66, f76, f86, f67, f87 = 1.0 + m0 * dt, m1 * dt, m2 * dt, n0 * dt, n2 * dt
+        c01, c02, c11, c12, c21, c22 = (-w01 * dt, -w02 * dt, -cph * dt, sph * dt, -w21 * dt,
+                                        -w22 * dt)
+        s[0], s[1], s[2] = s[0] + s[3] * dt, s[1] + s[4] * dt, s[2] + s[5] * dt
+        s[3], s[4], s[5] = s[3] + a0 * dt, s[4] + a1 * dt, s[5] + a2 * dt
+        s[6], s[7], s[8] = s[6] + e0 * dt, s[7] + e1 * dt, s[8] + e2 * dt
+        for j in range(N):  # T = F P on rows 0..8 (F's rows 9.. are the identity's)
+            o = _P + j
+            q0, q1, q2, q3, q4, q5, q6, q7 = (s[o], s[o + N], s[o + 2 * N], s[o + 3 * N],
+                                              s[o + 4 * N], s[o + 5 * N], s[o + 6 * N],
+                                              s[o + 7 * N])
+            q8, q9, q10, q11, q12, q13, q14 = (s[o + 8 * N], s[o + 9 * N], s[o + 10 * N],
+                                               s[o + 11 * N], s[o + 12 * N], s[o + 13 * N],
+                                               s[o + 14 * N])
+            o = _T + j
+            s[o], s[o + N], s[o + 2 * N] = q0 + dt * q3, q1 + dt * q4, q2 + dt * q5
+            s[o + 3 * N] = q3 + d00 * q6 + d01 * q7 + d02 * q8 + b00 * q12 + b01 * q13 + b02 * q14
+            s[o + 4 * N] = q4 + d10 * q6 + d11 * q7 + d12 * q8 + b10 * q12 + b11 * q13 + b12 * q14
+            s[o + 5 * N] = q5 + d20 * q6 + d21 * q7 + b20 * q12 + b21 * q13 + b22 * q14
+            s[o + 6 * N] = f66 * q6 + f67 * q7 - dt * q9 + c01 * q10 + c02 * q11
+            s[o + 7 * N] = f76 * q6 + q7 + c11 * q10 + c12 * q11
+            s[o + 8 * N] = f86 * q6 + f87 * q7 + q8 + c21 * q10 + c22 * q11
+        # P = T F^T, symmetric: its upper triangle on rows 0..8 (the same
+        # terms, T's row for P's column), mirrored; its columns 9.. are T's
         for i in range(9):
-            for j in range(i, 9):
-                if j < 3:
-                    acc = s[_T + N * i + j] + s[_T + N * i + 3 + j] * dt
-                elif j < 6:
-                    acc = s[_T + N * i + j]
-                    for k in range(3):
-                        acc += s[_T + N * i + 6 + k] * s[_F + N * j + 6 + k]
-                    for k in range(3):
-                        acc += s[_T + N * i + 12 + k] * s[_F + N * j + 12 + k]
-                else:
-                    acc = 0.0
-                    for k in range(6, 12):
-                        acc += s[_T + N * i + k] * s[_F + N * j + k]
-                s[_P + N * i + j] = acc
-                s[_P + N * j + i] = acc
+            o, p, col = _T + N * i, _P + N * i, _P + i
+            t0, t1, t2, t3, t4, t5, t6, t7 = (s[o], s[o + 1], s[o + 2], s[o + 3], s[o + 4],
+                                              s[o + 5], s[o + 6], s[o + 7])
+            t8, t9, t10, t11, t12, t13, t14 = (s[o + 8], s[o + 9], s[o + 10], s[o + 11],
+                                               s[o + 12], s[o + 13], s[o + 14])
+            if i == 0:
+                s[p] = t0 + t3 * dt
+            if i <= 1:
+                s[p + 1] = s[col + N] = t1 + t4 * dt
+            if i <= 2:
+                s[p + 2] = s[col + 2 * N] = t2 + t5 * dt
+            if i <= 3:
+                s[p + 3] = s[col + 3 * N] = (t3 + t6 * d00 + t7 * d01 + t8 * d02 + t12 * b00
+                                           + t13 * b01 + t14 * b02)
+            if i <= 4:
+                s[p + 4] = s[col + 4 * N] = (t4 + t6 * d10 + t7 * d11 + t8 * d12 + t12 * b10
+                                           + t13 * b11 + t14 * b12)
+            if i <= 5:
+                s[p + 5] = s[col + 5 * N] = (t5 + t6 * d20 + t7 * d21 + t12 * b20 + t13 * b21
+                                           + t14 * b22)
+            if i <= 6:
+                s[p + 6] = s[col + 6 * N] = t6 * f66 + t7 * f67 - t9 * dt + t10 * c01 + t11 * c02
+            if i <= 7:
+                s[p + 7] = s[col + 7 * N] = t6 * f76 + t7 + t10 * c11 + t11 * c12
+            s[p + 8] = s[col + 8 * N] = t6 * f86 + t7 * f87 + t8 + t10 * c21 + t11 * c22
             for j in range(9, N):
-                s[_P + N * i + j] = s[_T + N * i + j]
-                s[_P + N * j + i] = s[_T + N * i + j]
-        for i in range(3):  # + Q
+                s[p + j] = s[col + N * j] = s[o + j]
+        qgdt = qg * dt  # + Q; W^-1 W^-T's entries, its rows' products in order
+        u00, u01, u02 = 1.0 + w01 * w01 + w02 * w02, w01 * cph + w02 * -sph, w01 * w21 + w02 * w22
+        u11, u12, u22 = cph * cph + -sph * -sph, cph * w21 + -sph * w22, w21 * w21 + w22 * w22
+        for i in range(3):
             s[_P + N * (3 + i) + 3 + i] += qa * dt
             s[_P + N * (9 + i) + 9 + i] += qbg * dt
             s[_P + N * (12 + i) + 12 + i] += qba * dt
-            for j in range(3):
-                acc = 0.0
-                for k in range(3):
-                    acc += s[_W + 18 + 3 * i + k] * s[_W + 18 + 3 * j + k]
-                s[_P + N * (6 + i) + 6 + j] += qg * dt * acc
+        o = _P + 6 * N + 6
+        s[o] += qgdt * u00
+        s[o + 1] += qgdt * u01
+        s[o + N] += qgdt * u01
+        s[o + 2] += qgdt * u02
+        s[o + 2 * N] += qgdt * u02
+        s[o + N + 1] += qgdt * u11
+        s[o + N + 2] += qgdt * u12
+        s[o + 2 * N + 1] += qgdt * u12
+        s[o + 2 * N + 2] += qgdt * u22
     if imu_new != 0.0:
         s[_U], s[_U + 1], s[_U + 2] = gyro_x, gyro_y, gyro_z
         s[_U + 3], s[_U + 4], s[_U + 5], s[_HAVE] = accel_x, accel_y, accel_z, 1.0
@@ -206,8 +223,10 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             for a in range(3):
                 s[_RING + 3 * e + a] += s[_K + a] * v
         nis += v * v / S if m < 3 else 0.0
-    phi_dot, theta_dot, psi_dot = euler_rates(s[6], s[7], s[_U] - s[9], s[_U + 1] - s[10],
-                                              s[_U + 2] - s[11])
+    cph, sph, cth, sth = math.cos(s[6]), math.sin(s[6]), math.cos(s[7]), math.sin(s[7])
+    s[_TRIG], s[_TRIG + 1], s[_TRIG + 2], s[_TRIG + 3] = cph, sph, cth, sth  # the next predict's
+    phi_dot, theta_dot, psi_dot = euler_rates(cph, sph, cth, math.tan(s[7]), s[_U] - s[9],
+                                              s[_U + 1] - s[10], s[_U + 2] - s[11])
     return (s[0], s[1], s[2], s[6], s[7], s[8], s[3], s[4], s[5], phi_dot, theta_dot, psi_dot,
             nis)
 
@@ -273,6 +292,8 @@ class ExtendedKalmanFilter(LawBlock):
         state = x0 + [0.0] * (_RING - N) + x0[0:3] * (delay + 1)
         for i in range(N):
             state[_P + N * i + i] = std0[i] ** 2
+        state[_TRIG:_TRIG + 4] = (math.cos(x0[6]), math.sin(x0[6]), math.cos(x0[7]),
+                                  math.sin(x0[7]))
         self.bind((1.0 / imu_rate, int(delay), float(g), *self.q, *self.r), state)
 
     def covariance(self) -> list[list[float]]:

@@ -69,13 +69,14 @@ def imu(c, s, t, p, q, r, f_x, f_y, f_z):
     if k == s[0]:
         return (s[1], s[2], s[3], s[4], s[5], s[6], 0.0)
     s[0] = k
-    j = 12 * (k % n)
-    s[1] = kp * p + table[j] + table[j + 6]
-    s[2] = kq * q + table[j + 1] + table[j + 7]
-    s[3] = kr * r + table[j + 2] + table[j + 8]
-    s[4] = kx * f_x + table[j + 3] + table[j + 9]
-    s[5] = ky * f_y + table[j + 4] + table[j + 10]
-    s[6] = kz * f_z + table[j + 5] + table[j + 11]
+    j = 6 * (k % n)  # the bias's row, then the white noise's, 6 n further
+    w = j + 6 * n
+    s[1] = kp * p + table[j] + table[w]
+    s[2] = kq * q + table[j + 1] + table[w + 1]
+    s[3] = kr * r + table[j + 2] + table[w + 2]
+    s[4] = kx * f_x + table[j + 3] + table[w + 3]
+    s[5] = ky * f_y + table[j + 4] + table[w + 4]
+    s[6] = kz * f_z + table[j + 5] + table[w + 5]
     return (s[1], s[2], s[3], s[4], s[5], s[6], 1.0)
 
 
@@ -151,14 +152,24 @@ class Imu(LawBlock):
         rng, n = _rng(seed), _samples(rate, duration)
         white, walk, initial, scale = (np.repeat([g[i], a[i]], 3) for i in range(4))
         self.scale_factors = tuple(float(v) for v in 1.0 + scale * rng.standard_normal(6))
-        steps = rng.standard_normal((n, 6)) * walk / math.sqrt(bias_time * rate)
-        bias = initial * rng.standard_normal(6) + np.vstack([np.zeros(6), np.cumsum(steps, 0)[:-1]])
+        # the table: the bias (n x 6), then the white noise (n x 6), each drawn
+        # in place (the walk's steps first, where the noise goes: no temporaries)
+        table = np.empty((2, n, 6))
+        bias, noise = table
+        rng.standard_normal((n, 6), out=noise)
+        np.cumsum(np.divide(np.multiply(noise, walk, out=noise), math.sqrt(bias_time * rate),
+                            out=noise), 0, out=noise)
+        initial = initial * rng.standard_normal(6)
+        np.add(initial, 0.0, out=bias[0])
+        np.add(initial, noise[:-1], out=bias[1:])  # the walk from its initial value
         self.bias = bias  # rad/s and m/s^2 per sample: what the estimator should find
-        noise = rng.standard_normal((n, 6)) * white * math.sqrt(rate)
-        table = np.hstack([bias, noise])
+        rng.standard_normal((n, 6), out=noise)
+        np.multiply(np.multiply(noise, white, out=noise), math.sqrt(rate), out=noise)
         self.rate = rate
-        self.bind((float(start_time), 1.0 / rate, n, *self.scale_factors,
-                   array("d", table.ravel().tobytes())), [-1.0] + [0.0] * 6)
+        held = array("d")
+        held.frombytes(memoryview(table).cast("B"))
+        self.bind((float(start_time), 1.0 / rate, n, *self.scale_factors, held),
+                  [-1.0] + [0.0] * 6)
 
     law = staticmethod(imu)
 

@@ -19,7 +19,9 @@ row of a recorded run):
   ``pd_adaptive`` (not from the paper) with the law's two states: poles
   against its design, margins, the sampled loop and its largest stable step;
 * the position loop with frozen PD gains over the fuzzy range (heat map of
-  the least stable pole) and at the baseline's gains.
+  the least stable pole) and at the baseline's gains;
+* the fuzzy position loop's margins with the position fix's latency and
+  sample-and-hold (:mod:`cosim.analysis.estimator_delay`).
 
 :func:`analyse` returns the report as a dict; :mod:`cosim.analysis.report`
 writes it (``linearization.md``, ``linearization.json``, the figures) and the
@@ -37,6 +39,7 @@ import numpy as np
 from ..signals import STATES
 from .adaptive_loop import adaptive_altitude_loop
 from .describing_functions import describing_function_check, smc_sat_loop, thrust_limit_loop
+from .estimator_delay import estimator_delay_section
 from .linear_controllers import (ControllerLinearization, block_jacobian, hover_references,
                                  linearize_controllers)
 from .linear_loops import (INNER_LOOPS, LinearLoop, damping, full_inner_loop, generalized_B,
@@ -556,6 +559,7 @@ def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
     ``scenario``: whose plant (``[plant]`` and the scenario's own FMU
     parameters, ``cosim.scenario.plant_parameters``)."""
     from ..config import default_config
+    from ..estimation.grades import sensor_table
     from ..scenario import plant_parameters
     from ..schema import check_scenario
 
@@ -582,6 +586,9 @@ def analyse(cfg=None, *, fmu_path=None, point: OperatingPoint | None = None,
                                           "(and their rates) are free integrators"}
     outer = report["outer_loop"] = _outer_loop(st, grid_n, extended_n, compute_sampling)
     report["closed_loop"] = _closed_loop(st, outer["points"]["fuzzy"], compute_sampling)
+    sn = sensor_table(cfg["sensors"])
+    report["estimator_delay"] = estimator_delay_section(
+        outer["points"]["fuzzy"]["_loop"], sn["position_latency"], sn["position_rate"])
     for preset, pr in outer["points"].items():
         loops[f"position_{preset}"] = pr["_loop"]
     report["_loops"] = loops

@@ -257,6 +257,7 @@ def render_markdown(report: dict, figures: list[str]) -> str:
     lines += _sampling_lines(report)
     lines += _saturation_lines(report)
     lines += _outer_loop_lines(report)
+    lines += _estimator_delay_lines(report)
     lines += ["", "## Figures", ""]
     for f in figures:
         lines += [f"![{f}]({f})", ""]
@@ -423,6 +424,27 @@ def _outer_loop_lines(report: dict) -> list[str]:
     return lines
 
 
+def _estimator_delay_lines(report: dict) -> list[str]:
+    """Section "Position loop with the estimator's delay": the margins with and without."""
+    e = report["estimator_delay"]
+    names = {"none": "none (the true state; the EKF, propagated with the IMU)",
+             "latency": f"the fix's latency, {e['latency_s'] * 1e3:g} ms",
+             "latency_and_hold": f"its latency and hold at {1.0 / e['fix_period_s']:g} Hz"}
+    lines = ["", "## Position loop with the estimator's delay", "", e["model"] + ".", "",
+             "| delay on the x measurement | phase margin | gain crossover (rad/s) | gain margin "
+             "| phase crossover (rad/s) | phase taken |", "|---|---|---|---|---|---|"]
+    for key, m in e["margins"].items():
+        lines.append(f"| {names[key]} | {m['phase_deg']:.2f}° | {_fmt(m['gain_crossover_rad_s'])} "
+                     f"| {_fmt(m['gain'])} | {_fmt(m['phase_crossover_rad_s'])} "
+                     f"| {m['phase_taken_deg']:.2f}° |")
+    p = e["pade_check"]
+    lines += ["", f"The loop tolerates a pure delay of up to {e['delay_margin_s']:.4g} s. "
+              f"python-control with a Padé approximant (order {p['order']}) of "
+              f"{p['delay_s'] * 1e3:g} ms: phase margin {p['phase_deg']:.2f}°, "
+              f"gain margin {_fmt(p['gain'])}."]
+    return lines
+
+
 def write_report(report: dict, out: Path, plots: bool = True) -> list[str]:
     """Write figures (unless ``plots`` is false), linearization.json and
     linearization.md into ``out``; returns the figures' file names."""
@@ -526,4 +548,8 @@ def validate_report(data: dict) -> list[str]:
     if isinstance(kp, list) and isinstance(kd, list):
         need(_is_matrix(g.get("max_real_pole"), len(kd), len(kp)),
              "outer_loop.grid.max_real_pole: len(kd) rows x len(kp) columns")
+    ed = data.get("estimator_delay", {}).get("margins", {})
+    for row in ("none", "latency", "latency_and_hold"):
+        need(isinstance(ed.get(row), dict) and _is_num(ed[row].get("phase_deg"), allow_none=True),
+             f"estimator_delay.margins.{row}.phase_deg: number or null")
     return errs

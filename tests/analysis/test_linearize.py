@@ -193,6 +193,11 @@ def test_report_structure_and_default_numbers(default_report):
     cl = r["closed_loop"]
     assert len(cl["poles"]) == 16 and cl["max_real_pole"] < 0
     assert cl["max_stable_step_s"] == pytest.approx(r["sampling"]["limiting_step_s"], rel=1e-5)
+    # the position fix's latency and hold ([sensors]) take phase margin (test_estimator_delay.py)
+    ed = r["estimator_delay"]
+    assert ed["latency_s"] == 0.05 and ed["fix_period_s"] == pytest.approx(0.05)
+    assert 0 == ed["margins"]["none"]["phase_taken_deg"] < ed["margins"]["latency"][
+        "phase_taken_deg"] < ed["margins"]["latency_and_hold"]["phase_taken_deg"]
 
 
 def test_outer_grid_point_equals_direct_loop(hover_lin, default_blocks, default_report):
@@ -345,7 +350,8 @@ def test_cli_gain_change_moves_the_reported_poles(tmp_path):
     """Poles, design, sampling limit and the JSON all follow the configuration."""
     cfg = tmp_path / "gains.toml"
     cfg.write_text("[controller.attitude]\nc_phi = 2.0\nK_phi = 0.9\n"
-                   "[controller.thrust]\nc_z = 2.0\nK = 0.5\n", encoding="utf-8")
+                   "[controller.thrust]\nc_z = 2.0\nK = 0.5\n[sensors]\nposition_latency = 0.1\n",
+                   encoding="utf-8")
     out = tmp_path / "rep"
     assert _cli(["--config", str(cfg), "--out", str(out), "--grid", "3"]) == 0
     data = json.loads((out / "linearization.json").read_text(encoding="utf-8"))
@@ -362,6 +368,7 @@ def test_cli_gain_change_moves_the_reported_poles(tmp_path):
         min(2 / kd, 2 * kd / (2.0 * 1.9)), rel=1e-5)
     md = (out / "linearization.md").read_text(encoding="utf-8")
     assert "| roll | -1.9, -2 |" in md
+    assert data["estimator_delay"]["latency_s"] == 0.1 and "| the fix's latency, 100 ms |" in md
     for f in data["figures"]:
         assert (out / f).stat().st_size > 1000
     assert not list(tmp_path.glob("rep.tmp-*"))
@@ -386,7 +393,9 @@ def test_validate_report_rejects_broken_documents(default_report):
     broken["plant"]["A"] = broken["plant"]["A"][:-1]
     broken["sampling"]["roll"].pop("max_stable_step_s")
     broken["outer_loop"]["grid"]["max_real_pole"][0] = [0.0]
+    del broken["estimator_delay"]["margins"]["latency"]
     problems = validate_report(broken)
+    assert any("estimator_delay.margins.latency" in p for p in problems)
     assert any("yaw.margins.phase_deg" in p for p in problems)
     assert any("plant.A" in p for p in problems)
     assert any("sampling.roll" in p for p in problems)

@@ -29,9 +29,12 @@ normalised innovation squared of a position fix (the sum of its three
 scalar updates' v^2 / S, chi-square with 3 degrees of freedom; 0 without a
 fix).
 
-The law keeps every matrix in its state (no allocation): x, P, F, a
-scratch matrix, the gain, the model's terms, the previous IMU sample, the
-measurements and the ring.
+The law keeps every matrix in its state (no allocation): x, P, a scratch
+matrix (F P's rows), the gain, the previous IMU sample, cos and sin of phi
+and theta (computed with the outputs, the next prediction's), the
+measurements and the ring. F's entries that are not 0 or 1 are locals, and
+the products leave F's zeros out: the sums are those of the dense product
+in its order, term for term.
 """
 from __future__ import annotations
 

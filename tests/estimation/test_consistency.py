@@ -86,3 +86,47 @@ def test_nis_of_the_position_fixes_is_inside_its_chi_square_bounds(errors):
     assert inside.mean() >= 0.9, (inside.mean(), mean.min(), mean.max())
     lo, hi = bounds(3, fixes.sum())
     assert lo <= np.nanmean(nis) <= hi
+
+
+def _rollout(block, t, u, delay: int, last: int) -> np.ndarray:
+    """The filter ``block`` (no latency) over ``u`` to step ``last``, fed the
+    fixes that have arrived by then, each at the step it was taken."""
+    fed = u.copy()
+    fed[:, 10] = 0.0
+    for k in np.flatnonzero(u[:last + 1, 10]):
+        fed[k - delay, 7:11] = u[k, 7:11]
+    block.reset()
+    for k in range(last + 1):
+        block.step(float(t[k]), *map(float, fed[k]))
+    return np.array(block.state[:9])
+
+
+def test_the_delayed_horizon_filter_is_fed_each_fix_when_it_was_taken(estimated_config,
+                                                                      estimated_run):
+    """The exact filter of benchmarks/estimation/consistency.py (its Python
+    form, 300 steps, a 5 ms latency): at a step, its estimate is that of the
+    filter without latency fed the fixes arrived by then at the steps they
+    were taken (an independent rollout); without latency it is the law."""
+    from benchmarks.estimation.consistency import _replays, horizon_inputs
+    buffered, exact = (f.py_func for f in _replays())
+    cols, n, d = estimated_run[1], 300, 5
+    t = np.asarray(cols["time"][:n])
+    cfg = estimated_config.replace(sensors__position_latency=d * 1e-3)
+    u = np.array([[v for b in sensor_blocks(cfg).values()
+                   for v in b.step(float(t[k]), *(float(cols[i][k]) for i in b.inputs))]
+                  for k in range(n)])
+    now = estimator_block(cfg.replace(sensors__position_latency=0.0), "estimated")
+    law, c = ExtendedKalmanFilter.law, numba_constants(now)
+    runs = {}
+    for name, delay in (("exact", d), ("exact0", 0), ("law0", 0)):
+        xs, ps, nis = np.empty((n, 9)), np.empty((n, 9, 9)), np.zeros(n)
+        if name == "law0":
+            buffered(law, c, numba_state(now), t, u, xs, ps, nis)
+        else:
+            shifted, quiet = horizon_inputs(u, delay)
+            exact(law, c, numba_state(now), t, shifted, quiet, delay, xs, ps, nis)
+        runs[name] = xs, ps, nis
+    assert all(np.array_equal(a, b) for a, b in zip(runs["exact0"], runs["law0"]))
+    assert u[:, 10].sum() >= 5
+    for last in (n // 2, n - 1):
+        assert np.array_equal(runs["exact"][0][last], _rollout(now, t, u, d, last))

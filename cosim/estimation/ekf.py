@@ -116,8 +116,8 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             0.5 * (s[_U + 2] + gyro_z) - s[11], accel_x - s[12], accel_y - s[13],
             accel_z - s[14], g)
         # F is the identity but: p from v (dt); v from eta (d dt) and from b_a
-        # (b = -R dt); eta from eta (f; theta's column and psi's row are the
-        # identity's) and from b_g (c = -W^-1 dt). Its terms that are 0 are left out.
+        # (b = -R dt); eta from eta (f; psi's column is the identity's, theta's
+        # diagonal 1) and from b_g (c = -W^-1 dt). Its terms that are 0 are left out.
         d00, d10, d20, d01, d11, d21, d02, d12 = (d00 * dt, d10 * dt, d20 * dt, d01 * dt,
                                                   d11 * dt, d21 * dt, d02 * dt, d12 * dt)
         b00, b01, b02, b10, b11, b12, b20, b21, b22 = (

@@ -78,16 +78,19 @@ def _response(L, omega: np.ndarray) -> np.ndarray:
     return (C @ np.linalg.solve(1j * w * np.eye(A.shape[0]) - A, B))[:, 0, 0]
 
 
-def delayed_margins(L, latency: float = 0.0, period: float = 0.0) -> dict:
+def delayed_margins(L, latency: float = 0.0, period: float = 0.0,
+                    response: np.ndarray | None = None) -> dict:
     """The gain margin (ratio; inf without a phase crossover), the phase
     margin (deg) and their crossover frequencies (rad/s) of L(s) D(s)
     (:func:`hold_delay`), from the exact frequency response: the smallest
     phase margin over the gain crossovers and the smallest gain margin over
-    the phase crossovers of :data:`OMEGA`, each refined by root finding."""
+    the phase crossovers of :data:`OMEGA`, each refined by root finding
+    (``response``: L's over :data:`OMEGA`, if already computed)."""
     def value(w: float) -> complex:
         return complex(_response(L, [w])[0] * hold_delay([w], latency, period)[0])
 
-    resp = _response(L, OMEGA) * hold_delay(OMEGA, latency, period)
+    resp = (_response(L, OMEGA) if response is None else response) * hold_delay(
+        OMEGA, latency, period)
     mag = np.log(np.abs(resp))
     phase = np.unwrap(np.angle(resp))
     out = {"gain": math.inf, "phase_deg": math.inf, "gain_crossover_rad_s": math.nan,
@@ -134,9 +137,10 @@ def estimator_delay_section(loop: LinearLoop, latency: float, rate: float) -> di
     what each takes, the largest pure delay the loop tolerates (its phase
     margin over its gain crossover), and the Padé check."""
     L = measurement_loop(loop)
-    latency, period = float(latency), 1.0 / float(rate)
-    rows = {"none": delayed_margins(L), "latency": delayed_margins(L, latency),
-            "latency_and_hold": delayed_margins(L, latency, period)}
+    latency, period, response = float(latency), 1.0 / float(rate), _response(L, OMEGA)
+    rows = {"none": delayed_margins(L, response=response),
+            "latency": delayed_margins(L, latency, response=response),
+            "latency_and_hold": delayed_margins(L, latency, period, response)}
     none = rows["none"]
     for row in rows.values():
         row["phase_taken_deg"] = none["phase_deg"] - row["phase_deg"]

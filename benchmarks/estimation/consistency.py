@@ -7,8 +7,9 @@ docs/estimation.md, "Consistency at latency")::
 
 Bar-Shalom's Monte Carlo test of tests/estimation/test_consistency.py (the
 truth of one recorded 2 s ``estimated`` run; each seed its own sensors, the
-scale factors 0 as the filter's model has them, and an initial error drawn
-from P0), for each latency and two filters on the same measurements:
+scale factors 0 as the filter's model has them unless ``--scale-factors``,
+and an initial error drawn from P0), for each latency and two filters on
+the same measurements:
 
 - ``buffered``: the EKF's law as the scenario runs it (the fix's innovation
   against the ring's past estimate, applied with the current covariance);
@@ -94,16 +95,19 @@ def _nees(xs: np.ndarray, ps: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return np.einsum("ki,ki->k", e, np.linalg.solve(ps, e[:, :, None])[:, :, 0])
 
 
-def monte_carlo(cfg, cols: dict, latency: float, seeds: int) -> dict[str, Any]:
+def monte_carlo(cfg, cols: dict, latency: float, seeds: int,
+                scale_factors: bool = False) -> dict[str, Any]:
     """The NEES (seeds x steps) of both filters and their fixes' NIS (NaN
-    without a fix) at ``latency`` (s)."""
+    without a fix) at ``latency`` (s); ``scale_factors``: the IMU's as
+    ``[sensors]`` has them (the filter does not model them), else 0."""
     from cosim.compiled.laws import jit_law, numba_constants, numba_state
     from cosim.estimation.ekf import ExtendedKalmanFilter
     from cosim.scenario import estimator_block, sensor_blocks
     buffered, exact = _replays()
     law = jit_law(ExtendedKalmanFilter.law)
-    cfg = cfg.replace(sensors__gyro_scale_factor=0.0, sensors__accel_scale_factor=0.0,
-                      sensors__position_latency=latency)
+    cfg = cfg.replace(sensors__position_latency=latency)
+    if not scale_factors:
+        cfg = cfg.replace(sensors__gyro_scale_factor=0.0, sensors__accel_scale_factor=0.0)
     truth = np.column_stack([cols[k] for k in KINEMATIC])
     t = np.asarray(cols["time"], dtype=float)
     n = len(t)
@@ -181,6 +185,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--latencies", type=float, nargs="+", default=[0.0, 0.05, 0.2])
     parser.add_argument("--rate", type=float, default=0.0, help="the fix's rate (Hz; 0: [sensors]')")
+    parser.add_argument("--scale-factors", action="store_true",
+                        help="the IMU's scale factors as [sensors] has them (default: 0)")
     parser.add_argument("--figure", default="")
     args = parser.parse_args()
     from cosim import default_config, simulate
@@ -193,7 +199,7 @@ def main() -> None:
     results, curves = {}, {}
     for latency in args.latencies:
         t0 = time.perf_counter()
-        mc = monte_carlo(cfg, cols, latency, args.seeds)
+        mc = monte_carlo(cfg, cols, latency, args.seeds, args.scale_factors)
         results[f"{latency:g}"] = {**summary(mc, args.seeds), "s": time.perf_counter() - t0}
         curves[latency] = (cols["time"], mc)
     if args.figure:

@@ -9,7 +9,8 @@ to round; ``ratio_estimated_to_ideal`` is the median over the rounds of the
 two runs' time ratio (the machine's load is shared within a round). Then
 the parts of the ``estimated`` run's extra time: the EKF's law alone, jitted
 as the engine jits it, replayed over the inputs recorded in an ``estimated``
-run (µs per step), and the sensors' construction (their noise tables).
+run (µs per step), the same law translated to C (``cosim.ccode``, the C
+loop's flags), and the sensors' construction (their noise tables).
 """
 from __future__ import annotations
 
@@ -47,8 +48,9 @@ def whole_runs(stop_time: float, repeat: int, preset: str = "fuzzy") -> dict[str
 
 
 def parts(stop_time: float, repeat: int) -> dict[str, Any]:
-    """The EKF's law alone (µs per step, the fastest of ``repeat`` replays)
-    and the sensors' construction (s, the fastest of ``repeat``)."""
+    """The EKF's law alone, jitted and in C (µs per step, the fastest of
+    ``repeat`` replays), and the sensors' construction (s, the fastest of
+    ``repeat``)."""
     from numba import njit
 
     from cosim import default_config, simulate
@@ -82,7 +84,44 @@ def parts(stop_time: float, repeat: int) -> dict[str, Any]:
         sensor_blocks(cfg)
         build = min(build, time.perf_counter() - t0)
     return {"ekf_law_us_per_step": best / len(times) * 1e6, "ekf_law_run_s": best,
+            "ekf_c_law_us_per_step": c_law(block, times, inputs, repeat),
             "sensors_build_s": build, "fixes": int(np.sum(r["pos_new"]))}
+
+
+def c_law(block, times: np.ndarray, inputs: np.ndarray, repeat: int) -> float:
+    """The EKF's law translated to C (``cosim.ccode``, the C loop's flags)
+    replayed over ``inputs`` (µs per step, the fastest of ``repeat``)."""
+    import ctypes
+
+    from cosim.ccode.build import FLAGS, compile_library
+    from cosim.ccode.unit import Unit
+    unit = Unit("double", "qc")
+    b = unit.add_block("ekf", block)
+    text = unit.source() + f"""
+double qc_replay_ekf(long n, const double *t, const double *in, double *out);
+double qc_replay_ekf(long n, const double *t, const double *in, double *out) {{
+    double s[{b.n_state}], acc = 0.0;
+    long k;
+    int i;
+    for (i = 0; i < {b.n_state}; i++) s[i] = {b.initial_state}[i];
+    for (k = 0; k < n; k++) {{
+        if ({b.call("s", "t[k]", f"in + k * {b.n_inputs}", "out")}) return acc;
+        acc += out[0];
+    }}
+    return acc;
+}}
+"""
+    fn = ctypes.CDLL(str(compile_library({"replay.c": text}, flags=FLAGS))).qc_replay_ekf
+    ptr = ctypes.POINTER(ctypes.c_double)
+    fn.argtypes, fn.restype = (ctypes.c_long, ptr, ptr, ptr), ctypes.c_double
+    t, u = np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(inputs, dtype=float)
+    out = np.zeros(b.n_outputs)
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn(len(t), t.ctypes.data_as(ptr), u.ctypes.data_as(ptr), out.ctypes.data_as(ptr))
+        best = min(best, time.perf_counter() - t0)
+    return best / len(t) * 1e6
 
 
 def main() -> None:

@@ -4,7 +4,9 @@ scripts/test.sh runs pytest-xdist with ``--dist loadfile``: whole files go to
 the workers in collection order, so a long file collected last runs alone
 at the end while the other worker idles. :data:`SLOWEST` (measured with
 ``pytest --durations``; docs/testing.md) are collected first, the rest in
-their usual order; the order inside a file does not change.
+their usual order; the order inside a file does not change. pytest-xdist
+(3.7 on) would reorder the files by their number of tests
+(``--loadscope-reorder``, its default): the controller turns that off.
 
 Every process of the session (the workers, the commands they start, their
 children) makes its temporary files in one folder of pytest's own temporary
@@ -23,22 +25,40 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent
 
-#: the test files that take longest (about 30 s or more on one core), slowest first
+#: the test files that take longest (about 10 s or more on one core), slowest first:
+#: ``pytest --durations=100`` of the whole suite in a fresh clone, summed per file
 SLOWEST = (
-    "cosim/test_end_to_end_oracle.py",
-    "report/test_pages.py",
-    "benchmarks/test_bench.py",
-    "benchmarks/test_bench_figures.py",
-    "analysis/test_linearize_options.py",
-    "commands/test_compare.py",
+    "compiled/test_cloop.py",
     "ensemble/test_cli.py",
+    "cosim/test_end_to_end_oracle.py",
     "tuning/test_tune.py",
-    "tuning/test_study.py",
-    "commands/test_output.py",
+    "ccode/test_fmus.py",
+    "report/test_pages.py",
+    "ccode/test_ssp.py",
+    "controllers/fuzzy/test_inference.py",
+    "benchmarks/test_bench_figures.py",
+    "benchmarks/test_bench.py",
+    "analysis/test_linearize.py",
     "compiled/test_reliability.py",
     "commands/test_signals.py",
+    "commands/test_compare.py",
+    "pil/test_run.py",
+    "controllers/test_surfaces.py",
+    "estimation/test_consistency.py",
+    "commands/test_bad_input.py",
+    "fmu/model/test_physics.py",
+    "ensemble/test_spec.py",
+    "cosim/test_config_property.py",
+    "gym/test_vector.py",
+    "gym/test_failures.py",
+    "controllers/fuzzy/test_tables.py",
+    "analysis/test_linearize_options.py",
+    "commands/test_compare_robustness.py",
     "commands/test_compare_output.py",
-    "ensemble/test_report.py",
+    "tuning/test_branches.py",
+    "gym/test_bench_steps.py",
+    "compiled/test_engine.py",
+    "tuning/test_study.py",
 )
 
 
@@ -56,6 +76,8 @@ _TMP = pytest.StashKey[Path]()
 def pytest_configure(config):
     if hasattr(config, "workerinput"):  # an xdist worker: the controller has set TMPDIR
         return
+    if hasattr(config.option, "loadscopereorder"):  # the files in SLOWEST's order
+        config.option.loadscopereorder = False
     folder = config._tmp_path_factory.getbasetemp() / "tmp"
     folder.mkdir(exist_ok=True)
     os.environ["TMPDIR"] = tempfile.tempdir = str(folder)

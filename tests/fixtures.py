@@ -9,7 +9,9 @@ oracle's 30 s run +40 %, DOP853 on a right-hand side written in a test
 +30 %). :func:`unmeasured` runs such a reference with the tracer stopped,
 :func:`unmeasured_process` is the initializer of a process pool that runs
 only references. Use them only around code that runs nothing of cosim,
-controllers or fmu: lines run there are not counted (the coverage gate then
+controllers or fmu, or around the bulk of a repetition of the project's code
+whose sample the same test runs measured (100 000 calls of a law: the tracer
+triples their time): lines run there are not counted (the coverage gate then
 says so).
 """
 from __future__ import annotations

@@ -17,6 +17,7 @@ import pytest
 from controllers.fuzzy import tables
 from controllers.fuzzy import (FAST_GRID, FastEvaluator, FuzzyGainScheduler, default_rule_bases,
                                evaluate_exact, keep_tables_in, load_rule_bases)
+from tests.fixtures import unmeasured
 
 RB = default_rule_bases()
 
@@ -34,7 +35,16 @@ def test_fast_evaluator_within_1e3_of_range_on_dense_grid():
     E = np.concatenate([E.ravel(), rng.uniform(-1, 1, 300_000)])
     D = np.concatenate([D.ravel(), rng.uniform(-10, 10, 300_000)])
     step = sched.step
-    fast = np.array([step(0.0, a, b, 0.0, 0.0)[:2] for a, b in zip(E.tolist(), D.tolist())])
+
+    def law(E, D):
+        return np.array([step(0.0, a, b, 0.0, 0.0)[:2] for a, b in zip(E.tolist(), D.tolist())])
+
+    # every 50th point measured, the rest with the tracer stopped (it took 60 % of the time)
+    measured = np.arange(E.size) % 50 == 0
+    fast = np.empty((E.size, 2))
+    fast[measured] = law(E[measured], D[measured])
+    with unmeasured():
+        fast[~measured] = law(E[~measured], D[~measured])
     worst = {}
     for k, name in enumerate(("kp", "kd")):
         exact = evaluate_exact(RB[name], E, D)
@@ -103,13 +113,18 @@ def test_fast_evaluator_class_equals_scheduler(case):
     assert any(ev.tables[0][1]) and any(ev.tables[1][1])  # both splits occur
     assert not all(ev.tables[0][1][:-ev.n_e])
     rng = np.random.default_rng(11)
-    n = 0
-    for e, d in _scheduler_vs_evaluator_points(sched, rng, 20000):
-        e, d = float(e), float(d)
-        kp, kd, _, _ = sched.step(0.0, e, d, 0.0, 0.0)
-        assert ev(e, d) == (kp, kd), (e, d)
-        n += 1
-    assert n > 100000
+    points = [(float(e), float(d)) for e, d in _scheduler_vs_evaluator_points(sched, rng, 20000)]
+    assert len(points) > 100000
+
+    def check(points):
+        for e, d in points:
+            kp, kd, _, _ = sched.step(0.0, e, d, 0.0, 0.0)
+            assert ev(e, d) == (kp, kd), (e, d)
+
+    # every 25th point measured, the rest with the tracer stopped (3/4 of the time)
+    check(points[::25])
+    with unmeasured():
+        check([p for k, p in enumerate(points) if k % 25])
 
 
 def test_fast_table_centre_error_is_reported(monkeypatch):

@@ -83,14 +83,14 @@ def main(argv: list[str] | None = None) -> int:
     known = [a for a in given if not a.startswith("-")]
     command = known[0] if known and known[0] in COMMANDS else None
     with interrupt.handled():
-        interrupt.stage("starting")
-        try:
+        try:  # from here to the end a signal is the one line (_run's own except comes first)
+            interrupt.stage("starting")
             if _Early.signum is not None:
                 raise interrupt.Interrupted(_Early.signum)
             args = _parse(argv, command)
+            return _run(args)
         except KeyboardInterrupt as exc:
             return _interrupted(command, exc)
-        return _run(args)
 
 
 def _parse(argv: list[str] | None, command: str | None) -> argparse.Namespace:
@@ -198,13 +198,15 @@ def _interrupted(command: str | None, exc: KeyboardInterrupt) -> int:
 
 
 def _status_of(exc: Exception) -> int | None:
-    """2 for bad input, 1 for an FMU that cannot be built, None for anything else."""
+    """2 for bad input, 1 for an FMU that cannot be built or an isolated run
+    whose rows could not be kept, None for anything else."""
     from ..checks import ConfigError
+    from ..fmi.isolation import Crashed
     from ..results import OutputError
     from .inputs import FMUBuildFailed
     if isinstance(exc, (ConfigError, OutputError)):
         return 2
-    return 1 if isinstance(exc, FMUBuildFailed) else None
+    return 1 if isinstance(exc, (FMUBuildFailed, Crashed)) else None
 
 
 if __name__ == "__main__":

@@ -7,7 +7,8 @@ raises :class:`Crashed` naming the signal the child died of (``SIGSEGV``,
 ``SIGABRT``), its exit status (an FMU that calls ``exit``) or the time limit
 it exceeded (the child is then killed). The child stays for the next call,
 so that what it loaded (the compiled loops, the FMU's library) is loaded
-once; after a crash the next call forks a new one. A child never outlives
+once; after a crash the next call forks a new one (as it does when the
+child ended while it waited for a call). A child never outlives
 its caller: it ends when the pipe closes, and on Linux it is killed when the
 thread that forked it ends.
 
@@ -114,7 +115,12 @@ class Isolated:
         if self.pid is None:
             self._start()
         t0 = time.monotonic()
-        self.conn.send((function, args))
+        try:
+            self.conn.send((function, args))
+        except OSError:  # the child ended while it waited (killed): the call goes to a new one
+            self._reap(t0)
+            self._start()
+            self.conn.send((function, args))
         while True:
             left = None if timeout is None else max(t0 + timeout - time.monotonic(), 0.0)
             if not self.conn.poll(left):
@@ -192,15 +198,22 @@ def run_isolated(simulate: Callable[..., Any], cfg: Any, timeout: float | None =
     progress point (every 1000 steps) within ``timeout`` s (None: no
     limit), the rows up to the last one it reached, made again in a new
     child by the same run stopped there, as a ``partial`` result whose
-    ``error`` names how the child ended."""
+    ``error`` names how the child ended; :class:`Crashed` if that child
+    crashes too (the command's one line, exit 1)."""
     reached = [0]
     try:
         return _in_child(simulate, cfg, kwargs, timeout, reached.append)
     except Crashed as exc:
         crash = str(exc)
-    k = max(reached[-1], 1)
-    shorter = cfg.with_values({"simulation.stop_time": cfg.start_time + k * cfg.step})
-    result = _in_child(simulate, shorter, {**kwargs, "progress": None}, timeout)
+    # the shortest run the configuration takes: a controller period at least
+    k = max(reached[-1], cfg["simulation"]["controller_period"], 1)
+    t = cfg.start_time + k * cfg.step
+    shorter = cfg.with_values({"simulation.stop_time": t})
+    try:
+        result = _in_child(simulate, shorter, {**kwargs, "progress": None}, timeout)
+    except Crashed as exc:  # not the same crash point (a crash that depends on more than the steps)
+        raise Crashed(f"isolated run {crash}, and {exc} when its rows up to t = {t:g} s were "
+                      "made again in a new process: no rows are kept") from None
     t = float(result.time[-1])
     result.status = "partial"
     result.error = {"time": t, "message": f"isolated run {crash}; its rows are kept up to "

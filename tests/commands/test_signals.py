@@ -28,12 +28,13 @@ from cosim.config import config_from_dict
 from cosim.results import read_run
 
 ROOT = Path(__file__).resolve().parents[2]
-# 30 s at 1 ms with 500 RK4 substeps a step: a few seconds a run, 30001 steps of
-# which compare's files keep every 10th ([compare] record_every): 3001 rows.
-SLOW = ("[simulation]\nstop_time = 30.0\n[plant]\nh_internal = 2e-6\n"
+# 10 s at 1 ms with 500 RK4 substeps a step: about a second a run (compare's ten
+# take five times the first one's time on two threads), 10001 steps of which
+# compare's files keep every 10th ([compare] record_every): 1001 rows.
+SLOW = ("[simulation]\nstop_time = 10.0\n[plant]\nh_internal = 2e-6\n"
         "[compare]\npresets = [\"fuzzy\", \"pd\", \"pd_error_rate\", \"fixed_mid\", \"fuzzy_velocity\"]\n"
         "robustness = []\n")
-ROWS = 3001
+ROWS = 1001
 
 
 def _start(argv, cwd: Path, stderr=subprocess.PIPE) -> subprocess.Popen:
@@ -133,8 +134,8 @@ def _check_marked(tmp: Path) -> list[str]:
     assert marker["status"] == "incomplete" and marker["complete_files"] == files
     assert files and not any(f.endswith(".tmp") for f in files)
     for f in files:
-        data = read_run(tmp / f)  # complete: every kept row of the 30 s run
-        assert len(data["time"]) == ROWS and data["time"][-1] == pytest.approx(30.0)
+        data = read_run(tmp / f)  # complete: every kept row of the 10 s run
+        assert len(data["time"]) == ROWS and data["time"][-1] == pytest.approx(10.0)
     return files
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks import compiled, fuzzy_costs, suite
+from benchmarks import compiled, fuzzy_costs, memory, suite
 from cosim.commands import bench, cli
 
 STOP = 0.1  # s: 100 steps
@@ -284,10 +284,22 @@ def test_default_report_name_is_fresh(tmp_path, monkeypatch):
 
 
 def test_engine_compiled_times_only_the_compiled_engine(bench_run, tmp_path, monkeypatch):
-    """The figures that do not depend on the engine (the compiled engine's
-    cold and warm start-up, the fuzzy evaluators') are the smoke run's,
+    """The figures that do not depend on the engines chosen (the compiled
+    engine's cold and warm start-up, the fuzzy evaluators', each
+    contender's peak memory in a fresh interpreter) are the smoke run's,
     measured once in this module."""
     smoke = json.loads(bench_run[1].read_text())
+
+    def peak_memory(contender, stop_time, step=1e-3, record=None):
+        """The smoke run's peak memory of the same contender and horizon."""
+        if record == "summary":
+            entry = next(e for e in smoke["compiled"]["summary_memory"].values()
+                         if e["stop_time"] == stop_time)
+        else:
+            entry = smoke["compiled"] if contender == "compiled" else smoke["peers"][contender]
+        return {k: entry[k] for k in ("baseline_rss_mb", "peak_rss_mb", "run_rss_mb")}
+
+    monkeypatch.setattr(memory, "measure", peak_memory)
     monkeypatch.setattr(compiled, "startup", lambda: smoke["compiled"]["startup"])
     monkeypatch.setattr(fuzzy_costs, "measure", lambda n_steps: dict(smoke["fuzzy"]))
     monkeypatch.setattr(fuzzy_costs, "table_build", lambda repeat: smoke["fuzzy"]["table_build"])
@@ -304,3 +316,5 @@ def test_engine_compiled_times_only_the_compiled_engine(bench_run, tmp_path, mon
         "compiled_vs_c_loop", "many_vs_c_loop", "summary_memory_growth", "run_command_wall",
         "run_command_vs_import", "help_wall"}
     assert report["single_run"]["engine"] == "compiled"
+    sm = report["compiled"]["summary_memory"]
+    assert (sm["short"]["stop_time"], sm["long"]["stop_time"]) == (0.1, suite.LONG_STOP_TIME)

@@ -18,6 +18,7 @@ import pytest
 from cosim import simulate
 from cosim.config import load_config
 from cosim.checks import ConfigError
+from cosim.commands import cli
 from cosim.ensemble.runner import columns_of
 from cosim.tuning import tune
 from cosim.tuning.spec import tune_spec_from_dict
@@ -127,6 +128,16 @@ def test_a_folder_that_is_not_a_tuning_is_refused(tmp_path, client, fmu_path):
     assert (tmp_path / "mine.txt").read_text() == "keep me"
 
 
+def _refused(capsys, *args) -> str:
+    """``quadcosim tune ARGS`` in this process (the refusals come before any
+    cluster or trial; the command's real processes are the signals' tests):
+    exit status 2; returns what it wrote to stderr."""
+    status = cli.main(["tune", *args])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    return err
+
+
 def _cli(*args, **kw):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.Popen([sys.executable, "-m", "cosim.commands.cli", "tune", *args],
@@ -142,10 +153,8 @@ def _cli(*args, **kw):
     (["--study", " "], "--study"),
     (["--config", "no-such.toml"], "--config"),
 ])
-def test_bad_arguments_exit_2_naming_them(args, key, tmp_path):
-    proc = _cli(*args, "--out", str(tmp_path / "o"))
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 2, err
+def test_bad_arguments_exit_2_naming_them(args, key, tmp_path, capsys):
+    err = _refused(capsys, *args, "--out", str(tmp_path / "o"))
     assert f"'{key}'" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
 
@@ -205,11 +214,10 @@ def test_a_tuning_interrupted_and_continued_is_the_tuning(tmp_path, client, fmu_
     "mysql+pymysql://user:PASS%2Fw0rd@127.0.0.1:1/db",
     "sqlite:////no/such/folder/study.db",
 ])
-def test_a_storage_that_cannot_be_opened_shows_no_password_and_leaves_no_folder(url, tmp_path):
-    proc = _cli("--storage", url, "--budget", "1", "--workers", "1", "--out",
-                str(tmp_path / "o" / "deeper"))
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 2, err
+def test_a_storage_that_cannot_be_opened_shows_no_password_and_leaves_no_folder(url, tmp_path,
+                                                                             capsys):
+    err = _refused(capsys, "--storage", url, "--budget", "1", "--workers", "1", "--out",
+                   str(tmp_path / "o" / "deeper"))
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "cannot open the study there" in lines[0], err
     assert "PASS" not in err and "w0rd" not in err and "Traceback" not in err

@@ -10,9 +10,10 @@ oracle's 30 s run +40 %, DOP853 on a right-hand side written in a test
 :func:`unmeasured_process` is the initializer of a process pool that runs
 only references. Use them only around code that runs nothing of cosim,
 controllers or fmu, or around the bulk of a repetition of the project's code
-whose sample the same test runs measured (100 000 calls of a law: the tracer
-triples their time): lines run there are not counted (the coverage gate then
-says so).
+(10^5 calls of a law, a 30 s Python-master run: the tracer doubles or triples
+their time) whose start or sample the test runs measured and whose other
+lines other tests cover: lines run there are not counted (the coverage gate
+then says so).
 """
 from __future__ import annotations
 

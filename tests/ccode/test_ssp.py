@@ -19,6 +19,7 @@ from cosim import default_config
 from cosim.ccode.ssp import delayed_diagram, export_ssp
 from cosim.master import run_diagram
 from cosim.simulation import build_diagram
+from tests.fixtures import unmeasured
 
 pytest.importorskip("libcosimpy")
 STOP = 0.5
@@ -116,8 +117,11 @@ def comparison(tmp_path_factory):
     """The paper's comparison, 30 s, through libcosim (5 ticks: the delay a
     fifth of a step, half the cost of the default 10)."""
     folder, cfg = tmp_path_factory.mktemp("comparison"), default_config()
-    return {(p, s): ssp_loop.compare(p, s, cfg, folder, 5, ("libcosim",), check_delay=False)
-            for s in ("ideal", "disturbed") for p in ("fuzzy", "pd")}
+    # with coverage's tracer stopped: the export and the Python master's 30 s runs
+    # are this module's other tests' code, measured there (the tracer doubled them)
+    with unmeasured():
+        return {(p, s): ssp_loop.compare(p, s, cfg, folder, 5, ("libcosim",), check_delay=False)
+                for s in ("ideal", "disturbed") for p in ("fuzzy", "pd")}
 
 
 def test_the_comparison_in_libcosim_gives_the_rmses_within_1_percent_and_the_claim(comparison):

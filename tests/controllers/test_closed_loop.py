@@ -14,6 +14,7 @@ import pytest
 
 from controllers.parameters import QuadcopterParameters
 from controllers.presets import build_controller_blocks
+from tests.fixtures import unmeasured
 
 P = QuadcopterParameters()
 W = math.pi / 5
@@ -37,6 +38,12 @@ def plant_rhs(x, U1, U2, U3, U4, p=P):
             pd * td * (p.Ix - p.Iy) / p.Iz + U4 / p.Iz)
 
 
+#: steps of each run measured by coverage (the start, where the laws saturate and
+#: the fuzzy inputs sweep their ranges); the rest runs with the tracer stopped,
+#: which tripled the time of these pure-Python loops
+MEASURED_STEPS = 2000
+
+
 def simulate(preset, T=30.0, dt=1e-3, **overrides):
     b = build_controller_blocks(preset, dt, **overrides)
     for blk in b.values():
@@ -44,7 +51,10 @@ def simulate(preset, T=30.0, dt=1e-3, **overrides):
     x = [0.01] * 12
     err = []
     sat_steps = 0
-    for k in range(int(round(T / dt))):
+
+    def step(k) -> bool:
+        """One controller period; False once the vehicle is lost."""
+        nonlocal x, sat_steps
         t = k * dt
         xr, yr, zr, vxr, vyr, vzr, axr, ayr, azr = spiral(t)
         X, Y, Z, phi, theta, psi, vx, vy, vz, pd, td, sd = x
@@ -67,8 +77,12 @@ def simulate(preset, T=30.0, dt=1e-3, **overrides):
         k4 = plant_rhs([a + dt * c for a, c in zip(x, k3)], *U)
         x = [a + dt / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
              for a, c1, c2, c3, c4 in zip(x, k1, k2, k3, k4)]
-        if not all(math.isfinite(v) and abs(v) < 1e3 for v in x):
-            break
+        return all(math.isfinite(v) and abs(v) < 1e3 for v in x)
+
+    n = int(round(T / dt))
+    if all(step(k) for k in range(min(n, MEASURED_STEPS))):  # all() stops at a loss
+        with unmeasured():
+            all(step(k) for k in range(MEASURED_STEPS, n))
     err = np.array(err)
     return np.sqrt((err ** 2).mean(axis=0)), sat_steps, len(err)
 

@@ -28,12 +28,13 @@ from cosim.config import config_from_dict
 from cosim.results import read_run
 
 ROOT = Path(__file__).resolve().parents[2]
-# 30 s at 1 ms with 500 RK4 substeps a step: a few seconds a run, 30001 steps of
-# which compare's files keep every 10th ([compare] record_every): 3001 rows.
-SLOW = ("[simulation]\nstop_time = 30.0\n[plant]\nh_internal = 2e-6\n"
+# 10 s at 1 ms with 500 RK4 substeps a step: about a second a run (compare's ten
+# take five times the first one's time on two threads), 10001 steps of which
+# compare's files keep every 10th ([compare] record_every): 1001 rows.
+SLOW = ("[simulation]\nstop_time = 10.0\n[plant]\nh_internal = 2e-6\n"
         "[compare]\npresets = [\"fuzzy\", \"pd\", \"pd_error_rate\", \"fixed_mid\", \"fuzzy_velocity\"]\n"
         "robustness = []\n")
-ROWS = 3001
+ROWS = 1001
 
 
 def _start(argv, cwd: Path, stderr=subprocess.PIPE) -> subprocess.Popen:
@@ -133,8 +134,8 @@ def _check_marked(tmp: Path) -> list[str]:
     assert marker["status"] == "incomplete" and marker["complete_files"] == files
     assert files and not any(f.endswith(".tmp") for f in files)
     for f in files:
-        data = read_run(tmp / f)  # complete: every kept row of the 30 s run
-        assert len(data["time"]) == ROWS and data["time"][-1] == pytest.approx(30.0)
+        data = read_run(tmp / f)  # complete: every kept row of the 10 s run
+        assert len(data["time"]) == ROWS and data["time"][-1] == pytest.approx(10.0)
     return files
 
 
@@ -190,6 +191,37 @@ def test_a_signal_while_the_command_is_imported(tmp_path, sig):
     assert list(tmp_path.iterdir()) == []
 
 
+def _signal_on_import(argv, cwd: Path, module: str, sig: int) -> tuple[int, list[str]]:
+    """Start ``quadcosim`` (``-X importtime``), send ``sig`` as soon as the
+    interpreter reports ``module`` imported (read as it comes: no read-ahead);
+    its exit status and its lines but the import times."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONPROFILEIMPORTTIME="1")
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.commands.cli", *argv], cwd=cwd,
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    seen = b""
+    while not any(ln.rstrip().endswith(module.encode()) for ln in seen.splitlines()):
+        chunk = os.read(proc.stderr.fileno(), 65536)
+        assert chunk, f"never imported {module}"
+        seen += chunk
+    os.killpg(proc.pid, sig)
+    seen += proc.stderr.read()
+    lines = [ln for ln in seen.decode().splitlines() if not ln.startswith("import time:")]
+    return proc.wait(timeout=60), lines
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_in_the_first_moments_of_the_program_is_the_one_line(tmp_path, sig):
+    """Once the dispatcher's first import (argparse) is done, before main handles
+    signals itself: the early handler keeps the signal for main (the window
+    before it is the interpreter's own start and the two package __init__s)."""
+    status, lines = _signal_on_import(["run", "--out", "o"], tmp_path, "argparse", sig)
+    assert status == 128 + sig
+    assert lines == [f"quadcosim run: interrupted by {signal.Signals(sig).name} while "
+                     "starting; nothing was written"]
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("command,marker,sig", [
     ("ensemble", "o.partial/ensemble.json", signal.SIGINT),
     ("tune", "o/tune.json", signal.SIGTERM),
@@ -220,6 +252,47 @@ def test_a_signal_before_main_is_raised_as_main_starts(capsys, monkeypatch):
     monkeypatch.setattr(cli._Early, "signum", signal.SIGINT)
     assert cli.main(["--no-such-command"]) == 130  # before its name is known
     assert capsys.readouterr().err.startswith("quadcosim: interrupted by SIGINT while starting")
+
+
+def test_a_signal_between_the_parsing_and_the_command_is_the_one_line(capsys, monkeypatch):
+    """A signal in the few lines between main's parsing and the command's own
+    handling (or after it, while the locks are released) is the one line too."""
+    from cosim.commands import cli, interrupt
+
+    def signalled(args):
+        raise interrupt.Interrupted(signal.SIGTERM)
+    monkeypatch.setattr(cli, "_run", signalled)
+    assert cli.main(["run", "--preset", "pd", "--scenario", "ideal"]) == 143
+    assert capsys.readouterr().err == ("quadcosim run: interrupted by SIGTERM while starting; "
+                                       "nothing was written\n")
+
+
+@pytest.mark.parametrize("where", ["_run", "_parse"])
+def test_an_import_the_signal_cut_short_is_the_one_line(capsys, monkeypatch, where):
+    """The handler raising inside an extension module's initialisation makes
+    the import fail with an ImportError from the interruption (scipy's HiGHS
+    did, as an ensemble imported it)."""
+    from cosim.commands import cli, interrupt
+
+    def cut_short(*args):
+        try:
+            raise interrupt.Interrupted(signal.SIGINT)
+        except interrupt.Interrupted as exc:
+            raise ImportError("initialization failed") from exc
+    if where == "_run":
+        import cosim.commands.run as run_command
+        monkeypatch.setattr(run_command, "main", cut_short)
+    else:
+        monkeypatch.setattr(cli, "_parse", cut_short)
+    assert cli.main(["run", "--preset", "pd", "--scenario", "ideal", "--out", "o"]) == 130
+    err = capsys.readouterr().err
+    assert err.startswith("quadcosim run: interrupted by SIGINT") and err.count("\n") == 1, err
+
+    def broken(*args):
+        raise ImportError("a module that is not there")
+    monkeypatch.setattr(cli, "_parse", broken)
+    with pytest.raises(ImportError, match="not there"):  # without a signal: not hidden
+        cli.main(["run"])
 
 
 def test_an_interruption_a_finalizer_swallowed_is_raised_again():

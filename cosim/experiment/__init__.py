@@ -5,9 +5,10 @@ it too), ``comparison`` (the paper's Tables 4 and 5, the runs of every
 preset in every scenario, the summary, the robustness rows), ``seeds`` (the
 claim over disturbance seeds, an ensemble), ``figures`` (the paper's
 figures, also those of ``quadcosim run``), ``report`` (the tables as text
-and ``report.md``) and ``runner`` (:func:`run_experiment`: all of it into
-one folder). The function :func:`~cosim.experiment.claim.claim` is not
-exported here: ``cosim.experiment.claim`` is its module.
+and ``report.md``), ``memory`` (the freed heap handed back to the system)
+and ``runner`` (:func:`run_experiment`: all of it into one folder). The
+function :func:`~cosim.experiment.claim.claim` is not exported here:
+``cosim.experiment.claim`` is its module.
 """
 from __future__ import annotations
 

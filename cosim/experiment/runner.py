@@ -16,7 +16,6 @@ the other.
 """
 from __future__ import annotations
 
-import ctypes
 import gc
 import multiprocessing
 import time
@@ -27,20 +26,11 @@ from ..config import Config
 from ..results import write_json
 from .comparison import (all_scenarios, comparison_summary, default_jobs, load_changes,
                          option_scenarios, overall_status, robustness_summary, run_comparison)
+from .memory import release_memory
 from .report import write_report
 from .seeds import FOLDER, seed_ensemble
 
-__all__ = ["run_experiment", "release_memory"]
-
-
-def release_memory() -> None:
-    """Hand the memory freed by a stage back to the system: the runs' threads
-    leave it in their malloc arenas, where glibc keeps it (``malloc_trim``,
-    as Dask does for its workers; elsewhere nothing is done)."""
-    gc.collect()
-    trim = getattr(ctypes.CDLL(None), "malloc_trim", None)
-    if trim is not None:
-        trim(0)
+__all__ = ["run_experiment"]
 
 
 def _release_rows(*groups) -> None:

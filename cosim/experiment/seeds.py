@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config
+from .memory import release_memory
 
 __all__ = ["seed_ensemble", "format_seeds", "seeds_markdown", "SCENARIO", "FOLDER",
            "ESTIMATED", "ESTIMATED_SEEDS"]
@@ -66,6 +67,7 @@ def seed_ensemble(cfg: Config, seeds: int, fmu_path: str | Path, out_dir: Path,
     section = _ensemble(cfg, SCENARIO, seeds, presets, fmu_path, out_dir, workers, engine,
                         figures)
     if ESTIMATED in cfg["compare"]["scenarios"] and "fuzzy" in presets:
+        release_memory()  # the first ensemble's heap, before the second one's runs
         folder = out_dir.with_name(out_dir.name + "_" + ESTIMATED)
         section[ESTIMATED] = _ensemble(cfg, ESTIMATED, min(seeds, ESTIMATED_SEEDS),
                                        ["fuzzy", "pd"], fmu_path, folder, workers, engine,

@@ -259,6 +259,9 @@ def build_fmu(out_dir: Path | None = None, sanitize: bool = False, fmi_version: 
         library = work / f"{MODEL_IDENTIFIER}{suffix}"
         command = _compile_command(version, compiler, headers, library, sanitize)
         result = subprocess.run(command, capture_output=True, text=True)
+        if result.returncode != 0 and "-flto" in command:  # a compiler without its LTO plugin
+            command.remove("-flto")  # (clang on Linux without LLVMgold): slower, the same bits
+            result = subprocess.run(command, capture_output=True, text=True)
         if result.returncode != 0:
             raise BuildError("compiling the FMU failed:\n" + " ".join(command) + "\n"
                              + result.stdout + result.stderr)

@@ -147,6 +147,20 @@ def test_missing_compiler_is_a_clear_error(tmp_path):
     assert not (tmp_path / "Quadcopter.fmu").exists()
 
 
+def test_a_compiler_without_lto_builds_the_same_plant(monkeypatch, tmp_path):
+    """A compiler that refuses -flto (clang on Linux without its LTO plugin):
+    built without it, and the plant computes the same bits."""
+    cc = tmp_path / "cc-no-lto"
+    cc.write_text("#!/bin/sh\nfor a in \"$@\"; do [ \"$a\" = -flto ] && "
+                  "{ echo 'no LTO plugin' >&2; exit 1; }; done\nexec cc \"$@\"\n")
+    cc.chmod(0o755)
+    monkeypatch.setenv("CC", str(cc))
+    built = fmu.build_fmu(tmp_path / "out")
+    a = simulate_fmu(str(built), stop_time=0.5, start_values={"Omega1": 700.0})
+    b = simulate_fmu(str(fmu_path()), stop_time=0.5, start_values={"Omega1": 700.0})
+    assert (a == b).all()
+
+
 def test_missing_fmi_headers_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setattr(fmu_build.importlib.util, "find_spec", lambda name: None)
     with pytest.raises(fmu.BuildError, match="fmpy is not installed"):

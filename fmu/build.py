@@ -208,6 +208,18 @@ def _compile_command(version: FMIVersion, compiler: str, headers: Path, library:
             "-o", str(library), "-lm"]
 
 
+def _compile(command: list[str]) -> None:
+    """Run the compiler (again without ``-flto`` if it refuses it: clang on
+    Linux without its LTO plugin; slower, the same bits); BuildError if it fails."""
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0 and "-flto" in command:
+        command = [a for a in command if a != "-flto"]
+        result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError("compiling the FMU failed:\n" + " ".join(command) + "\n"
+                         + result.stdout + result.stderr)
+
+
 def build_fmu(out_dir: Path | None = None, sanitize: bool = False, fmi_version: int = 2) -> Path:
     """Build ``Quadcopter.fmu`` into ``out_dir`` and return its path.
 
@@ -257,14 +269,7 @@ def build_fmu(out_dir: Path | None = None, sanitize: bool = False, fmi_version: 
     work = Path(tempfile.mkdtemp(prefix=".build-", dir=out_dir))
     try:
         library = work / f"{MODEL_IDENTIFIER}{suffix}"
-        command = _compile_command(version, compiler, headers, library, sanitize)
-        result = subprocess.run(command, capture_output=True, text=True)
-        if result.returncode != 0 and "-flto" in command:  # a compiler without its LTO plugin
-            command.remove("-flto")  # (clang on Linux without LLVMgold): slower, the same bits
-            result = subprocess.run(command, capture_output=True, text=True)
-        if result.returncode != 0:
-            raise BuildError("compiling the FMU failed:\n" + " ".join(command) + "\n"
-                             + result.stdout + result.stderr)
+        _compile(_compile_command(version, compiler, headers, library, sanitize))
         archive = work / f"{MODEL_IDENTIFIER}.fmu"
         with zipfile.ZipFile(archive, "w", zipfile.ZIP_DEFLATED) as zf:
             zip_add(zf, _model_description(version), "modelDescription.xml")

@@ -281,7 +281,8 @@ def estimator_block(cfg, scenario: str | Scenario):
     """The EKF (``cosim.estimation.ekf``) on the ``[sensors]``' noise figures,
     started at the plant's start values with the ``[estimator]``
     uncertainty (and the sensors' initial bias uncertainty), its gravity the
-    controllers' model copy's."""
+    controllers' model copy's, the position fix's sample instants the
+    position sensor's (the filter clones its position at them)."""
     from .estimation.ekf import ExtendedKalmanFilter
     from .estimation.grades import sensor_table
     sc = scenario_of(cfg, scenario)
@@ -292,7 +293,7 @@ def estimator_block(cfg, scenario: str | Scenario):
         sn["position_latency"], controller_parameters(cfg, sc).g, sn["gyro_noise_density"],
         sn["accel_noise_density"], sn["gyro_bias_instability"] * walk,
         sn["accel_bias_instability"] * walk, sn["position_std"], sn["baro_std"], sn["yaw_std"],
-        initial=tuple(sc.plant.get(f"{s}_0", START_DEFAULT) for s in STATES),
+        position_rate=sn["position_rate"], position_start=cfg.start_time, initial=tuple(sc.plant.get(f"{s}_0", START_DEFAULT) for s in STATES),
         std_gyro_bias_0=sn["gyro_bias_initial"], std_accel_bias_0=sn["accel_bias_initial"],
         **cfg["estimator"])
 

@@ -57,10 +57,16 @@ def jacobian(x, u, dt, g, h=1e-30):
 
 
 class Oracle(FilterpyEKF):
-    """filterpy's EKF with the law's model: predict_x is the step above."""
+    """filterpy's EKF with the law's model: predict_x is the step above on
+    the first 15 states (the clones of the position stay)."""
 
     def predict_x(self, u=0):
-        self.x = step(self.x[:, 0], u, self.dt, self.g)[:, None]
+        self.x[:15] = step(self.x[:15, 0], u, self.dt, self.g)[:, None]
+
+    def resize(self, J):
+        """x, P to J x, J P J^T (a clone added, or states dropped)."""
+        self.x, self.P = J @ self.x, J @ self.P @ J.T
+        self.dim_x, self._I = len(self.x), np.eye(len(self.x))
 
 
 def wrap(a, b):
@@ -69,51 +75,58 @@ def wrap(a, b):
 
 
 def run_oracle(block, cols):
-    """filterpy on the recorded measurements; the delayed fix against its own
-    ring of past positions, shifted by each update as the law does."""
-    (dt, delay, g, qa, qg, qbg, qba, rp, rb, ry) = block.constants
+    """filterpy on the recorded measurements, on the state augmented by a
+    clone of the position for each fix that arrives (stochastic cloning):
+    the clone added at the row the fix was taken (``delay`` rows before it
+    arrives, read from the recording), its innovation against the clone,
+    then the clone dropped."""
+    dt, g, qa, qg, qbg, qba, rp, rb, ry = block.constants[0:1] + block.constants[5:]
+    delay, pos_new, n = block.delay_steps, cols["pos_new"], len(cols["time"])
     kf = Oracle(dim_x=15, dim_z=3)
     kf.dt, kf.g = dt, g
     kf.x = np.array(block.x0)[:, None]
     kf.P = np.diag(block.P0)
-    ring = [np.array(block.x0[0:3])] * (delay + 1)
+    clones = []  # the arrival rows of the clones x[15:], in order
     u, states, covs, nis = None, [], [], []
-    for row in range(len(cols["time"])):
+    for row in range(n):
         z = {k: cols[k][row] for k in INPUTS}
         new = np.array([z[k] for k in INPUTS[:6]])
         if z["imu_new"] and u is not None:  # the gyro's mean, the newest accelerometer sample
             mean = np.concatenate([0.5 * (u[:3] + new[:3]), new[3:]])
             wi = euler_rates_matrix(kf.x[6:9, 0])
-            kf.F = jacobian(kf.x[:, 0], mean, dt, g)
-            kf.Q = dt * np.diag([0.0] * 3 + [qa] * 3 + [0.0] * 3 + [qbg] * 3 + [qba] * 3)
+            kf.F = np.eye(kf.dim_x)
+            kf.F[:15, :15] = jacobian(kf.x[:15, 0], mean, dt, g)
+            kf.Q = np.zeros((kf.dim_x, kf.dim_x))
+            kf.Q[:15, :15] = dt * np.diag([0.0] * 3 + [qa] * 3 + [0.0] * 3 + [qbg] * 3 + [qba] * 3)
             kf.Q[6:9, 6:9] = qg * dt * wi @ wi.T
             kf.predict(mean)
         if z["imu_new"]:
             u = new
-        ring = ring[1:] + [kf.x[0:3, 0].copy()]
-        past = ring[0].copy()
-        n = 0.0
-        for new, zv, rows, r, hx, res in (
-                ("pos_new", [z["pos_x"], z["pos_y"], z["pos_z"]], [0, 1, 2], rp, lambda x: past,
+        if delay and row + delay < n and pos_new[row + delay]:  # a fix that arrives is taken
+            kf.resize(np.vstack([np.eye(kf.dim_x), np.eye(3, kf.dim_x)]))
+            clones.append(row + delay)
+        at = 15 + 3 * clones.index(row) if delay and pos_new[row] else 0
+        nis.append(0.0)
+        for flag, zv, rows, r, res in (
+                ("pos_new", [z["pos_x"], z["pos_y"], z["pos_z"]], [at, at + 1, at + 2], rp,
                  np.subtract),
-                ("baro_new", [z["baro_z"]], [2], rb, lambda x: x[[2], 0], np.subtract),
-                ("yaw_new", [z["yaw"]], [8], ry, lambda x: x[[8], 0], wrap)):
-            if not z[new]:
+                ("baro_new", [z["baro_z"]], [2], rb, np.subtract),
+                ("yaw_new", [z["yaw"]], [8], ry, wrap)):
+            if not z[flag]:
                 continue
-            H = np.zeros((len(rows), 15))
+            H = np.zeros((len(rows), kf.dim_x))
             H[range(len(rows)), rows] = 1.0
-            before = kf.x[0:3, 0].copy()
-            kf.update(np.array(zv)[:, None], lambda x, H=H: H,
-                      lambda x, hx=hx: np.reshape(hx(x), (-1, 1)), R=np.eye(len(rows)) * r,
-                      residual=res)
-            shift = kf.x[0:3, 0] - before
-            ring = [p + shift for p in ring]
-            if new == "pos_new":
+            kf.update(np.array(zv)[:, None], lambda x, H=H: H, lambda x, H=H: H @ x,
+                      R=np.eye(len(rows)) * r, residual=res)
+            if flag == "pos_new":
                 y = np.reshape(kf.y, -1)
-                n = float(y @ np.linalg.solve(kf.S, y))
-        states.append(kf.x[:, 0].copy())
-        covs.append(kf.P.copy())
-        nis.append(n)
+                nis[-1] = float(y @ np.linalg.solve(kf.S, y))
+        if at:  # the clone used: dropped
+            keep = [i for i in range(kf.dim_x) if not at <= i < at + 3]
+            kf.resize(np.eye(kf.dim_x)[keep])
+            clones.remove(row)
+        states.append(kf.x[:15, 0].copy())
+        covs.append(kf.P[:15, :15].copy())
     return np.array(states), np.array(covs), np.array(nis)
 
 
@@ -129,14 +142,27 @@ def replay(block, cols):
 
 
 @pytest.fixture(scope="module")
-def replayed(estimated_config, estimated_run):
+def replays(estimated_config, estimated_run):
+    """By latency: the filter at the recording's 50 ms latency (two clones),
+    and the same measurements to a filter without latency (no clone: each
+    fix applied to the state now), each ``(block, columns, replay)``."""
     _, cols = estimated_run
-    block = estimator_block(estimated_config, "estimated")
-    return block, cols, replay(block, cols)
+    out = {}
+    for latency in (0.05, 0.0):
+        block = estimator_block(estimated_config.replace(sensors__position_latency=latency),
+                                "estimated")
+        out[latency] = block, cols, replay(block, cols)
+    return out
 
 
-def test_the_in_loop_filter_is_its_replay_bit_for_bit(replayed):
-    _, cols, (outs, _, _) = replayed
+@pytest.fixture(params=[0.05, 0.0], ids=["latency_50ms", "no_latency"])
+def replayed(request, replays):
+    return replays[request.param]
+
+
+def test_the_in_loop_filter_is_its_replay_bit_for_bit(replays):
+    block, cols, (outs, _, _) = replays[0.05]
+    assert block.clones == 2
     recorded = np.column_stack([cols[k] for k in ESTIMATED + ("nis_position",)])
     assert np.array_equal(outs, recorded)
     assert cols["pos_new"].sum() > 30 and cols["imu_new"].all()

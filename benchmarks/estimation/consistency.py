@@ -1,5 +1,5 @@
-"""The EKF's consistency at a position-fix latency: its buffered delayed
-update against the exact recomputation (figures, not a timed test;
+"""The EKF's consistency at a position-fix latency: its delayed update by
+stochastic cloning against the exact recomputation (figures, not a timed test;
 docs/estimation.md, "Consistency at latency")::
 
     PYTHONPATH=. python -m benchmarks.estimation.consistency [--seeds 100]
@@ -11,14 +11,16 @@ scale factors 0 as the filter's model has them unless ``--scale-factors``,
 and an initial error drawn from P0), for each latency and two filters on
 the same measurements:
 
-- ``buffered``: the EKF's law as the scenario runs it (the fix's innovation
-  against the ring's past estimate, applied with the current covariance);
+- ``cloned``: the EKF's law as the scenario runs it (the fix's innovation
+  against the clone of the position taken when the fix was, its gain on
+  the state and the clones: stochastic cloning);
 - ``exact``: the same law without latency on a delayed horizon, each fix
   applied at the step it was taken, and at every step the estimate
   predicted from there to now with the IMU (the barometer's and the yaw's
   samples of that stretch applied too, the fixes not yet arrived left out):
-  the optimal use of a delayed fix, to the linearisation, as PX4's EKF2
-  runs it.
+  the optimal use of a delayed fix, as PX4's EKF2 runs it. The two differ
+  only by where the model is linearised (the clone's filter predicts from
+  the estimate without the fix, the exact one from the estimate with it).
 
 Per filter: the mean over the run of the seeds' mean NEES (9 kinematic
 states), the share of steps whose seed mean is inside the two-sided 95 %
@@ -39,25 +41,24 @@ KINEMATIC = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi")  # the filt
 
 @functools.cache
 def _replays():
-    """The jitted replays: the law over inputs (``buffered``) and the
+    """The jitted replays: the law over inputs (``cloned``) and the
     delayed-horizon filter (``exact``), each writing the state's x and P
-    rows after every step and the NIS of every fix."""
+    rows after every step and the NIS of every fix (``na``: the law's
+    augmented state size, its covariance's stride)."""
     from numba import njit
 
-    from cosim.estimation.ekf import _P, N_STATE
-
     @njit
-    def buffered(law, c, s, t, u, xs, ps, nis):
+    def cloned(law, c, s, na, t, u, xs, ps, nis):
         for k in range(u.shape[0]):
             v = u[k]
             nis[k] = law(c, s, t[k], v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9],
                          v[10], v[11], v[12], v[13], v[14])[12]
             xs[k] = s[:9]
             for i in range(9):
-                ps[k, i] = s[_P + N_STATE * i:_P + N_STATE * i + 9]
+                ps[k, i] = s[na + na * i:na + na * i + 9]
 
     @njit
-    def exact(law, c, s, t, shifted, quiet, delay, xs, ps, nis):
+    def exact(law, c, s, na, t, shifted, quiet, delay, xs, ps, nis):
         horizon = s.copy()  # the filter at step k - delay, every fix taken by then applied
         for k in range(shifted.shape[0]):
             j = k - delay
@@ -74,9 +75,9 @@ def _replays():
                     v[10], v[11], v[12], v[13], v[14])
             xs[k] = now[:9]
             for i in range(9):
-                ps[k, i] = now[_P + N_STATE * i:_P + N_STATE * i + 9]
+                ps[k, i] = now[na + na * i:na + na * i + 9]
 
-    return buffered, exact
+    return cloned, exact
 
 
 def horizon_inputs(u: np.ndarray, delay: int) -> tuple[np.ndarray, np.ndarray]:
@@ -103,7 +104,7 @@ def monte_carlo(cfg, cols: dict, latency: float, seeds: int,
     from cosim.compiled.laws import jit_law, numba_constants, numba_state
     from cosim.estimation.ekf import ExtendedKalmanFilter
     from cosim.scenario import estimator_block, sensor_blocks
-    buffered, exact = _replays()
+    cloned, exact = _replays()
     law = jit_law(ExtendedKalmanFilter.law)
     cfg = cfg.replace(sensors__position_latency=latency)
     if not scale_factors:
@@ -111,7 +112,7 @@ def monte_carlo(cfg, cols: dict, latency: float, seeds: int,
     truth = np.column_stack([cols[k] for k in KINEMATIC])
     t = np.asarray(cols["time"], dtype=float)
     n = len(t)
-    out = {k: np.full((seeds, n), np.nan) for k in ("nees_buffered", "nees_exact", "nis_buffered",
+    out = {k: np.full((seeds, n), np.nan) for k in ("nees_cloned", "nees_exact", "nis_cloned",
                                                     "nis_exact")}
     for seed in range(seeds):
         c = cfg.replace(sensors__seed=4 * seed)
@@ -124,17 +125,16 @@ def monte_carlo(cfg, cols: dict, latency: float, seeds: int,
         error = np.random.default_rng(seed).standard_normal(9) * np.sqrt(late.P0[:9])
         d = late.delay_steps
         shifted, quiet = horizon_inputs(u, d)
-        for name, block in (("buffered", late), ("exact", now)):
+        for name, block in (("cloned", late), ("exact", now)):
             s = numba_state(block)
             s[:9] += error
-            ring = s.shape[0] - 3 * (block.delay_steps + 1)
-            s[ring:] = np.tile(s[:3], block.delay_steps + 1)
             xs, ps, nis = np.empty((n, 9)), np.empty((n, 9, 9)), np.zeros(n)
-            if name == "buffered":
-                buffered(law, numba_constants(block), s, t, u, xs, ps, nis)
+            na = block.augmented
+            if name == "cloned":
+                cloned(law, numba_constants(block), s, na, t, u, xs, ps, nis)
                 fixes = u[:, 10] != 0
             else:
-                exact(law, numba_constants(block), s, t, shifted, quiet, d, xs, ps, nis)
+                exact(law, numba_constants(block), s, na, t, shifted, quiet, d, xs, ps, nis)
                 fixes = shifted[:, 10] != 0
             out[f"nees_{name}"][seed] = _nees(xs, ps, truth)
             out[f"nis_{name}"][seed, fixes] = nis[fixes]
@@ -147,7 +147,7 @@ def summary(mc: dict, seeds: int) -> dict[str, Any]:
     from scipy.stats import chi2
     lo, hi = chi2.ppf(0.025, 9 * seeds) / seeds, chi2.ppf(0.975, 9 * seeds) / seeds
     out: dict[str, Any] = {"nees_bounds": [lo, hi]}
-    for name in ("buffered", "exact"):
+    for name in ("cloned", "exact"):
         mean = mc[f"nees_{name}"].mean(axis=0)
         nis = mc[f"nis_{name}"][~np.isnan(mc[f"nis_{name}"])]
         out[name] = {"nees_mean": float(mean.mean()), "nees_min": float(mean.min()),
@@ -166,7 +166,7 @@ def figure(results: dict, curves: dict, path: str) -> None:
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(8, 4))
     for latency, (t, mc) in curves.items():
-        for name, style in (("buffered", "-"), ("exact", "--")):
+        for name, style in (("cloned", "-"), ("exact", "--")):
             ax.plot(t, mc[f"nees_{name}"].mean(axis=0), style, lw=1,
                     label=f"{latency * 1e3:g} ms, {name}")
     lo, hi = next(iter(results.values()))["nees_bounds"]

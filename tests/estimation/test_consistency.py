@@ -4,11 +4,9 @@ filter's initial error from its initial covariance. With position fixes
 without latency, the normalised estimation error squared (NEES) of the
 position, velocity and angles (9 states), averaged over the seeds at each
 step, and the position fixes' normalised innovation squared (NIS) stay
-inside their two-sided 95 % chi-square bounds. With the default 50 ms
-latency, the delayed fix's update (its innovation against the buffered past
-estimate, applied with the current covariance) is an approximation that
-makes the filter somewhat overconfident: its NEES is held to within 25 % of
-the upper bound, and its NIS to the bounds."""
+inside their two-sided 95 % chi-square bounds, without latency and with the
+default 50 ms latency (the delayed fix applied through the clone of the
+position taken when the fix was: exact to the linearisation)."""
 from __future__ import annotations
 
 import numpy as np
@@ -16,7 +14,7 @@ import pytest
 from scipy.stats import chi2
 
 from cosim.compiled.laws import jit_law, numba_constants, numba_state
-from cosim.estimation.ekf import _P, N_STATE, ExtendedKalmanFilter
+from cosim.estimation.ekf import ExtendedKalmanFilter
 from cosim.scenario import estimator_block, sensor_blocks
 
 SEEDS = 100
@@ -36,14 +34,14 @@ def monte_carlo(cfg, cols):
         rng = np.random.default_rng(seed)
         state, constants = numba_state(ekf), numba_constants(ekf)
         state[:9] += rng.standard_normal(9) * np.sqrt(ekf.P0[:9])  # the initial error ~ P0
-        state[-3 * (ekf.delay_steps + 1):] = np.tile(state[:3], ekf.delay_steps + 1)
+        na = ekf.augmented
         for row, t in enumerate(time):
             inputs = []
             for block in sensors.values():
                 inputs += block.step(float(t), *(float(cols[k][row]) for k in block.inputs))
             out = law(constants, state, float(t), *inputs)
             e = truth[row] - state[:9]
-            p = state[_P:_P + N_STATE * N_STATE].reshape(N_STATE, N_STATE)[:9, :9]
+            p = state[na:na + na * na].reshape(na, na)[:9, :9]
             nees[seed, row] = e @ np.linalg.solve(p, e)
             if inputs[10]:  # pos_new
                 nis[seed, row] = out[-1]
@@ -63,15 +61,12 @@ def bounds(dof: int, draws=SEEDS):
 
 
 def test_nees_is_inside_its_chi_square_bounds(errors):
-    latency, (nees, _) = errors
+    _, (nees, _) = errors
     lo, hi = bounds(9)
     mean = nees.mean(axis=0)
-    if latency == 0.0:
-        inside = (mean >= lo) & (mean <= hi)
-        assert inside.mean() >= 0.9, (inside.mean(), mean.min(), mean.max())
-        assert lo <= mean.mean() <= hi
-    else:  # the delayed update's approximation: somewhat overconfident, within 25 %
-        assert lo < mean.mean() < 1.25 * hi and mean.max() < 1.25 * hi, (mean.mean(), mean.max())
+    inside = (mean >= lo) & (mean <= hi)
+    assert inside.mean() >= 0.9, (inside.mean(), mean.min(), mean.max())
+    assert lo <= mean.mean() <= hi, mean.mean()
 
 
 def test_nis_of_the_position_fixes_is_inside_its_chi_square_bounds(errors):
@@ -108,7 +103,7 @@ def test_the_delayed_horizon_filter_is_fed_each_fix_when_it_was_taken(estimated_
     filter without latency fed the fixes arrived by then at the steps they
     were taken (an independent rollout); without latency it is the law."""
     from benchmarks.estimation.consistency import _replays, horizon_inputs
-    buffered, exact = (f.py_func for f in _replays())
+    cloned, exact = (f.py_func for f in _replays())
     cols, n, d = estimated_run[1], 300, 5
     t = np.asarray(cols["time"][:n])
     cfg = estimated_config.replace(sensors__position_latency=d * 1e-3)
@@ -121,10 +116,10 @@ def test_the_delayed_horizon_filter_is_fed_each_fix_when_it_was_taken(estimated_
     for name, delay in (("exact", d), ("exact0", 0), ("law0", 0)):
         xs, ps, nis = np.empty((n, 9)), np.empty((n, 9, 9)), np.zeros(n)
         if name == "law0":
-            buffered(law, c, numba_state(now), t, u, xs, ps, nis)
+            cloned(law, c, numba_state(now), now.augmented, t, u, xs, ps, nis)
         else:
             shifted, quiet = horizon_inputs(u, delay)
-            exact(law, c, numba_state(now), t, shifted, quiet, delay, xs, ps, nis)
+            exact(law, c, numba_state(now), now.augmented, t, shifted, quiet, delay, xs, ps, nis)
         runs[name] = xs, ps, nis
     assert all(np.array_equal(a, b) for a, b in zip(runs["exact0"], runs["law0"]))
     assert u[:, 10].sum() >= 5

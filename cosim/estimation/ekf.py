@@ -18,23 +18,41 @@ Jacobian of that step, Q = dt diag(0, N_a^2 I, N_g^2 W^-1 W^-T, B_g^2 I,
 B_a^2 I) from the sensors' noise densities N and bias random-walk densities
 B. Corrections, each a scalar update in the Joseph form, when a sample is
 new: the position (three updates), the barometric altitude (on z), the yaw
-(the innovation wrapped to (-pi, pi]). The position fix arrives ``latency``
-after it was taken: its innovation is taken against the estimate of that
-time, kept in a ring of the last steps' estimated positions (which every
-correction shifts as it shifts the current one), and applied to the current
-state (the delayed-measurement update of a state buffer). The outputs are
-the twelve states of eq. (7) as the controllers take them (the Euler-angle
-rates from the newest gyro sample less its bias) and ``nis_position``, the
-normalised innovation squared of a position fix (the sum of its three
-scalar updates' v^2 / S, chi-square with 3 degrees of freedom; 0 without a
-fix).
+(the innovation wrapped to (-pi, pi]).
 
-The law keeps every matrix in its state (no allocation): x, P, a scratch
-matrix (F P's rows), the gain, the previous IMU sample, cos and sin of phi
-and theta (computed with the outputs, the next prediction's), the
-measurements and the ring. F's entries that are not 0 or 1 are locals, and
-the products leave F's zeros out: the sums are those of the dense product
-in its order, term for term.
+The position fix arrives ``latency`` after it was taken; the filter applies
+it by stochastic cloning (Roumeliotis & Burdick, ICRA 2002). The fixes are
+taken at known instants (the position sensor's ``start + k / rate``): at
+each, after the prediction, the filter clones its position into augmented
+states, x_c = p, with P's rows and columns of the clone those of p (P_cc =
+P_pp, P_xc = P_xp). A prediction leaves the clone where it is (its row of F
+is the identity's): it propagates only the cross-covariance, P_xc <- F P_xc,
+while P_cc stays. When the fix arrives, its three scalar updates take H on
+the clone (innovation z - x_c, S = P_cc + r), and the gain updates the whole
+augmented state (the state now, and the other clones, through their
+correlation with the clone); the clone is then no longer used. To the
+linearisation this is the update of the fix at the instant it was taken,
+carried forward: the filter is consistent at any latency. The clones sit in
+``m`` slots (the fix k in slot k mod m), m = ceil(latency rate) + 1 (those
+taken within the latency and the one arriving; at most ``MAX_CLONES``): a
+slot whose fix was lost (a dropout) is simply taken over by a later clone
+(a clone left unused changes nothing of the others). Without latency there
+is no clone: the fix's update is on p itself.
+
+The outputs are the twelve states of eq. (7) as the controllers take them
+(the Euler-angle rates from the newest gyro sample less its bias) and
+``nis_position``, the normalised innovation squared of a position fix (the
+sum of its three scalar updates' v^2 / S, chi-square with 3 degrees of
+freedom; 0 without a fix).
+
+The law keeps every matrix in its state (no allocation), its offsets from
+the augmented size na = 15 + 3 m: the state and the clones (na), P (na x
+na, row major), a scratch matrix (F P's rows 0..8, or a correction's row
+and column of P), the gain, the previous IMU sample, cos and sin of phi and
+theta (computed with the outputs, the next prediction's), the measurements
+and the index of the last fix taken. F's entries that are not 0 or 1 are
+locals, and the products leave F's zeros out: the sums are those of the
+dense product in its order, term for term.
 """
 from __future__ import annotations
 
@@ -51,7 +69,7 @@ __all__ = ["ExtendedKalmanFilter", "N_STATE", "MAX_CLONES", "clones_needed", "im
 #: the filter's state size
 N_STATE = 15
 N = N_STATE
-#: the most clones of the position the filter keeps (latency / period + 2)
+#: the most clones of the position the filter keeps (a latency of 7 fix periods)
 MAX_CLONES = 8
 
 

@@ -8,6 +8,7 @@ import math
 
 from ..checks import ConfigError
 from ..schema import MAX_HELD_SAMPLES
+from .ekf import MAX_CLONES, clones_needed
 from .grades import GRADES
 
 __all__ = ["check_estimation", "check_samples"]
@@ -51,7 +52,8 @@ def check_estimation(sensors: dict, estimator: dict, scenarios: dict) -> None:
 
 
 def check_samples(sensors: dict, sim: dict, duration: float) -> None:
-    """The fix's latency is a whole number of controller steps and the
+    """The fix's latency is a whole number of controller steps, at most
+    ``MAX_CLONES`` - 1 fix periods (the EKF's clones of the position), and the
     sensors' tables over ``duration`` (s) stay within ``MAX_HELD_SAMPLES``
     samples each (checked when a scenario with sensors is built: a run of
     the other scenarios, with any step and length, builds none)."""
@@ -60,6 +62,12 @@ def check_samples(sensors: dict, sim: dict, duration: float) -> None:
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise ConfigError("sensors.position_latency", sensors["position_latency"],
                           f"must be a whole number of controller steps of {dt:g} s")
+    clones = clones_needed(sensors["position_latency"], sensors["position_rate"])
+    if clones > MAX_CLONES:
+        raise ConfigError("sensors.position_latency", sensors["position_latency"],
+                          f"needs {clones} clones of the position in the EKF at "
+                          f"position_rate {sensors['position_rate']:g} Hz; at most {MAX_CLONES} "
+                          f"(a latency of at most {MAX_CLONES - 1} fix periods)")
     for name in _RATES:
         if duration * sensors[name] > MAX_HELD_SAMPLES:
             raise ConfigError(f"sensors.{name}", sensors[name],

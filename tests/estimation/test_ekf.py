@@ -195,6 +195,8 @@ def test_the_filter_refuses_a_non_finite_input(estimated_config):
     ({"baro_std": 0.0}, "baro_std must be > 0"),
     ({"latency": 0.0015}, "latency must be a multiple of the step"),
     ({"initial": (0.0,) * 11}, "initial must be the twelve finite states"),
+    ({"position_start": math.inf}, "position_start must be finite, got inf"),
+    ({"latency": 0.351}, r"latency 0.351 s at position_rate 20.0 Hz needs 9 clones .* at most 8"),
 ])
 def test_bad_parameters_are_refused_naming_them(change, message):
     args = dict(dt=1e-3, imu_rate=1000.0, latency=0.05, g=9.81, gyro_noise_density=1e-4,

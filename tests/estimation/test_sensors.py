@@ -141,5 +141,10 @@ def test_the_sensors_tables_are_bounded_when_built():
     with pytest.raises(ConfigError) as info:
         sensor_blocks(cfg)
     assert info.value.key == "sensors.position_latency" and "0.001 s" in str(info.value)
+    sensor_blocks(default_config().replace(sensors__position_latency=0.35))  # 7 periods: 8 clones
+    cfg = default_config().replace(sensors__position_latency=0.351)
+    with pytest.raises(ConfigError) as info:
+        sensor_blocks(cfg)
+    assert info.value.key == "sensors.position_latency" and "9 clones" in str(info.value)
     seeds = {b.constants[-1][0] for b in sensor_blocks(default_config()).values()}
     assert len(seeds) == 4  # four independent draws

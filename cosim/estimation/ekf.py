@@ -122,7 +122,7 @@ def imu_model(cph, sph, cth, sth, cps, sps, wx, wy, wz, fx, fy, fz, g):
 def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos_x, pos_y,
         pos_z, pos_new, baro_z, baro_new, yaw, yaw_new):
     """The law of :class:`ExtendedKalmanFilter` (the module docstring)."""
-    dt, m, start, period, latency, g, qa, qg, qbg, qba, rp, rb, ry = c
+    dt, m, g, qa, qg, qbg, qba, rp, rb, ry, start, period, latency = c
     na = N + 3 * m  # the augmented state: x, then m clones of the position
     pp, tt = na, na + na * na  # P (na x na), the scratch (9 x na)
     kk = tt + 9 * na
@@ -346,8 +346,8 @@ class ExtendedKalmanFilter(LawBlock):
         state[trig:trig + 4] = (math.cos(x0[6]), math.sin(x0[6]), math.cos(x0[7]),
                                 math.sin(x0[7]))
         state[-1] = -1.0  # no fix taken yet
-        self.bind((1.0 / imu_rate, self.clones, float(position_start), 1.0 / position_rate,
-                   float(latency), float(g), *self.q, *self.r), state)
+        self.bind((1.0 / imu_rate, self.clones, float(g), *self.q, *self.r,
+                   float(position_start), 1.0 / position_rate, float(latency)), state)
 
     def covariance(self) -> list[list[float]]:
         """The filter's covariance now (15 x 15, the state's order)."""

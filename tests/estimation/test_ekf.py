@@ -80,8 +80,8 @@ def run_oracle(block, cols):
     the clone added at the row the fix was taken (``delay`` rows before it
     arrives, read from the recording), its innovation against the clone,
     then the clone dropped."""
-    dt, g, qa, qg, qbg, qba, rp, rb, ry = block.constants[0:1] + block.constants[5:]
-    delay, pos_new, n = block.delay_steps, cols["pos_new"], len(cols["time"])
+    (dt, _, g, qa, qg, qbg, qba, rp, rb, ry), delay = block.constants[:10], block.delay_steps
+    pos_new, n = cols["pos_new"], len(cols["time"])
     kf = Oracle(dim_x=15, dim_z=3)
     kf.dt, kf.g = dt, g
     kf.x = np.array(block.x0)[:, None]

@@ -43,22 +43,23 @@ KINEMATIC = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi")  # the filt
 def _replays():
     """The jitted replays: the law over inputs (``cloned``) and the
     delayed-horizon filter (``exact``), each writing the state's x and P
-    rows after every step and the NIS of every fix (``na``: the law's
-    augmented state size, its covariance's stride)."""
+    rows after every step and the NIS of every fix."""
     from numba import njit
 
+    from cosim.estimation.ekf import _P, N_STATE
+
     @njit
-    def cloned(law, c, s, na, t, u, xs, ps, nis):
+    def cloned(law, c, s, t, u, xs, ps, nis):
         for k in range(u.shape[0]):
             v = u[k]
             nis[k] = law(c, s, t[k], v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7], v[8], v[9],
                          v[10], v[11], v[12], v[13], v[14])[12]
             xs[k] = s[:9]
             for i in range(9):
-                ps[k, i] = s[na + na * i:na + na * i + 9]
+                ps[k, i] = s[_P + N_STATE * i:_P + N_STATE * i + 9]
 
     @njit
-    def exact(law, c, s, na, t, shifted, quiet, delay, xs, ps, nis):
+    def exact(law, c, s, t, shifted, quiet, delay, xs, ps, nis):
         horizon = s.copy()  # the filter at step k - delay, every fix taken by then applied
         for k in range(shifted.shape[0]):
             j = k - delay
@@ -75,7 +76,7 @@ def _replays():
                     v[10], v[11], v[12], v[13], v[14])
             xs[k] = now[:9]
             for i in range(9):
-                ps[k, i] = now[na + na * i:na + na * i + 9]
+                ps[k, i] = now[_P + N_STATE * i:_P + N_STATE * i + 9]
 
     return cloned, exact
 
@@ -129,12 +130,11 @@ def monte_carlo(cfg, cols: dict, latency: float, seeds: int,
             s = numba_state(block)
             s[:9] += error
             xs, ps, nis = np.empty((n, 9)), np.empty((n, 9, 9)), np.zeros(n)
-            na = block.augmented
             if name == "cloned":
-                cloned(law, numba_constants(block), s, na, t, u, xs, ps, nis)
+                cloned(law, numba_constants(block), s, t, u, xs, ps, nis)
                 fixes = u[:, 10] != 0
             else:
-                exact(law, numba_constants(block), s, na, t, shifted, quiet, d, xs, ps, nis)
+                exact(law, numba_constants(block), s, t, shifted, quiet, d, xs, ps, nis)
                 fixes = shifted[:, 10] != 0
             out[f"nees_{name}"][seed] = _nees(xs, ps, truth)
             out[f"nis_{name}"][seed, fixes] = nis[fixes]

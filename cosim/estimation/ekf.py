@@ -71,6 +71,18 @@ N_STATE = 15
 N = N_STATE
 #: the most clones of the position the filter keeps (a latency of 7 fix periods)
 MAX_CLONES = 8
+NA = N + 3 * MAX_CLONES  # the largest augmented state
+#: the offsets in the law's state of its fixed-size parts (constants: the
+#: prediction's loops over P_xx and its scratch compile with fixed offsets)
+_P = N                # P_xx, row major
+_T = _P + N * N       # scratch: F P_xx's rows 0..8, or a correction's column of P
+_K = _T + N * N       # the gain (at most NA)
+_U = _K + NA          # the newest IMU sample: gyro, accelerometer
+_HAVE = _U + 6        # 1.0 once an IMU sample is held
+_TRIG = _HAVE + 1     # cos phi, sin phi, cos theta, sin theta of the estimate now
+_Z = _TRIG + 4        # this step's measurements: position, baro, yaw
+_TAKEN = _Z + 5       # the index of the last fix taken
+_C = _TAKEN + 1       # the clones: their values, P_xc, P_cc, F P_xc's scratch
 
 
 def clones_needed(latency: float, rate: float) -> int:
@@ -123,24 +135,23 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         pos_z, pos_new, baro_z, baro_new, yaw, yaw_new):
     """The law of :class:`ExtendedKalmanFilter` (the module docstring)."""
     dt, m, g, qa, qg, qbg, qba, rp, rb, ry, start, period, latency = c
-    na = N + 3 * m  # the augmented state: x, then m clones of the position
-    pp, tt = na, na + na * na  # P (na x na), the scratch (9 x na)
-    kk = tt + 9 * na
-    uu = kk + na
-    have, trig = uu + 6, uu + 7
-    zz, taken = trig + 4, trig + 9
+    n3 = 3 * m  # the clones' states
+    na = N + n3  # the augmented state: x, then the m clones of the position
+    xo = _C + n3  # P_xc (N x n3), P_cc (n3 x n3), F P_xc's rows 0..8 (9 x n3), row major
+    co = xo + N * n3
+    fo = co + n3 * n3
     if not math.isfinite(gyro_x + gyro_y + gyro_z + accel_x + accel_y + accel_z + imu_new + pos_x
                          + pos_y + pos_z + pos_new + baro_z + baro_new + yaw + yaw_new):
         raise NonFiniteInput("ExtendedKalmanFilter", gyro_x, gyro_y, gyro_z, accel_x, accel_y,
                              accel_z, imu_new, pos_x, pos_y, pos_z, pos_new, baro_z, baro_new,
                              yaw, yaw_new)
-    if imu_new != 0.0 and s[have] != 0.0:  # predict: F's blocks unrolled into locals
-        cph, sph, cth, sth = s[trig], s[trig + 1], s[trig + 2], s[trig + 3]
+    if imu_new != 0.0 and s[_HAVE] != 0.0:  # predict: F's blocks unrolled into locals
+        cph, sph, cth, sth = s[_TRIG], s[_TRIG + 1], s[_TRIG + 2], s[_TRIG + 3]
         (r00, r01, r02, r10, r11, r12, r20, r21, r22, d00, d10, d20, d01, d11, d21, d02, d12,
          w01, w02, w21, w22, m0, m1, m2, n0, n2, a0, a1, a2, e0, e1, e2) = imu_model(
             cph, sph, cth, sth, math.cos(s[8]), math.sin(s[8]),
-            0.5 * (s[uu] + gyro_x) - s[9], 0.5 * (s[uu + 1] + gyro_y) - s[10],
-            0.5 * (s[uu + 2] + gyro_z) - s[11], accel_x - s[12], accel_y - s[13],
+            0.5 * (s[_U] + gyro_x) - s[9], 0.5 * (s[_U + 1] + gyro_y) - s[10],
+            0.5 * (s[_U + 2] + gyro_z) - s[11], accel_x - s[12], accel_y - s[13],
             accel_z - s[14], g)
         # F is the identity but: p from v (dt); v from eta (d dt) and from b_a
         # (b = -R dt); eta from eta (f; psi's column is the identity's, theta's
@@ -156,26 +167,42 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         s[0], s[1], s[2] = s[0] + s[3] * dt, s[1] + s[4] * dt, s[2] + s[5] * dt
         s[3], s[4], s[5] = s[3] + a0 * dt, s[4] + a1 * dt, s[5] + a2 * dt
         s[6], s[7], s[8] = s[6] + e0 * dt, s[7] + e1 * dt, s[8] + e2 * dt
-        for j in range(na):  # T = F P on rows 0..8 (F's rows 9.. are the identity's)
-            o = pp + j
-            q0, q1, q2, q3, q4, q5, q6, q7 = (s[o], s[o + na], s[o + 2 * na], s[o + 3 * na],
-                                              s[o + 4 * na], s[o + 5 * na], s[o + 6 * na],
-                                              s[o + 7 * na])
-            q8, q9, q10, q11, q12, q13, q14 = (s[o + 8 * na], s[o + 9 * na], s[o + 10 * na],
-                                               s[o + 11 * na], s[o + 12 * na], s[o + 13 * na],
-                                               s[o + 14 * na])
-            o = tt + j
-            s[o], s[o + na], s[o + 2 * na] = q0 + dt * q3, q1 + dt * q4, q2 + dt * q5
-            s[o + 3 * na] = q3 + d00 * q6 + d01 * q7 + d02 * q8 + b00 * q12 + b01 * q13 + b02 * q14
-            s[o + 4 * na] = q4 + d10 * q6 + d11 * q7 + d12 * q8 + b10 * q12 + b11 * q13 + b12 * q14
-            s[o + 5 * na] = q5 + d20 * q6 + d21 * q7 + b20 * q12 + b21 * q13 + b22 * q14
-            s[o + 6 * na] = f66 * q6 + f67 * q7 - dt * q9 + c01 * q10 + c02 * q11
-            s[o + 7 * na] = f76 * q6 + q7 + c11 * q10 + c12 * q11
-            s[o + 8 * na] = f86 * q6 + f87 * q7 + q8 + c21 * q10 + c22 * q11
+        for j in range(N):  # T = F P on rows 0..8 (F's rows 9.. are the identity's)
+            o = _P + j
+            q0, q1, q2, q3, q4, q5, q6, q7 = (s[o], s[o + N], s[o + 2 * N], s[o + 3 * N],
+                                              s[o + 4 * N], s[o + 5 * N], s[o + 6 * N],
+                                              s[o + 7 * N])
+            q8, q9, q10, q11, q12, q13, q14 = (s[o + 8 * N], s[o + 9 * N], s[o + 10 * N],
+                                               s[o + 11 * N], s[o + 12 * N], s[o + 13 * N],
+                                               s[o + 14 * N])
+            o = _T + j
+            s[o], s[o + N], s[o + 2 * N] = q0 + dt * q3, q1 + dt * q4, q2 + dt * q5
+            s[o + 3 * N] = q3 + d00 * q6 + d01 * q7 + d02 * q8 + b00 * q12 + b01 * q13 + b02 * q14
+            s[o + 4 * N] = q4 + d10 * q6 + d11 * q7 + d12 * q8 + b10 * q12 + b11 * q13 + b12 * q14
+            s[o + 5 * N] = q5 + d20 * q6 + d21 * q7 + b20 * q12 + b21 * q13 + b22 * q14
+            s[o + 6 * N] = f66 * q6 + f67 * q7 - dt * q9 + c01 * q10 + c02 * q11
+            s[o + 7 * N] = f76 * q6 + q7 + c11 * q10 + c12 * q11
+            s[o + 8 * N] = f86 * q6 + f87 * q7 + q8 + c21 * q10 + c22 * q11
+        for j in range(n3):  # T's clone part: F P_xc, the same rows of F (unrolled)
+            o = xo + j
+            q0, q1, q2, q3, q4, q5, q6, q7 = (s[o], s[o + n3], s[o + 2 * n3], s[o + 3 * n3],
+                                              s[o + 4 * n3], s[o + 5 * n3], s[o + 6 * n3],
+                                              s[o + 7 * n3])
+            q8, q9, q10, q11, q12, q13, q14 = (s[o + 8 * n3], s[o + 9 * n3], s[o + 10 * n3],
+                                               s[o + 11 * n3], s[o + 12 * n3], s[o + 13 * n3],
+                                               s[o + 14 * n3])
+            o = fo + j
+            s[o], s[o + n3], s[o + 2 * n3] = q0 + dt * q3, q1 + dt * q4, q2 + dt * q5
+            s[o + 3 * n3] = q3 + d00 * q6 + d01 * q7 + d02 * q8 + b00 * q12 + b01 * q13 + b02 * q14
+            s[o + 4 * n3] = q4 + d10 * q6 + d11 * q7 + d12 * q8 + b10 * q12 + b11 * q13 + b12 * q14
+            s[o + 5 * n3] = q5 + d20 * q6 + d21 * q7 + b20 * q12 + b21 * q13 + b22 * q14
+            s[o + 6 * n3] = f66 * q6 + f67 * q7 - dt * q9 + c01 * q10 + c02 * q11
+            s[o + 7 * n3] = f76 * q6 + q7 + c11 * q10 + c12 * q11
+            s[o + 8 * n3] = f86 * q6 + f87 * q7 + q8 + c21 * q10 + c22 * q11
         # P = T F^T, symmetric: its upper triangle on rows 0..8 (the same
         # terms, T's row for P's column), mirrored; its columns 9.. are T's
         for i in range(9):
-            o, p, col = tt + na * i, pp + na * i, pp + i
+            o, p, col = _T + N * i, _P + N * i, _P + i
             t0, t1, t2, t3, t4, t5, t6, t7 = (s[o], s[o + 1], s[o + 2], s[o + 3], s[o + 4],
                                               s[o + 5], s[o + 6], s[o + 7])
             t8, t9, t10, t11, t12, t13, t14 = (s[o + 8], s[o + 9], s[o + 10], s[o + 11],
@@ -183,88 +210,109 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             if i == 0:
                 s[p] = t0 + t3 * dt
             if i <= 1:
-                s[p + 1] = s[col + na] = t1 + t4 * dt
+                s[p + 1] = s[col + N] = t1 + t4 * dt
             if i <= 2:
-                s[p + 2] = s[col + 2 * na] = t2 + t5 * dt
+                s[p + 2] = s[col + 2 * N] = t2 + t5 * dt
             if i <= 3:
-                s[p + 3] = s[col + 3 * na] = (t3 + t6 * d00 + t7 * d01 + t8 * d02 + t12 * b00
+                s[p + 3] = s[col + 3 * N] = (t3 + t6 * d00 + t7 * d01 + t8 * d02 + t12 * b00
                                            + t13 * b01 + t14 * b02)
             if i <= 4:
-                s[p + 4] = s[col + 4 * na] = (t4 + t6 * d10 + t7 * d11 + t8 * d12 + t12 * b10
+                s[p + 4] = s[col + 4 * N] = (t4 + t6 * d10 + t7 * d11 + t8 * d12 + t12 * b10
                                            + t13 * b11 + t14 * b12)
             if i <= 5:
-                s[p + 5] = s[col + 5 * na] = (t5 + t6 * d20 + t7 * d21 + t12 * b20 + t13 * b21
+                s[p + 5] = s[col + 5 * N] = (t5 + t6 * d20 + t7 * d21 + t12 * b20 + t13 * b21
                                            + t14 * b22)
             if i <= 6:
-                s[p + 6] = s[col + 6 * na] = t6 * f66 + t7 * f67 - t9 * dt + t10 * c01 + t11 * c02
+                s[p + 6] = s[col + 6 * N] = t6 * f66 + t7 * f67 - t9 * dt + t10 * c01 + t11 * c02
             if i <= 7:
-                s[p + 7] = s[col + 7 * na] = t6 * f76 + t7 + t10 * c11 + t11 * c12
-            s[p + 8] = s[col + 8 * na] = t6 * f86 + t7 * f87 + t8 + t10 * c21 + t11 * c22
-            for j in range(9, na):  # the clones' columns too: F P_xc
-                s[p + j] = s[col + na * j] = s[o + j]
+                s[p + 7] = s[col + 7 * N] = t6 * f76 + t7 + t10 * c11 + t11 * c12
+            s[p + 8] = s[col + 8 * N] = t6 * f86 + t7 * f87 + t8 + t10 * c21 + t11 * c22
+            for j in range(9, N):
+                s[p + j] = s[col + N * j] = s[o + j]
+            o, p = fo + n3 * i, xo + n3 * i
+            for j in range(n3):  # P_xc's rows 0..8: F P_xc's (its rows 9.. stay, as P_cc)
+                s[p + j] = s[o + j]
         qgdt = qg * dt  # + Q; W^-1 W^-T's entries, its rows' products in order
         u00, u01, u02 = 1.0 + w01 * w01 + w02 * w02, w01 * cph + w02 * -sph, w01 * w21 + w02 * w22
         u11, u12, u22 = cph * cph + -sph * -sph, cph * w21 + -sph * w22, w21 * w21 + w22 * w22
         for i in range(3):
-            s[pp + na * (3 + i) + 3 + i] += qa * dt
-            s[pp + na * (9 + i) + 9 + i] += qbg * dt
-            s[pp + na * (12 + i) + 12 + i] += qba * dt
-        o = pp + 6 * na + 6
+            s[_P + N * (3 + i) + 3 + i] += qa * dt
+            s[_P + N * (9 + i) + 9 + i] += qbg * dt
+            s[_P + N * (12 + i) + 12 + i] += qba * dt
+        o = _P + 6 * N + 6
         s[o] += qgdt * u00
         s[o + 1] += qgdt * u01
-        s[o + na] += qgdt * u01
+        s[o + N] += qgdt * u01
         s[o + 2] += qgdt * u02
-        s[o + 2 * na] += qgdt * u02
-        s[o + na + 1] += qgdt * u11
-        s[o + na + 2] += qgdt * u12
-        s[o + 2 * na + 1] += qgdt * u12
-        s[o + 2 * na + 2] += qgdt * u22
+        s[o + 2 * N] += qgdt * u02
+        s[o + N + 1] += qgdt * u11
+        s[o + N + 2] += qgdt * u12
+        s[o + 2 * N + 1] += qgdt * u12
+        s[o + 2 * N + 2] += qgdt * u22
     if imu_new != 0.0:
-        s[uu], s[uu + 1], s[uu + 2] = gyro_x, gyro_y, gyro_z
-        s[uu + 3], s[uu + 4], s[uu + 5], s[have] = accel_x, accel_y, accel_z, 1.0
-    s[zz], s[zz + 1], s[zz + 2], s[zz + 3], s[zz + 4] = pos_x, pos_y, pos_z, baro_z, yaw
-    if m > 0 and t >= start - 1e-9 and sample_index(t, start, period) != s[taken]:
+        s[_U], s[_U + 1], s[_U + 2] = gyro_x, gyro_y, gyro_z
+        s[_U + 3], s[_U + 4], s[_U + 5], s[_HAVE] = accel_x, accel_y, accel_z, 1.0
+    s[_Z], s[_Z + 1], s[_Z + 2], s[_Z + 3], s[_Z + 4] = pos_x, pos_y, pos_z, baro_z, yaw
+    if m > 0 and t >= start - 1e-9 and sample_index(t, start, period) != s[_TAKEN]:
         k = sample_index(t, start, period)  # a fix is taken now: clone p into slot k % m
-        s[taken] = k
-        a = N + 3 * (k % m)
-        s[a], s[a + 1], s[a + 2] = s[0], s[1], s[2]
-        for e in range(3):  # P's rows of the clone, then its columns: those of p
-            for j in range(na):
-                s[pp + na * (a + e) + j] = s[pp + na * e + j]
-        for e in range(3):
-            for j in range(na):
-                s[pp + na * j + a + e] = s[pp + na * j + e]
-    # the fix arriving now was taken latency ago: its clone's slot (p itself without latency)
-    fix = 0
+        s[_TAKEN] = k
+        a = 3 * (k % m)
+        s[_C + a], s[_C + a + 1], s[_C + a + 2] = s[0], s[1], s[2]
+        for e in range(3):  # P_xc's columns of the clone: P_xx's of p
+            for i in range(N):
+                s[xo + n3 * i + a + e] = s[_P + N * i + e]
+        for e in range(3):  # P_cc's rows of the clone, P_xc's rows of p, and mirrored
+            for j in range(n3):
+                s[co + n3 * (a + e) + j] = s[xo + n3 * e + j]
+                s[co + n3 * j + a + e] = s[xo + n3 * e + j]
+    fix = 0  # the fix arriving now, taken latency ago: its clone (p itself without latency)
     if m > 0 and pos_new != 0.0:
-        fix = N + 3 * (sample_index(t - latency, start, period) % m)
+        fix = 3 * (sample_index(t - latency, start, period) % m)
     nis = 0.0
     for q in range(5):
         if (pos_new if q < 3 else (baro_new if q == 3 else yaw_new)) == 0.0:
             continue
-        h = fix + q if q < 3 else (2 if q == 3 else 8)
-        v = s[zz + q] - s[h]
+        h = (q if m == 0 else N + fix + q) if q < 3 else (2 if q == 3 else 8)  # in x, clones
+        v = s[_Z + q] - s[h if h < N else _C + h - N]
         v = math.atan2(math.sin(v), math.cos(v)) if q == 4 else v  # the yaw wrapped
         r = rp if q < 3 else (rb if q == 3 else ry)
-        S = s[pp + na * h + h] + r
-        for i in range(na):  # the gain updates the whole augmented state
-            s[kk + i] = s[pp + na * i + h] / S
-            s[i] += s[kk + i] * v
-        for i in range(na):  # P's row h, and (I - K H) P's column h
-            s[tt + i] = s[pp + na * h + i]
-        for i in range(na):
-            s[tt + na + i] = s[pp + na * i + h] - s[kk + i] * s[tt + h]
-        for i in range(na):  # Joseph form (I - K H) P (I - K H)^T + K r K^T, symmetric
+        for i in range(na):  # P's column h (= its row h), from its blocks
+            if i < N:
+                s[_T + i] = s[_P + N * i + h] if h < N else s[xo + n3 * i + h - N]
+            else:
+                s[_T + i] = s[xo + n3 * h + i - N] if h < N else s[co + n3 * (i - N) + h - N]
+        S = s[_T + h] + r
+        for i in range(N):  # the gain updates the whole augmented state
+            s[_K + i] = s[_T + i] / S
+            s[i] += s[_K + i] * v
+        for i in range(N, na):
+            s[_K + i] = s[_T + i] / S
+            s[_C + i - N] += s[_K + i] * v
+        for i in range(na):  # (I - K H) P's column h
+            s[_T + NA + i] = s[_T + i] - s[_K + i] * s[_T + h]
+        # Joseph form (I - K H) P (I - K H)^T + K r K^T, block by block, symmetric
+        for i in range(N):
+            for j in range(i, N):
+                acc = (s[_P + N * i + j] - s[_K + i] * s[_T + j] - s[_T + NA + i] * s[_K + j]
+                       + r * s[_K + i] * s[_K + j])
+                s[_P + N * i + j] = acc
+                s[_P + N * j + i] = acc
+            for j in range(N, na):
+                o = xo + n3 * i + j - N
+                s[o] = (s[o] - s[_K + i] * s[_T + j] - s[_T + NA + i] * s[_K + j]
+                        + r * s[_K + i] * s[_K + j])
+        for i in range(N, na):
             for j in range(i, na):
-                acc = (s[pp + na * i + j] - s[kk + i] * s[tt + j] - s[tt + na + i] * s[kk + j]
-                       + r * s[kk + i] * s[kk + j])
-                s[pp + na * i + j] = acc
-                s[pp + na * j + i] = acc
+                o = co + n3 * (i - N) + j - N
+                acc = (s[o] - s[_K + i] * s[_T + j] - s[_T + NA + i] * s[_K + j]
+                       + r * s[_K + i] * s[_K + j])
+                s[o] = acc
+                s[co + n3 * (j - N) + i - N] = acc
         nis += v * v / S if q < 3 else 0.0
     cph, sph, cth, sth = math.cos(s[6]), math.sin(s[6]), math.cos(s[7]), math.sin(s[7])
-    s[trig], s[trig + 1], s[trig + 2], s[trig + 3] = cph, sph, cth, sth  # the next predict's
-    phi_dot, theta_dot, psi_dot = euler_rates(cph, sph, cth, math.tan(s[7]), s[uu] - s[9],
-                                              s[uu + 1] - s[10], s[uu + 2] - s[11])
+    s[_TRIG], s[_TRIG + 1], s[_TRIG + 2], s[_TRIG + 3] = cph, sph, cth, sth  # the next predict's
+    phi_dot, theta_dot, psi_dot = euler_rates(cph, sph, cth, math.tan(s[7]), s[_U] - s[9],
+                                              s[_U + 1] - s[10], s[_U + 2] - s[11])
     return (s[0], s[1], s[2], s[6], s[7], s[8], s[3], s[4], s[5], phi_dot, theta_dot, psi_dot,
             nis)
 
@@ -338,25 +386,19 @@ class ExtendedKalmanFilter(LawBlock):
         std0 = ([std_position_0] * 3 + [std_velocity_0] * 3 + [std_angle_0] * 3
                 + [std_gyro_bias_0] * 3 + [std_accel_bias_0] * 3)
         self.x0, self.P0 = tuple(x0), tuple(v * v for v in std0)
-        na = self.augmented = N + 3 * self.clones
-        state = x0 + [0.0] * (na * na + 11 * na + 17 - N)
+        n3 = 3 * self.clones
+        state = x0 + [0.0] * (_C - N + n3 * (1 + N + n3 + 9))
         for i in range(N):
-            state[na + na * i + i] = std0[i] ** 2
-        trig = na * na + 11 * na + 7
-        state[trig:trig + 4] = (math.cos(x0[6]), math.sin(x0[6]), math.cos(x0[7]),
-                                math.sin(x0[7]))
-        state[-1] = -1.0  # no fix taken yet
+            state[_P + N * i + i] = std0[i] ** 2
+        state[_TRIG:_TRIG + 4] = (math.cos(x0[6]), math.sin(x0[6]), math.cos(x0[7]),
+                                  math.sin(x0[7]))
+        state[_TAKEN] = -1.0  # no fix taken yet
         self.bind((1.0 / imu_rate, self.clones, float(g), *self.q, *self.r,
                    float(position_start), 1.0 / position_rate, float(latency)), state)
 
     def covariance(self) -> list[list[float]]:
         """The filter's covariance now (15 x 15, the state's order)."""
-        return [row[:N] for row in self.augmented_covariance()[:N]]
-
-    def augmented_covariance(self) -> list[list[float]]:
-        """The covariance of the state and its clones now (15 + 3 clones square)."""
-        na = self.augmented
-        return [list(self.state[na + na * i:na + na * (i + 1)]) for i in range(na)]
+        return [list(self.state[_P + N * i:_P + N * (i + 1)]) for i in range(N)]
 
     def estimate(self) -> list[float]:
         """The filter's state now: p, v, eta, b_g, b_a (15)."""

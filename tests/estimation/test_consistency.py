@@ -14,7 +14,7 @@ import pytest
 from scipy.stats import chi2
 
 from cosim.compiled.laws import jit_law, numba_constants, numba_state
-from cosim.estimation.ekf import ExtendedKalmanFilter
+from cosim.estimation.ekf import _P, N_STATE, ExtendedKalmanFilter
 from cosim.scenario import estimator_block, sensor_blocks
 
 SEEDS = 100
@@ -34,14 +34,13 @@ def monte_carlo(cfg, cols):
         rng = np.random.default_rng(seed)
         state, constants = numba_state(ekf), numba_constants(ekf)
         state[:9] += rng.standard_normal(9) * np.sqrt(ekf.P0[:9])  # the initial error ~ P0
-        na = ekf.augmented
         for row, t in enumerate(time):
             inputs = []
             for block in sensors.values():
                 inputs += block.step(float(t), *(float(cols[k][row]) for k in block.inputs))
             out = law(constants, state, float(t), *inputs)
             e = truth[row] - state[:9]
-            p = state[na:na + na * na].reshape(na, na)[:9, :9]
+            p = state[_P:_P + N_STATE * N_STATE].reshape(N_STATE, N_STATE)[:9, :9]
             nees[seed, row] = e @ np.linalg.solve(p, e)
             if inputs[10]:  # pos_new
                 nis[seed, row] = out[-1]
@@ -116,10 +115,10 @@ def test_the_delayed_horizon_filter_is_fed_each_fix_when_it_was_taken(estimated_
     for name, delay in (("exact", d), ("exact0", 0), ("law0", 0)):
         xs, ps, nis = np.empty((n, 9)), np.empty((n, 9, 9)), np.zeros(n)
         if name == "law0":
-            cloned(law, c, numba_state(now), now.augmented, t, u, xs, ps, nis)
+            cloned(law, c, numba_state(now), t, u, xs, ps, nis)
         else:
             shifted, quiet = horizon_inputs(u, delay)
-            exact(law, c, numba_state(now), now.augmented, t, shifted, quiet, delay, xs, ps, nis)
+            exact(law, c, numba_state(now), t, shifted, quiet, delay, xs, ps, nis)
         runs[name] = xs, ps, nis
     assert all(np.array_equal(a, b) for a, b in zip(runs["exact0"], runs["law0"]))
     assert u[:, 10].sum() >= 5

@@ -141,28 +141,41 @@ def replay(block, cols):
     return np.array(outs), np.array(states), np.array(covs)
 
 
+def lose_fixes(cols, latency: float, every: int = 3):
+    """The recording with the fixes before ``latency`` (s) and every
+    ``every``-th other one lost: the measurements of a filter at ``latency``
+    whose fixes are sometimes lost (each fix arrives ``latency`` after a
+    sampling instant of the recording's rate)."""
+    lost = dict(cols, pos_new=cols["pos_new"].copy())
+    fixes = np.flatnonzero(cols["pos_new"])
+    lost["pos_new"][fixes[(cols["time"][fixes] < latency) | (np.arange(len(fixes)) % every == 1)]] = 0
+    return lost
+
+
 @pytest.fixture(scope="module")
 def replays(estimated_config, estimated_run):
-    """By latency: the filter at the recording's 50 ms latency (two clones),
-    and the same measurements to a filter without latency (no clone: each
-    fix applied to the state now), each ``(block, columns, replay)``."""
+    """By name, ``(block, columns, replay)``: the filter at the recording's
+    50 ms latency (two clones); the same measurements to a filter without
+    latency (no clone: each fix applied to the state now); and to a filter at
+    200 ms (five clones), a third of the fixes lost (their clones unused)."""
     _, cols = estimated_run
     out = {}
-    for latency in (0.05, 0.0):
+    for name, latency, c in (("latency_50ms", 0.05, cols), ("no_latency", 0.0, cols),
+                             ("latency_200ms_lost", 0.2, lose_fixes(cols, 0.2))):
         block = estimator_block(estimated_config.replace(sensors__position_latency=latency),
                                 "estimated")
-        out[latency] = block, cols, replay(block, cols)
+        out[name] = block, c, replay(block, c)
     return out
 
 
-@pytest.fixture(params=[0.05, 0.0], ids=["latency_50ms", "no_latency"])
+@pytest.fixture(params=["latency_50ms", "no_latency", "latency_200ms_lost"])
 def replayed(request, replays):
     return replays[request.param]
 
 
 def test_the_in_loop_filter_is_its_replay_bit_for_bit(replays):
-    block, cols, (outs, _, _) = replays[0.05]
-    assert block.clones == 2
+    block, cols, (outs, _, _) = replays["latency_50ms"]
+    assert block.clones == 2 and replays["latency_200ms_lost"][0].clones == 5
     recorded = np.column_stack([cols[k] for k in ESTIMATED + ("nis_position",)])
     assert np.array_equal(outs, recorded)
     assert cols["pos_new"].sum() > 30 and cols["imu_new"].all()

@@ -45,14 +45,15 @@ The outputs are the twelve states of eq. (7) as the controllers take them
 sum of its three scalar updates' v^2 / S, chi-square with 3 degrees of
 freedom; 0 without a fix).
 
-The law keeps every matrix in its state (no allocation), its offsets from
-the augmented size na = 15 + 3 m: the state and the clones (na), P (na x
-na, row major), a scratch matrix (F P's rows 0..8, or a correction's row
-and column of P), the gain, the previous IMU sample, cos and sin of phi and
-theta (computed with the outputs, the next prediction's), the measurements
-and the index of the last fix taken. F's entries that are not 0 or 1 are
-locals, and the products leave F's zeros out: the sums are those of the
-dense product in its order, term for term.
+The law keeps every matrix in its state (no allocation). At fixed offsets
+(the prediction's loops compile with them): x, P_xx (15 x 15, row major), a
+scratch matrix (F P_xx's rows 0..8, or a correction's column of P), the gain,
+the previous IMU sample, cos and sin of phi and theta (computed with the
+outputs, the next prediction's), the measurements, the index of the last
+fix taken; then, sized by the clones (3 m states), their values, P_xc (15 x
+3 m), P_cc (3 m x 3 m) and F P_xc's rows 0..8. F's entries that are not 0
+or 1 are locals, and the products leave F's zeros out: the sums are those
+of the dense product in its order, term for term.
 """
 from __future__ import annotations
 

@@ -293,7 +293,8 @@ def estimator_block(cfg, scenario: str | Scenario):
         sn["position_latency"], controller_parameters(cfg, sc).g, sn["gyro_noise_density"],
         sn["accel_noise_density"], sn["gyro_bias_instability"] * walk,
         sn["accel_bias_instability"] * walk, sn["position_std"], sn["baro_std"], sn["yaw_std"],
-        position_rate=sn["position_rate"], position_start=cfg.start_time, initial=tuple(sc.plant.get(f"{s}_0", START_DEFAULT) for s in STATES),
+        position_rate=sn["position_rate"], position_start=cfg.start_time,
+        initial=tuple(sc.plant.get(f"{s}_0", START_DEFAULT) for s in STATES),
         std_gyro_bias_0=sn["gyro_bias_initial"], std_accel_bias_0=sn["accel_bias_initial"],
         **cfg["estimator"])
 

@@ -148,7 +148,8 @@ def lose_fixes(cols, latency: float, every: int = 3):
     sampling instant of the recording's rate)."""
     lost = dict(cols, pos_new=cols["pos_new"].copy())
     fixes = np.flatnonzero(cols["pos_new"])
-    lost["pos_new"][fixes[(cols["time"][fixes] < latency) | (np.arange(len(fixes)) % every == 1)]] = 0
+    early, every_other = cols["time"][fixes] < latency, np.arange(len(fixes)) % every == 1
+    lost["pos_new"][fixes[early | every_other]] = 0
     return lost
 
 

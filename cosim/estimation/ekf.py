@@ -18,23 +18,42 @@ Jacobian of that step, Q = dt diag(0, N_a^2 I, N_g^2 W^-1 W^-T, B_g^2 I,
 B_a^2 I) from the sensors' noise densities N and bias random-walk densities
 B. Corrections, each a scalar update in the Joseph form, when a sample is
 new: the position (three updates), the barometric altitude (on z), the yaw
-(the innovation wrapped to (-pi, pi]). The position fix arrives ``latency``
-after it was taken: its innovation is taken against the estimate of that
-time, kept in a ring of the last steps' estimated positions (which every
-correction shifts as it shifts the current one), and applied to the current
-state (the delayed-measurement update of a state buffer). The outputs are
-the twelve states of eq. (7) as the controllers take them (the Euler-angle
-rates from the newest gyro sample less its bias) and ``nis_position``, the
-normalised innovation squared of a position fix (the sum of its three
-scalar updates' v^2 / S, chi-square with 3 degrees of freedom; 0 without a
-fix).
+(the innovation wrapped to (-pi, pi]).
 
-The law keeps every matrix in its state (no allocation): x, P, a scratch
-matrix (F P's rows), the gain, the previous IMU sample, cos and sin of phi
-and theta (computed with the outputs, the next prediction's), the
-measurements and the ring. F's entries that are not 0 or 1 are locals, and
-the products leave F's zeros out: the sums are those of the dense product
-in its order, term for term.
+The position fix arrives ``latency`` after it was taken; the filter applies
+it by stochastic cloning (Roumeliotis & Burdick, ICRA 2002). The fixes are
+taken at known instants (the position sensor's ``start + k / rate``): at
+each, after the prediction, the filter clones its position into augmented
+states, x_c = p, with P's rows and columns of the clone those of p (P_cc =
+P_pp, P_xc = P_xp). A prediction leaves the clone where it is (its row of F
+is the identity's): it propagates only the cross-covariance, P_xc <- F P_xc,
+while P_cc stays. When the fix arrives, its three scalar updates take H on
+the clone (innovation z - x_c, S = P_cc + r), and the gain updates the whole
+augmented state (the state now, and the other clones, through their
+correlation with the clone); the clone is then no longer used. To the
+linearisation this is the update of the fix at the instant it was taken,
+carried forward: the filter is consistent at any latency. The clones sit in
+``m`` slots (the fix k in slot k mod m), m = ceil(latency rate) + 1 (those
+taken within the latency and the one arriving; at most ``MAX_CLONES``): a
+slot whose fix was lost (a dropout) is simply taken over by a later clone
+(a clone left unused changes nothing of the others). Without latency there
+is no clone: the fix's update is on p itself.
+
+The outputs are the twelve states of eq. (7) as the controllers take them
+(the Euler-angle rates from the newest gyro sample less its bias) and
+``nis_position``, the normalised innovation squared of a position fix (the
+sum of its three scalar updates' v^2 / S, chi-square with 3 degrees of
+freedom; 0 without a fix).
+
+The law keeps every matrix in its state (no allocation). At fixed offsets
+(the prediction's loops compile with them): x, P_xx (15 x 15, row major), a
+scratch matrix (F P_xx's rows 0..8, or a correction's column of P), the gain,
+the previous IMU sample, cos and sin of phi and theta (computed with the
+outputs, the next prediction's), the measurements, the index of the last
+fix taken; then, sized by the clones (3 m states), their values, P_xc (15 x
+3 m), P_cc (3 m x 3 m) and F P_xc's rows 0..8. F's entries that are not 0
+or 1 are locals, and the products leave F's zeros out: the sums are those
+of the dense product in its order, term for term.
 """
 from __future__ import annotations
 
@@ -43,21 +62,36 @@ import math
 from controllers.block import LawBlock, NonFiniteInput, compilable
 
 from ..signals import ESTIMATED
+from .sensors import sample_index
 
-__all__ = ["ExtendedKalmanFilter", "N_STATE", "imu_model", "euler_rates"]
+__all__ = ["ExtendedKalmanFilter", "N_STATE", "MAX_CLONES", "clones_needed", "imu_model",
+           "euler_rates"]
 
-#: the filter's state size, and the offsets of its parts in the law's state
+#: the filter's state size
 N_STATE = 15
 N = N_STATE
-_P = N                # the covariance, row major
-_T = _P + N * N       # scratch: F P's rows 0..8, or a correction's row and column of P
-_K = _T + N * N       # the gain
-_U = _K + N           # the newest IMU sample: gyro, accelerometer
+#: the most clones of the position the filter keeps (a latency of 7 fix periods)
+MAX_CLONES = 8
+NA = N + 3 * MAX_CLONES  # the largest augmented state
+#: the offsets in the law's state of its fixed-size parts (constants: the
+#: prediction's loops over P_xx and its scratch compile with fixed offsets)
+_P = N                # P_xx, row major
+_T = _P + N * N       # scratch: F P_xx's rows 0..8, or a correction's column of P
+_K = _T + N * N       # the gain (at most NA)
+_U = _K + NA          # the newest IMU sample: gyro, accelerometer
 _HAVE = _U + 6        # 1.0 once an IMU sample is held
 _TRIG = _HAVE + 1     # cos phi, sin phi, cos theta, sin theta of the estimate now
 _Z = _TRIG + 4        # this step's measurements: position, baro, yaw
-_COUNT = _Z + 5       # steps so far (the ring's write position)
-_RING = _COUNT + 1    # the last delay + 1 steps' estimated positions
+_TAKEN = _Z + 5       # the index of the last fix taken
+_C = _TAKEN + 1       # the clones: their values, P_xc, P_cc, F P_xc's scratch
+
+
+def clones_needed(latency: float, rate: float) -> int:
+    """The clones of the position a fix ``latency`` (s) late at ``rate`` (Hz)
+    needs: 0 without latency (the fix is applied to the state it was taken
+    of), else ceil(latency rate) + 1 (those taken within the latency, and
+    the one arriving)."""
+    return 0 if latency == 0 else int(math.ceil(latency * rate - 1e-9)) + 1
 
 
 @compilable
@@ -101,7 +135,12 @@ def imu_model(cph, sph, cth, sth, cps, sps, wx, wy, wz, fx, fy, fz, g):
 def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos_x, pos_y,
         pos_z, pos_new, baro_z, baro_new, yaw, yaw_new):
     """The law of :class:`ExtendedKalmanFilter` (the module docstring)."""
-    dt, delay, g, qa, qg, qbg, qba, rp, rb, ry = c
+    dt, m, g, qa, qg, qbg, qba, rp, rb, ry, start, period, latency = c
+    n3 = 3 * m  # the clones' states
+    na = N + n3  # the augmented state: x, then the m clones of the position
+    xo = _C + n3  # P_xc (N x n3), P_cc (n3 x n3), F P_xc's rows 0..8 (9 x n3), row major
+    co = xo + N * n3
+    fo = co + n3 * n3
     if not math.isfinite(gyro_x + gyro_y + gyro_z + accel_x + accel_y + accel_z + imu_new + pos_x
                          + pos_y + pos_z + pos_new + baro_z + baro_new + yaw + yaw_new):
         raise NonFiniteInput("ExtendedKalmanFilter", gyro_x, gyro_y, gyro_z, accel_x, accel_y,
@@ -145,6 +184,22 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             s[o + 6 * N] = f66 * q6 + f67 * q7 - dt * q9 + c01 * q10 + c02 * q11
             s[o + 7 * N] = f76 * q6 + q7 + c11 * q10 + c12 * q11
             s[o + 8 * N] = f86 * q6 + f87 * q7 + q8 + c21 * q10 + c22 * q11
+        for j in range(n3):  # T's clone part: F P_xc, the same rows of F (unrolled)
+            o = xo + j
+            q0, q1, q2, q3, q4, q5, q6, q7 = (s[o], s[o + n3], s[o + 2 * n3], s[o + 3 * n3],
+                                              s[o + 4 * n3], s[o + 5 * n3], s[o + 6 * n3],
+                                              s[o + 7 * n3])
+            q8, q9, q10, q11, q12, q13, q14 = (s[o + 8 * n3], s[o + 9 * n3], s[o + 10 * n3],
+                                               s[o + 11 * n3], s[o + 12 * n3], s[o + 13 * n3],
+                                               s[o + 14 * n3])
+            o = fo + j
+            s[o], s[o + n3], s[o + 2 * n3] = q0 + dt * q3, q1 + dt * q4, q2 + dt * q5
+            s[o + 3 * n3] = q3 + d00 * q6 + d01 * q7 + d02 * q8 + b00 * q12 + b01 * q13 + b02 * q14
+            s[o + 4 * n3] = q4 + d10 * q6 + d11 * q7 + d12 * q8 + b10 * q12 + b11 * q13 + b12 * q14
+            s[o + 5 * n3] = q5 + d20 * q6 + d21 * q7 + b20 * q12 + b21 * q13 + b22 * q14
+            s[o + 6 * n3] = f66 * q6 + f67 * q7 - dt * q9 + c01 * q10 + c02 * q11
+            s[o + 7 * n3] = f76 * q6 + q7 + c11 * q10 + c12 * q11
+            s[o + 8 * n3] = f86 * q6 + f87 * q7 + q8 + c21 * q10 + c22 * q11
         # P = T F^T, symmetric: its upper triangle on rows 0..8 (the same
         # terms, T's row for P's column), mirrored; its columns 9.. are T's
         for i in range(9):
@@ -175,6 +230,9 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             s[p + 8] = s[col + 8 * N] = t6 * f86 + t7 * f87 + t8 + t10 * c21 + t11 * c22
             for j in range(9, N):
                 s[p + j] = s[col + N * j] = s[o + j]
+            o, p = fo + n3 * i, xo + n3 * i
+            for j in range(n3):  # P_xc's rows 0..8: F P_xc's (its rows 9.. stay, as P_cc)
+                s[p + j] = s[o + j]
         qgdt = qg * dt  # + Q; W^-1 W^-T's entries, its rows' products in order
         u00, u01, u02 = 1.0 + w01 * w01 + w02 * w02, w01 * cph + w02 * -sph, w01 * w21 + w02 * w22
         u11, u12, u22 = cph * cph + -sph * -sph, cph * w21 + -sph * w22, w21 * w21 + w22 * w22
@@ -195,37 +253,63 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
     if imu_new != 0.0:
         s[_U], s[_U + 1], s[_U + 2] = gyro_x, gyro_y, gyro_z
         s[_U + 3], s[_U + 4], s[_U + 5], s[_HAVE] = accel_x, accel_y, accel_z, 1.0
-    w = _RING + 3 * (int(s[_COUNT]) % (delay + 1))
-    s[w], s[w + 1], s[w + 2] = s[0], s[1], s[2]
-    old = _RING + 3 * ((int(s[_COUNT]) + 1) % (delay + 1))  # the estimate of delay steps ago
-    s[_COUNT] += 1.0
     s[_Z], s[_Z + 1], s[_Z + 2], s[_Z + 3], s[_Z + 4] = pos_x, pos_y, pos_z, baro_z, yaw
+    if m > 0 and t >= start - 1e-9 and sample_index(t, start, period) != s[_TAKEN]:
+        k = sample_index(t, start, period)  # a fix is taken now: clone p into slot k % m
+        s[_TAKEN] = k
+        a = 3 * (k % m)
+        s[_C + a], s[_C + a + 1], s[_C + a + 2] = s[0], s[1], s[2]
+        for e in range(3):  # P_xc's columns of the clone: P_xx's of p
+            for i in range(N):
+                s[xo + n3 * i + a + e] = s[_P + N * i + e]
+        for e in range(3):  # P_cc's rows of the clone, P_xc's rows of p, and mirrored
+            for j in range(n3):
+                s[co + n3 * (a + e) + j] = s[xo + n3 * e + j]
+                s[co + n3 * j + a + e] = s[xo + n3 * e + j]
+    fix = 0  # the fix arriving now, taken latency ago: its clone (p itself without latency)
+    if m > 0 and pos_new != 0.0:
+        fix = 3 * (sample_index(t - latency, start, period) % m)
     nis = 0.0
-    for m in range(5):
-        if (pos_new if m < 3 else (baro_new if m == 3 else yaw_new)) == 0.0:
+    for q in range(5):
+        if (pos_new if q < 3 else (baro_new if q == 3 else yaw_new)) == 0.0:
             continue
-        h = m if m < 3 else (2 if m == 3 else 8)
-        v = s[_Z + m] - (s[old + m] if m < 3 else s[h])
-        v = math.atan2(math.sin(v), math.cos(v)) if m == 4 else v  # the yaw wrapped
-        r = rp if m < 3 else (rb if m == 3 else ry)
-        S = s[_P + N * h + h] + r
-        for i in range(N):
-            s[_K + i] = s[_P + N * i + h] / S
+        h = (q if m == 0 else N + fix + q) if q < 3 else (2 if q == 3 else 8)  # in x, clones
+        v = s[_Z + q] - s[h if h < N else _C + h - N]
+        v = math.atan2(math.sin(v), math.cos(v)) if q == 4 else v  # the yaw wrapped
+        r = rp if q < 3 else (rb if q == 3 else ry)
+        for i in range(na):  # P's column h (= its row h), from its blocks
+            if i < N:
+                s[_T + i] = s[_P + N * i + h] if h < N else s[xo + n3 * i + h - N]
+            else:
+                s[_T + i] = s[xo + n3 * h + i - N] if h < N else s[co + n3 * (i - N) + h - N]
+        S = s[_T + h] + r
+        for i in range(N):  # the gain updates the whole augmented state
+            s[_K + i] = s[_T + i] / S
             s[i] += s[_K + i] * v
-        for i in range(N):  # P's row h, and (I - K H) P's column h
-            s[_T + i] = s[_P + N * h + i]
+        for i in range(N, na):
+            s[_K + i] = s[_T + i] / S
+            s[_C + i - N] += s[_K + i] * v
+        for i in range(na):  # (I - K H) P's column h
+            s[_T + NA + i] = s[_T + i] - s[_K + i] * s[_T + h]
+        # Joseph form (I - K H) P (I - K H)^T + K r K^T, block by block, symmetric
         for i in range(N):
-            s[_T + N + i] = s[_P + N * i + h] - s[_K + i] * s[_T + h]
-        for i in range(N):  # Joseph form (I - K H) P (I - K H)^T + K r K^T, symmetric
             for j in range(i, N):
-                acc = (s[_P + N * i + j] - s[_K + i] * s[_T + j] - s[_T + N + i] * s[_K + j]
+                acc = (s[_P + N * i + j] - s[_K + i] * s[_T + j] - s[_T + NA + i] * s[_K + j]
                        + r * s[_K + i] * s[_K + j])
                 s[_P + N * i + j] = acc
                 s[_P + N * j + i] = acc
-        for e in range(delay + 1):
-            for a in range(3):
-                s[_RING + 3 * e + a] += s[_K + a] * v
-        nis += v * v / S if m < 3 else 0.0
+            for j in range(N, na):
+                o = xo + n3 * i + j - N
+                s[o] = (s[o] - s[_K + i] * s[_T + j] - s[_T + NA + i] * s[_K + j]
+                        + r * s[_K + i] * s[_K + j])
+        for i in range(N, na):
+            for j in range(i, na):
+                o = co + n3 * (i - N) + j - N
+                acc = (s[o] - s[_K + i] * s[_T + j] - s[_T + NA + i] * s[_K + j]
+                       + r * s[_K + i] * s[_K + j])
+                s[o] = acc
+                s[co + n3 * (j - N) + i - N] = acc
+        nis += v * v / S if q < 3 else 0.0
     cph, sph, cth, sth = math.cos(s[6]), math.sin(s[6]), math.cos(s[7]), math.sin(s[7])
     s[_TRIG], s[_TRIG + 1], s[_TRIG + 2], s[_TRIG + 3] = cph, sph, cth, sth  # the next predict's
     phi_dot, theta_dot, psi_dot = euler_rates(cph, sph, cth, math.tan(s[7]), s[_U] - s[9],
@@ -248,6 +332,9 @@ class ExtendedKalmanFilter(LawBlock):
         (rad/s/sqrt(s), m/s^2/sqrt(s))
     position_std, baro_std, yaw_std : the measurements' standard deviations
         (m, m, rad)
+    position_rate : the position sensor's rate (Hz): its fixes are taken at
+        ``position_start`` + k / ``position_rate`` (s), the instants the
+        filter clones its position at
     initial : the twelve states of eq. (7) at the start (the estimate's
         start: position, angles, velocity; the biases start at 0)
     std_position_0, std_velocity_0, std_angle_0, std_gyro_bias_0,
@@ -262,13 +349,15 @@ class ExtendedKalmanFilter(LawBlock):
     def __init__(self, dt: float, imu_rate: float, latency: float, g: float,
                  gyro_noise_density: float, accel_noise_density: float, gyro_bias_walk: float,
                  accel_bias_walk: float, position_std: float, baro_std: float, yaw_std: float,
+                 position_rate: float = 20.0, position_start: float = 0.0,
                  initial: tuple = (0.0,) * 12, std_position_0: float = 0.05,
                  std_velocity_0: float = 0.05, std_angle_0: float = 0.02,
                  std_gyro_bias_0: float = 1.7e-3, std_accel_bias_0: float = 0.05):
-        named = dict(dt=dt, imu_rate=imu_rate, g=g)
+        named = dict(dt=dt, imu_rate=imu_rate, g=g, position_rate=position_rate)
         noise = dict(std_position_0=std_position_0, std_velocity_0=std_velocity_0,
                      std_angle_0=std_angle_0, std_gyro_bias_0=std_gyro_bias_0,
-                     std_accel_bias_0=std_accel_bias_0, latency=latency, gyro_noise_density=gyro_noise_density,
+                     std_accel_bias_0=std_accel_bias_0, latency=latency,
+                     gyro_noise_density=gyro_noise_density,
                      accel_noise_density=accel_noise_density, gyro_bias_walk=gyro_bias_walk,
                      accel_bias_walk=accel_bias_walk, position_std=position_std,
                      baro_std=baro_std, yaw_std=yaw_std)
@@ -284,6 +373,12 @@ class ExtendedKalmanFilter(LawBlock):
             raise ValueError(f"latency must be a multiple of the step {dt:g} s, got {latency!r}")
         if len(initial) != 12 or not all(math.isfinite(v) for v in initial):
             raise ValueError(f"initial must be the twelve finite states, got {initial!r}")
+        if not (isinstance(position_start, (int, float)) and math.isfinite(position_start)):
+            raise ValueError(f"position_start must be finite, got {position_start!r}")
+        self.clones = clones_needed(latency, position_rate)
+        if self.clones > MAX_CLONES:
+            raise ValueError(f"latency {latency!r} s at position_rate {position_rate!r} Hz needs "
+                             f"{self.clones} clones of the position; at most {MAX_CLONES}")
         self.delay_steps = int(delay)
         self.q = (accel_noise_density ** 2, gyro_noise_density ** 2, gyro_bias_walk ** 2,
                   accel_bias_walk ** 2)
@@ -292,12 +387,15 @@ class ExtendedKalmanFilter(LawBlock):
         std0 = ([std_position_0] * 3 + [std_velocity_0] * 3 + [std_angle_0] * 3
                 + [std_gyro_bias_0] * 3 + [std_accel_bias_0] * 3)
         self.x0, self.P0 = tuple(x0), tuple(v * v for v in std0)
-        state = x0 + [0.0] * (_RING - N) + x0[0:3] * (delay + 1)
+        n3 = 3 * self.clones
+        state = x0 + [0.0] * (_C - N + n3 * (1 + N + n3 + 9))
         for i in range(N):
             state[_P + N * i + i] = std0[i] ** 2
         state[_TRIG:_TRIG + 4] = (math.cos(x0[6]), math.sin(x0[6]), math.cos(x0[7]),
                                   math.sin(x0[7]))
-        self.bind((1.0 / imu_rate, int(delay), float(g), *self.q, *self.r), state)
+        state[_TAKEN] = -1.0  # no fix taken yet
+        self.bind((1.0 / imu_rate, self.clones, float(g), *self.q, *self.r,
+                   float(position_start), 1.0 / position_rate, float(latency)), state)
 
     def covariance(self) -> list[list[float]]:
         """The filter's covariance now (15 x 15, the state's order)."""

@@ -4,11 +4,9 @@ filter's initial error from its initial covariance. With position fixes
 without latency, the normalised estimation error squared (NEES) of the
 position, velocity and angles (9 states), averaged over the seeds at each
 step, and the position fixes' normalised innovation squared (NIS) stay
-inside their two-sided 95 % chi-square bounds. With the default 50 ms
-latency, the delayed fix's update (its innovation against the buffered past
-estimate, applied with the current covariance) is an approximation that
-makes the filter somewhat overconfident: its NEES is held to within 25 % of
-the upper bound, and its NIS to the bounds."""
+inside their two-sided 95 % chi-square bounds, without latency and with the
+default 50 ms latency (the delayed fix applied through the clone of the
+position taken when the fix was: exact to the linearisation)."""
 from __future__ import annotations
 
 import numpy as np
@@ -36,7 +34,6 @@ def monte_carlo(cfg, cols):
         rng = np.random.default_rng(seed)
         state, constants = numba_state(ekf), numba_constants(ekf)
         state[:9] += rng.standard_normal(9) * np.sqrt(ekf.P0[:9])  # the initial error ~ P0
-        state[-3 * (ekf.delay_steps + 1):] = np.tile(state[:3], ekf.delay_steps + 1)
         for row, t in enumerate(time):
             inputs = []
             for block in sensors.values():
@@ -63,15 +60,12 @@ def bounds(dof: int, draws=SEEDS):
 
 
 def test_nees_is_inside_its_chi_square_bounds(errors):
-    latency, (nees, _) = errors
+    _, (nees, _) = errors
     lo, hi = bounds(9)
     mean = nees.mean(axis=0)
-    if latency == 0.0:
-        inside = (mean >= lo) & (mean <= hi)
-        assert inside.mean() >= 0.9, (inside.mean(), mean.min(), mean.max())
-        assert lo <= mean.mean() <= hi
-    else:  # the delayed update's approximation: somewhat overconfident, within 25 %
-        assert lo < mean.mean() < 1.25 * hi and mean.max() < 1.25 * hi, (mean.mean(), mean.max())
+    inside = (mean >= lo) & (mean <= hi)
+    assert inside.mean() >= 0.9, (inside.mean(), mean.min(), mean.max())
+    assert lo <= mean.mean() <= hi, mean.mean()
 
 
 def test_nis_of_the_position_fixes_is_inside_its_chi_square_bounds(errors):
@@ -108,7 +102,7 @@ def test_the_delayed_horizon_filter_is_fed_each_fix_when_it_was_taken(estimated_
     filter without latency fed the fixes arrived by then at the steps they
     were taken (an independent rollout); without latency it is the law."""
     from benchmarks.estimation.consistency import _replays, horizon_inputs
-    buffered, exact = (f.py_func for f in _replays())
+    cloned, exact = (f.py_func for f in _replays())
     cols, n, d = estimated_run[1], 300, 5
     t = np.asarray(cols["time"][:n])
     cfg = estimated_config.replace(sensors__position_latency=d * 1e-3)
@@ -121,7 +115,7 @@ def test_the_delayed_horizon_filter_is_fed_each_fix_when_it_was_taken(estimated_
     for name, delay in (("exact", d), ("exact0", 0), ("law0", 0)):
         xs, ps, nis = np.empty((n, 9)), np.empty((n, 9, 9)), np.zeros(n)
         if name == "law0":
-            buffered(law, c, numba_state(now), t, u, xs, ps, nis)
+            cloned(law, c, numba_state(now), t, u, xs, ps, nis)
         else:
             shifted, quiet = horizon_inputs(u, delay)
             exact(law, c, numba_state(now), t, shifted, quiet, delay, xs, ps, nis)

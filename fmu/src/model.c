@@ -295,7 +295,9 @@ static void specific_force(const ModelData *d, const double x[], const double R[
 
 /* ---- variables --------------------------------------------------------------- */
 
-double model_get_real(const ModelData *d, unsigned int vr)
+/* A variable that is neither held (U, Omega_actual) nor sensed (p q r, f):
+ * stored, or a derivative at the stored state. */
+static double stored_or_derivative(const ModelData *d, unsigned int vr)
 {
     const int der_rigid = vr >= vr_der_x && vr <= vr_der_psi_dot;
     const int der_lag = vr >= vr_der_Omega1_lag && vr <= vr_der_Omega4_lag;
@@ -308,41 +310,52 @@ double model_get_real(const ModelData *d, unsigned int vr)
         model_derivatives(d, x, dx);
         return der_rigid ? dx[vr - vr_der_x] : dx[N_RIGID + (vr - vr_der_Omega1_lag)];
     }
-    if (vr >= vr_U1 && vr <= vr_U4) return model_hold(d).U[vr - vr_U1];
-    if (vr >= vr_Omega1_actual && vr <= vr_Omega4_actual)
-        return model_hold(d).w[vr - vr_Omega1_actual];
-    if (vr >= vr_p && vr <= vr_r) {
-        double w[3];
-        body_rates(x, w);
-        return w[vr - vr_p];
-    }
-    if (vr >= vr_f_x && vr <= vr_f_z) {
-        double R[3][3], drag[3], f[3];
-        rotation(x, R, NULL);
-        specific_force(d, x, (const double (*)[3])R, model_hold(d).U[0], drag, f);
-        return f[vr - vr_f_x];
-    }
     return d->r[vr];
+}
+
+/* The body rates and the specific force at the stored state, with the held
+ * inputs h: what model_get_real computes for each of p, q, r, f_x, f_y, f_z,
+ * computed once for all of them. */
+static void sensed(const ModelData *d, const Held *h, double w[3], double f[3])
+{
+    double x[MODEL_NX], R[3][3], drag[3];
+    model_get_states(d, x);
+    body_rates(x, w);
+    rotation(x, R, NULL);
+    specific_force(d, x, (const double (*)[3])R, h->U[0], drag, f);
 }
 
 void model_get_reals(const ModelData *d, const unsigned int vr[], size_t n, double value[])
 {
     Held h;
-    int held = 0; /* h computed: once for all the U and Omega_actual asked */
+    double w[3], f[3];
+    int held = 0, have_sensed = 0; /* h, then w and f computed: once for all asked */
     for (size_t i = 0; i < n; i++) {
         const unsigned int v = vr[i];
         const int is_U = v >= vr_U1 && v <= vr_U4;
+        const int is_rate = v >= vr_p && v <= vr_r, is_force = v >= vr_f_x && v <= vr_f_z;
         if (v >= N_VARIABLES) continue; /* not a variable of the model */
         if (v <= vr_psi_dot) {
             value[i] = d->r[v]; /* a state output */
-        } else if (is_U || (v >= vr_Omega1_actual && v <= vr_Omega4_actual)) {
+        } else if (is_U || is_rate || is_force
+                   || (v >= vr_Omega1_actual && v <= vr_Omega4_actual)) {
             if (!held) h = model_hold(d);
             held = 1;
-            value[i] = is_U ? h.U[v - vr_U1] : h.w[v - vr_Omega1_actual];
+            if ((is_rate || is_force) && !have_sensed) sensed(d, &h, w, f);
+            have_sensed |= is_rate || is_force;
+            value[i] = is_U ? h.U[v - vr_U1] : is_rate ? w[v - vr_p]
+                     : is_force ? f[v - vr_f_x] : h.w[v - vr_Omega1_actual];
         } else {
-            value[i] = model_get_real(d, v);
+            value[i] = stored_or_derivative(d, v);
         }
     }
+}
+
+double model_get_real(const ModelData *d, unsigned int vr)
+{
+    double value = 0.0;
+    model_get_reals(d, &vr, 1, &value);
+    return value;
 }
 
 void model_set_real(ModelData *d, unsigned int vr, double value)

@@ -70,3 +70,33 @@ def test_specific_force_jacobian_matches_central_differences(api, newton_euler):
     scale = np.abs(analytic).max(axis=1, keepdims=True)
     np.testing.assert_allclose(analytic / scale, numeric / scale, rtol=0, atol=1e-7)
     assert analytic[0, knowns.index("Omega1")] == 0.0  # thrust is along body z only
+
+
+def test_the_outputs_asked_together_are_those_asked_one_by_one():
+    """fmi2GetReal computes the body rates and the specific force once for all
+    of them asked in one call: each the same asked alone or with the others,
+    mid-flight with every option on; p q r the Euler-angle rates through
+    W(phi, theta) (numpy, the ZYX kinematics)."""
+    from tests.fmu_helpers import get, make_instance
+    start = {"Omega1": HOVER * 1.03, "Omega2": HOVER * 0.98, "Omega3": HOVER, "Omega4": HOVER,
+             "phi_0": 0.2, "theta_0": -0.15, "psi_0": 0.7, "phi_dot_0": 0.3,
+             "theta_dot_0": -0.2, "psi_dot_0": 0.1, **OPTIONS}
+    fmu, _ = make_instance("cs", start=start)
+    try:
+        for k in range(7):
+            fmu.doStep(currentCommunicationPoint=k * 1e-3, communicationStepSize=1e-3)
+        names = ["p", "U1", "f_x", "q", "Omega1_actual", "f_y", "r", "f_z", "x"]
+        together = get(fmu, names)
+        alone = np.array([get(fmu, [n])[0] for n in names])
+        assert np.array_equal(together, alone) and np.all(together != 0.0), (together, alone)
+        phi, theta, dphi, dtheta, dpsi = get(fmu, ["phi", "theta", "phi_dot", "theta_dot",
+                                                   "psi_dot"])
+        W = np.array([[1.0, 0.0, -math.sin(theta)],
+                      [0.0, math.cos(phi), math.sin(phi) * math.cos(theta)],
+                      [0.0, -math.sin(phi), math.cos(phi) * math.cos(theta)]])
+        rates = dict(zip(names, together))
+        np.testing.assert_allclose([rates["p"], rates["q"], rates["r"]],
+                                   W @ [dphi, dtheta, dpsi], rtol=1e-14, atol=1e-15)
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()

@@ -88,21 +88,47 @@ def _linearization(cfg: Config, out: Path, fmu_path, summary: dict[str, Any],
         summary.setdefault("linearization_scenarios", {})[s] = str(report.relative_to(out))
 
 
-def _drawn(send, cfg: Config, main_runs, robust_runs, out: Path, fmu_path, figures: bool,
-           linearize: bool, initializer: Callable[[], None] | None) -> None:
+def _drawn(cfg: Config, main_runs, robust_runs, out: Path, fmu_path, figures: bool,
+           linearize: bool, initializer: Callable[[], None] | None
+           ) -> tuple[dict[str, str], dict[str, Any]]:
     """The child of :class:`_Beside`: the figures (key -> file name) and the
-    linearisation's entries of the summary, sent as ``("done", (figures,
-    entries))``, or ``("failed", exception)``."""
+    linearisation's entries of the summary. The figures are drawn in a
+    process of their own (:class:`_Forked`), which hands all it allocated
+    back when it ends, so that the linearisation starts from this process's
+    state at the fork, not beside what Matplotlib kept."""
     if initializer is not None:
         initializer()
+    figs: dict[str, str] = {}
+    if figures:
+        apart = _Forked(_figures, (cfg, main_runs, robust_runs, out), "the figures")
+        try:
+            _release_rows(main_runs, robust_runs)  # the figures' process holds them now
+            release_memory()
+            figs = apart.result()
+        finally:
+            apart.close()
+    _release_rows(main_runs, robust_runs)
+    entries: dict[str, Any] = {}
+    if linearize:
+        _linearization(cfg, out, fmu_path, entries, figures)
+    return figs, entries
+
+
+def _call(send, function: Callable[..., Any], args: tuple, parent: int) -> None:
+    """The body of a :class:`_Forked` process: ``function(*args)`` sent as
+    ``("done", value)``, or ``("failed", exception)``. The process ends with
+    the one that started it (``parent``, Linux's ``PR_SET_PDEATHSIG``), so
+    that a child killed while it waits leaves none of its own drawing."""
+    import ctypes
+    import os
+    import signal
+    prctl = getattr(ctypes.CDLL(None), "prctl", None)
+    if prctl is not None:
+        prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        if os.getppid() != parent:  # pragma: no cover - a race: the parent ended first
+            os._exit(1)
     try:
-        figs = _figures(cfg, main_runs, robust_runs, out) if figures else {}
-        _release_rows(main_runs, robust_runs)  # only this process holds them now
-        release_memory()
-        entries: dict[str, Any] = {}
-        if linearize:
-            _linearization(cfg, out, fmu_path, entries, figures)
-        send.send(("done", (figs, entries)))
+        send.send(("done", function(*args)))
     except Exception as exc:  # noqa: BLE001 - the parent raises it
         try:
             send.send(("failed", exc))
@@ -122,24 +148,70 @@ def _preload(figures: bool, linearize: bool) -> None:
         importlib.import_module("control")
 
 
-class _Beside:
-    """:func:`_drawn` in a forked child process, started at construction
-    (the runs' rows are inherited, not copied); :meth:`result` waits for
-    what it sends, :meth:`close` ends it (at once if it is still drawing:
-    the command was interrupted or the ensemble failed)."""
+class _Forked:
+    """``function(*args)`` in a forked child process, started at
+    construction (what it reads is inherited, not copied); :meth:`result`
+    waits for its value, :meth:`close` ends it (at once if it is still
+    working: the command was interrupted or the other work failed).
+    ``what``: what it makes, for the error of a child that ends without a
+    result; ``daemon``: ended by multiprocessing when this process exits
+    (a daemonic process may not start one of its own)."""
 
     #: how long a child that has sent its result is given to exit by itself (s)
     EXIT_WAIT = 30.0
+    #: how long a child still drawing is given to end on SIGTERM before SIGKILL (s)
+    TERM_WAIT = 5.0
+
+    def __init__(self, function: Callable[..., Any], args: tuple, what: str,
+                 daemon: bool = True) -> None:
+        import os
+        context = multiprocessing.get_context("fork")
+        self._what = what
+        self._receive, send = context.Pipe(duplex=False)
+        self._child = context.Process(target=_call, args=(send, function, args, os.getpid()),
+                                      daemon=daemon, name="quadcosim-figures")
+        self._start()
+        send.close()
+
+    def _start(self) -> None:
+        self._child.start()
+
+    def result(self) -> Any:
+        """The function's value; what it raised is raised here."""
+        try:
+            kind, value = self._receive.recv()
+        except EOFError:  # ended without a word: killed, or a crash in a library
+            self._child.join()
+            raise RuntimeError(f"the process drawing {self._what} ended without a result "
+                               f"(exit status {self._child.exitcode})") from None
+        self._child.join(self.EXIT_WAIT)
+        if kind == "failed":
+            raise value
+        return value
+
+    def close(self) -> None:
+        self._receive.close()
+        if self._child.is_alive():
+            self._child.terminate()  # (a SIGTERM handler it inherited may defer it)
+            self._child.join(self.TERM_WAIT)
+            if self._child.is_alive():
+                self._child.kill()
+        self._child.join()
+
+
+class _Beside(_Forked):
+    """:func:`_drawn` in a forked child process beside this one's seeds'
+    ensemble: :meth:`result` is ``(figures, entries)``."""
 
     def __init__(self, cfg: Config, main_runs, robust_runs, out: Path, fmu_path,
                  figures: bool, linearize: bool,
                  initializer: Callable[[], None] | None) -> None:
         _preload(figures, linearize)
-        context = multiprocessing.get_context("fork")
-        self._receive, send = context.Pipe(duplex=False)
-        args = (send, cfg, main_runs, robust_runs, out, fmu_path, figures, linearize, initializer)
-        self._child = context.Process(target=_drawn, args=args, daemon=True,
-                                      name="quadcosim-figures")
+        super().__init__(_drawn, (cfg, main_runs, robust_runs, out, fmu_path, figures,
+                                  linearize, initializer), "the figures and the linearisation",
+                         daemon=False)  # it starts the figures' own
+
+    def _start(self) -> None:
         # the objects of this process out of the collector's reach, in both
         # processes until the child is done: a collection (of either) would
         # otherwise write to (and so copy) every page holding one
@@ -149,34 +221,10 @@ class _Beside:
         except BaseException:
             gc.unfreeze()
             raise
-        send.close()
-
-    def result(self) -> tuple[dict[str, str], dict[str, Any]]:
-        """The figures and the linearisation's summary entries; what the
-        child raised is raised here."""
-        try:
-            kind, value = self._receive.recv()
-        except EOFError:  # ended without a word: killed, or a crash in a library
-            self._child.join()
-            raise RuntimeError("the process drawing the figures and the linearisation ended "
-                               f"without a result (exit status {self._child.exitcode})") from None
-        self._child.join(self.EXIT_WAIT)
-        if kind == "failed":
-            raise value
-        return value
-
-    #: how long a child still drawing is given to end on SIGTERM before SIGKILL (s)
-    TERM_WAIT = 5.0
 
     def close(self) -> None:
         gc.unfreeze()
-        self._receive.close()
-        if self._child.is_alive():
-            self._child.terminate()  # (a SIGTERM handler it inherited may defer it)
-            self._child.join(self.TERM_WAIT)
-            if self._child.is_alive():
-                self._child.kill()
-        self._child.join()
+        super().close()
 
 
 def run_experiment(cfg: Config, fmu_path: str | Path, out: Path, *, jobs: int | None = None,

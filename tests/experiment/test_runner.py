@@ -136,3 +136,57 @@ def test_closing_a_child_still_drawing_ends_it_at_once(monkeypatch, tmp_path, te
     side.close()
     assert time.monotonic() - t0 < 30
     assert not side._child.is_alive() and side._child.exitcode != 0
+
+
+def _written(path) -> bool:
+    return path.exists() and bool(path.read_text())
+
+
+def _gone(pid: int) -> bool:
+    """No such process, or one that ended (a zombie not reaped yet)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+def test_the_figures_are_drawn_in_a_process_of_their_own_that_ends_with_the_child(
+        monkeypatch, tmp_path):
+    """The figures' process is not the linearisation's, and a child killed while its
+    figures' process draws takes that process with it (nothing left drawing)."""
+    def figures(cfg, main_runs, robust_runs, out):
+        (out / "figures").write_text(f"{os.getpid()} {os.getppid()}")
+        return {}
+
+    def linearization(cfg, out, fmu_path, summary, plots):
+        (out / "linearization").write_text(str(os.getpid()))
+
+    monkeypatch.setattr(runner, "_figures", figures)
+    monkeypatch.setattr(runner, "_linearization", linearization)
+    side = _beside(tmp_path)
+    try:
+        side.result()
+    finally:
+        side.close()
+    drawer, its_parent = map(int, (tmp_path / "figures").read_text().split())
+    linearizer = int((tmp_path / "linearization").read_text())
+    assert its_parent == linearizer != drawer and os.getpid() not in (drawer, linearizer)
+
+    def drawing(cfg, main_runs, robust_runs, out):
+        (out / "drawing").write_text(str(os.getpid()))
+        time.sleep(60)
+
+    monkeypatch.setattr(runner, "_figures", drawing)
+    side = _beside(tmp_path)
+    try:
+        deadline = time.monotonic() + 20
+        while not _written(tmp_path / "drawing") and time.monotonic() < deadline:
+            time.sleep(0.05)
+    finally:
+        side.close()
+    pid = int((tmp_path / "drawing").read_text())
+    deadline = time.monotonic() + 10
+    while not _gone(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _gone(pid)

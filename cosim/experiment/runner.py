@@ -12,7 +12,9 @@ The figures and the linearisation are drawn in a forked child process
 while this one runs the seeds' ensemble (:class:`_Beside`): the ensemble's
 threads spend most of their time in the compiled loop, and Matplotlib's
 text layout would otherwise take the GIL and a core from them, one after
-the other.
+the other. That child draws the figures in a process of its own
+(:class:`_Forked`) and runs the linearisation once it has ended, so that
+what Matplotlib kept is handed back before the linearisation allocates.
 """
 from __future__ import annotations
 

@@ -17,6 +17,7 @@ import copy
 import difflib
 import math
 from dataclasses import dataclass, field
+from functools import reduce
 from pathlib import Path
 from typing import Any
 
@@ -172,9 +173,8 @@ def _held_samples(table: str, duration: float, hold_time: float, key: str = "hol
 
 
 def _check_plant(values: dict, key: str, sim: dict, n: float, given: dict | None = None) -> None:
-    """The FMU parameter values ``values`` (``key``: their table, ``given``:
-    the keys set there, default all), and the RK4 substeps they give over
-    the run (``n`` communication steps)."""
+    """The FMU parameter values ``values`` (``key``: their table, ``given``: the keys set there,
+    default all), and the RK4 substeps they give over the run (``n`` communication steps)."""
     given = values if given is None else given
     for name, v in values.items():
         if name not in given:
@@ -361,9 +361,8 @@ def _validate_noise(noise: dict, sim: dict) -> None:
 
 
 def _validate_compare(cmp_: dict, presets: dict) -> None:
-    """The presets (``presets``: the ``[presets]`` table, for its policy
-    presets) and scenarios of ``[compare]`` (its robustness keys:
-    :func:`_validate_load`)."""
+    """The presets (``presets``: the ``[presets]`` table, for its policy presets) and scenarios of
+    ``[compare]`` (its robustness keys: :func:`_validate_load`)."""
     if not cmp_["presets"]:
         raise ConfigError("compare.presets", cmp_["presets"], "must name at least one preset")
     for i, name in enumerate(cmp_["presets"]):
@@ -422,11 +421,10 @@ def _validate_presets(data: dict) -> None:
 
 
 def _check_rule_bases(table: dict, key: str) -> None:
-    """A ``[fuzzy]`` table (``key``: where it is) as the fuzzy gain scheduler
-    takes it, without building its lookup table: what ``load_rule_bases``
-    refuses, a universe beyond :data:`MAX_FUZZY_RANGE`, and kp and kd on
-    different input ranges (one lookup of the scheduler serves both; the
-    scheduler's dt and grid are not configurable)."""
+    """A ``[fuzzy]`` table (``key``: where it is) as the fuzzy gain scheduler takes it, without
+    building its lookup table: what ``load_rule_bases`` refuses, a universe beyond
+    :data:`MAX_FUZZY_RANGE`, and kp and kd on different input ranges (one lookup of the scheduler
+    serves both; the scheduler's dt and grid are not configurable)."""
     try:
         rule_bases = load_rule_bases(table)
     except (ValueError, TypeError, KeyError) as exc:
@@ -471,9 +469,9 @@ def _validate_load(data: dict) -> None:
 class Config:
     """A validated configuration (nested dicts of plain values).
 
-    ``data`` holds every table with the defaults filled in; ``source`` is the
-    file it came from (None for the defaults).
-    """
+    ``data`` holds every table with the defaults filled in (never changed in place:
+    :meth:`replace` shares the tables it does not change); ``source`` is the file it
+    came from (None for the defaults)."""
 
     data: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(DEFAULTS))
     source: str | None = None
@@ -505,20 +503,25 @@ class Config:
         return copy.deepcopy(self.data)
 
     def replace(self, **changes: Any) -> "Config":
-        """A new validated configuration with ``table__key=value`` changes.
-
-        ``cfg.replace(simulation__stop_time=2.0, trajectory__kind="hover")``
-        """
-        data = copy.deepcopy(self.data)
-        override: dict[str, Any] = {}
-        for dotted, value in changes.items():
-            parts = dotted.split("__")
-            d = override
-            for p in parts[:-1]:
-                d = d.setdefault(p, {})
-            d[parts[-1]] = value
-        _deep_update(data, override)
-        return _config(data, self.source, controllers_checked=_controller_inputs(self.data))
+        """A new validated configuration with ``table__key=value`` changes:
+        ``cfg.replace(simulation__stop_time=2.0, trajectory__kind="hover")``. Typed keys
+        alone (a seed; not a preset's) copy their tables only: 0.06 ms, not 0.4."""
+        data, inputs = dict(self.data), _controller_inputs(self.data)
+        try:  # a key not typed (KeyError) or a value refused: the full merge, its message
+            for dotted, value in changes.items():
+                *path, name = dotted.split("__")
+                key, d = ".".join(path + [name]), data
+                for p in path:
+                    d[p] = d = dict(d[p])
+                if name not in d:  # a policy preset's table: its file alone
+                    raise KeyError(key)
+                d[name] = _check_type(key, value, TYPES[key])
+            return _config(data, self.source, inputs, merged=True)
+        except (ConfigError, KeyError, TypeError):
+            data = copy.deepcopy(self.data)
+        for dotted, value in changes.items():  # one change after the other
+            _deep_update(data, reduce(lambda v, p: {p: v}, reversed(dotted.split("__")), value))
+        return _config(data, self.source, controllers_checked=inputs)
 
     def with_values(self, values: dict[str, Any]) -> "Config":
         """:meth:`replace` with dotted keys, as an ensemble spec names them:
@@ -539,13 +542,13 @@ def config_from_dict(data: dict[str, Any], source: str | None = None) -> Config:
     return _config(data, source)
 
 
-def _config(data: dict[str, Any], source: str | None, controllers_checked: str | None = None
-            ) -> Config:
-    """``config_from_dict``; the controller blocks are not built again when
-    what they are built from is ``controllers_checked`` (:func:`_controller_inputs`
-    of a configuration whose blocks were): a change of a seed or a trajectory
-    (``Config.replace``, ``simulate_many``) does not rebuild every preset."""
-    merged = _merge("", DEFAULTS, data)
+def _config(data: dict[str, Any], source: str | None, controllers_checked: str | None = None,
+            merged: bool = False) -> Config:
+    """``config_from_dict`` (``merged``: the defaults are in ``data`` already); the controller
+    blocks are not built again when what they are built from is ``controllers_checked``
+    (:func:`_controller_inputs` of a configuration whose blocks were): a change of a seed or a
+    trajectory (``Config.replace``, ``simulate_many``) does not rebuild every preset."""
+    merged = data if merged else _merge("", DEFAULTS, data)
     _validate(merged)
     cfg = Config(merged, source)
     if controllers_checked is None or _controller_inputs(merged) != controllers_checked:
@@ -568,11 +571,10 @@ def _validate_controllers(cfg: "Config") -> None:
     """Build the controller blocks of every preset once, so that a gain, model
     or rule-base value the blocks refuse is reported on load, naming its key.
 
-    Every preset can be run (``quadcosim run --preset``), so all are built;
-    the fuzzy presets with fixed gains in place of the gain scheduler, whose
-    lookup table takes about 1.4 s to build: what the scheduler refuses of a
-    configuration's rule bases is checked without it (:func:`_check_rule_bases`).
-    """
+    Every preset can be run (``quadcosim run --preset``), so all are built; the fuzzy presets
+    with fixed gains in place of the gain scheduler, whose lookup table takes about 1.4 s to
+    build: what the scheduler refuses of a configuration's rule bases is checked without it
+    (:func:`_check_rule_bases`)."""
     mismatched = [s for s in SCENARIOS if cfg["scenarios"][s]["mismatch"]]
     if mismatched:  # the [mismatch] model copy (the same in every such scenario)
         controller_blocks(cfg, "pd_adaptive", scenario=mismatched[0])
@@ -588,10 +590,8 @@ def default_config() -> Config:
 def load_config(path: str | Path | None, key: str = "config") -> Config:
     """Load and validate a TOML configuration file (None: the defaults).
 
-    ``key`` names the file in a :class:`ConfigError` about the file itself
-    (missing, unreadable, not TOML): ``config`` from Python, ``--config``
-    from the command line.
-    """
+    ``key`` names the file in a :class:`ConfigError` about the file itself (missing,
+    unreadable, not TOML): ``config`` from Python, ``--config`` from the command line."""
     if path is None:
         return default_config()
     data = read_toml(path, key)

@@ -11,6 +11,7 @@ import copy
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from cosim.config import Config, config_from_dict, load_config
@@ -272,3 +273,51 @@ def test_replace_rebuilds_the_controllers_only_when_what_they_read_changes(monke
     with pytest.raises(ConfigError) as info:
         base.replace(controller__model__drag_x=-1.0)
     assert info.value.key == "controller.model" and len(built) == 1
+
+
+def test_replace_of_typed_keys_equals_the_full_merge_and_shares_the_rest():
+    """A change of typed keys only (a seed, a time, a preset's gain) copies
+    the tables on its path and nothing else, with the same tables as the
+    defaults merged anew with the changed dict (the reference); refusals are
+    the full merge's, with its key and message; the base is left as it was."""
+    base = config_from_dict({})
+    before = base.to_dict()
+    for change in ({"simulation__seed": 7}, {"simulation__stop_time": 3},
+                   {"trajectory__spiral__radius": 2, "simulation__seed": 1},
+                   {"presets__pd__kp": 1.5}, {"scenarios__ideal__noise": True},
+                   {"plant__m": 1.6}, {"simulation": {"seed": 4}}):
+        data = base.to_dict()
+        for dotted, value in change.items():
+            *path, name = dotted.split("__")
+            d = data
+            for p in path:
+                d = d[p]
+            d[name] = {**d[name], **value} if isinstance(value, dict) else value
+        assert base.replace(**change).data == config_from_dict(data).data, change
+    fast = base.replace(simulation__seed=7)
+    assert fast["simulation"] is not base["simulation"] and fast["plant"] is base["plant"]
+    assert type(fast["simulation"]["stop_time"]) is float
+    for change, given in (({"simulation__seed": 1.5}, {"seed": 1.5}),
+                          ({"simulation__seed": -1}, {"seed": -1}),
+                          ({"simulation__seed__x": 1}, {"seed": {"x": 1}}),
+                          ({"simulation__seed": "a", "simulation__step": 0.3},
+                           {"step": 0.3, "seed": "a"}),
+                          ({"simulation__sed": 1}, {"sed": 1})):
+        with pytest.raises(ConfigError) as info:
+            base.replace(**change)
+        with pytest.raises(ConfigError) as slow:
+            config_from_dict({**before, "simulation": {**before["simulation"], **given}})
+        assert (info.value.key, str(info.value)) == (slow.value.key, str(slow.value)), change
+    assert base.to_dict() == before
+
+
+def test_replace_of_a_gain_of_a_preset_made_a_policy_is_refused_as_the_full_merge_does(tmp_path):
+    """``presets.pd.kp`` is a typed key, but a policy table has its file alone."""
+    rng = np.random.default_rng(0)
+    np.savez(tmp_path / "p.npz", W0=rng.normal(0, 0.3, (4, 21)), b0=np.zeros(4),
+             W1=rng.normal(0, 0.3, (3, 4)), b1=np.zeros(3), W2=rng.normal(0, 0.2, (3, 3)),
+             b2=np.zeros(3), low=[-0.4, -0.4, 0.0], high=[0.4, 0.4, 50.0])
+    base = config_from_dict({"presets": {"pd": {"policy": str(tmp_path / "p.npz")}}})
+    with pytest.raises(ConfigError, match="presets.pd.kp.*policy only") as info:
+        base.replace(presets__pd__kp=1.5)
+    assert info.value.key == "presets.pd.kp"

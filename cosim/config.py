@@ -35,7 +35,7 @@ from .schema import (ALL_SIGNALS, BOOLEAN, DEFAULTS, FREE_TABLES, H_INTERNAL_DEF
                      TIME_RESOLUTION, TRAJECTORY_KINDS, TURBULENCE, TYPES, WIND_ALTITUDES,
                      check_preset, check_scenario, fuzzy_message)
 
-__all__ = ["Config", "default_config", "load_config", "config_from_dict"]
+__all__ = ["Config", "default_config", "load_config", "config_from_dict", "controller_inputs"]
 
 #: TOML integers are 64-bit; tomllib reads larger ones, which are refused.
 _INT64 = 2**63
@@ -469,9 +469,8 @@ def _validate_load(data: dict) -> None:
 class Config:
     """A validated configuration (nested dicts of plain values).
 
-    ``data`` holds every table with the defaults filled in (never changed in place:
-    :meth:`replace` shares the tables it does not change); ``source`` is the file it
-    came from (None for the defaults)."""
+    ``data`` holds every table with the defaults filled in; ``source`` is the
+    file it came from (None for the defaults)."""
 
     data: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(DEFAULTS))
     source: str | None = None
@@ -505,19 +504,20 @@ class Config:
     def replace(self, **changes: Any) -> "Config":
         """A new validated configuration with ``table__key=value`` changes:
         ``cfg.replace(simulation__stop_time=2.0, trajectory__kind="hover")``. Typed keys
-        alone (a seed; not a preset's) copy their tables only: 0.06 ms, not 0.4."""
-        data, inputs = dict(self.data), _controller_inputs(self.data)
+        alone (a seed; not a policy's) are checked alone, not merged anew: 0.2 ms, not 0.4."""
+        data, inputs = copy.deepcopy(self.data), controller_inputs(self.data)
         try:  # a key not typed (KeyError) or a value refused: the full merge, its message
             for dotted, value in changes.items():
                 *path, name = dotted.split("__")
                 key, d = ".".join(path + [name]), data
+                kind = TYPES[key]  # KeyError: not a typed key
                 for p in path:
-                    d[p] = d = dict(d[p])
+                    d = d[p]
                 if name not in d:  # a policy preset's table: its file alone
                     raise KeyError(key)
-                d[name] = _check_type(key, value, TYPES[key])
+                d[name] = _check_type(key, value, kind)
             return _config(data, self.source, inputs, merged=True)
-        except (ConfigError, KeyError, TypeError):
+        except (ConfigError, KeyError):
             data = copy.deepcopy(self.data)
         for dotted, value in changes.items():  # one change after the other
             _deep_update(data, reduce(lambda v, p: {p: v}, reversed(dotted.split("__")), value))
@@ -546,19 +546,19 @@ def _config(data: dict[str, Any], source: str | None, controllers_checked: str |
             merged: bool = False) -> Config:
     """``config_from_dict`` (``merged``: the defaults are in ``data`` already); the controller
     blocks are not built again when what they are built from is ``controllers_checked``
-    (:func:`_controller_inputs` of a configuration whose blocks were): a change of a seed or a
+    (:func:`controller_inputs` of a configuration whose blocks were): a change of a seed or a
     trajectory (``Config.replace``, ``simulate_many``) does not rebuild every preset."""
     merged = data if merged else _merge("", DEFAULTS, data)
     _validate(merged)
     cfg = Config(merged, source)
-    if controllers_checked is None or _controller_inputs(merged) != controllers_checked:
+    if controllers_checked is None or controller_inputs(merged) != controllers_checked:
         _validate_controllers(cfg)
     check_block_fmus(cfg)
     resolve_policy_files(cfg)
     return cfg
 
 
-def _controller_inputs(data: dict[str, Any]) -> str:
+def controller_inputs(data: dict[str, Any]) -> str:
     """Everything :func:`controller_blocks` reads, exactly (``repr`` keeps -0.0)."""
     sim = data["simulation"]
     return repr((data["plant"], data["controller"], data["fuzzy"], data["presets"],

@@ -17,13 +17,13 @@ import time as _time
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from .config import Config, config_from_dict, load_config
+from .config import Config, config_from_dict, controller_inputs, load_config
 from .diagram import Diagram, paper_diagram
 from .master import DiagramError, run_diagram
 from .metrics import AXES, INPUTS, divergence, summarize
 from .recorder import SimulationResult
-from .scenario import Scenario, plant_ports, scenario_of
-from .schema import check_preset, check_scenario
+from .scenario import Scenario, controller_blocks, plant_ports, scenario_of
+from .schema import check_preset, check_scenario, policy_presets
 
 __all__ = ["simulate", "simulate_many", "as_config", "build_diagram", "choose_engine", "ENGINES",
            "RECORD_MODES"]
@@ -43,10 +43,12 @@ def as_config(config: Config | str | Path | Mapping[str, Any] | None) -> Config:
 
 def build_diagram(config: Config, preset: str, scenario: str | Scenario,
                   fmu_path: str | Path | None = None, replace: Mapping[str, Any] | None = None,
-                  plant: Any = None) -> Diagram:
+                  plant: Any = None, controllers: Mapping[str, Any] | None = None) -> Diagram:
     """The paper's diagram for a preset and scenario (its name, or the
-    ``Scenario`` resolved from ``config``), with blocks replaced."""
-    d = paper_diagram(config, preset, scenario, fmu_path=fmu_path, plant=plant)
+    ``Scenario`` resolved from ``config``), with blocks replaced;
+    ``controllers``: the preset's blocks, built already (``paper_diagram``)."""
+    d = paper_diagram(config, preset, scenario, fmu_path=fmu_path, plant=plant,
+                      controllers=controllers)
     for name, block in (replace or {}).items():
         d.replace(name, block)
     return d
@@ -241,6 +243,7 @@ def simulate_many(configs: Iterable[Config | str | Path | Mapping[str, Any]] | N
         fmu_path = build_fmu()
     plant = FMUPlant(fmu_path)
     rows = []
+    built: dict[str, Any] = {}  # what the controllers are built from -> the preset's blocks
     try:
         for i, cfg in enumerate(cfgs):
             t0 = _time.perf_counter()
@@ -250,7 +253,8 @@ def simulate_many(configs: Iterable[Config | str | Path | Mapping[str, Any]] | N
                 plant.close()
                 plant = FMUPlant(fmu_path, inputs=ports[0], outputs=ports[1])
             plant.set_parameters(dict(sc.plant))
-            d = build_diagram(cfg, preset, sc, plant=plant)
+            d = build_diagram(cfg, preset, sc, plant=plant, controllers=_controllers(
+                built, cfg, preset, sc))
             result = run(d, cfg, choose_engine(d, engine), record=record,
                          meta={"preset": preset, "scenario": scenario})
             row = {"run": i, **summary_row(result)}
@@ -261,3 +265,18 @@ def simulate_many(configs: Iterable[Config | str | Path | Mapping[str, Any]] | N
     finally:
         plant.close()
     return rows
+
+
+def _controllers(built: dict[str, Any], cfg: Config, preset: str, sc: Scenario
+                 ) -> dict[str, Any] | None:
+    """The controller blocks of ``preset`` in ``cfg``: those of the previous
+    run (``built``) while what they are built from stays the same (a seed
+    changes, a trajectory: every engine resets the blocks before a run);
+    None for a policy preset (the diagram builds its own)."""
+    if preset in policy_presets(cfg["presets"]):
+        return None
+    key = controller_inputs(cfg.data)
+    if key not in built:
+        built.clear()
+        built[key] = controller_blocks(cfg, preset, sc)
+    return built[key]

@@ -275,11 +275,12 @@ def test_replace_rebuilds_the_controllers_only_when_what_they_read_changes(monke
     assert info.value.key == "controller.model" and len(built) == 1
 
 
-def test_replace_of_typed_keys_equals_the_full_merge_and_shares_the_rest():
-    """A change of typed keys only (a seed, a time, a preset's gain) copies
-    the tables on its path and nothing else, with the same tables as the
-    defaults merged anew with the changed dict (the reference); refusals are
-    the full merge's, with its key and message; the base is left as it was."""
+def test_replace_of_typed_keys_equals_the_full_merge(monkeypatch):
+    """A change of typed keys only (a seed, a time, a preset's gain) is not
+    merged with the defaults anew, and gives the same tables as the defaults
+    merged with the changed dict (the reference); refusals are the full
+    merge's, with its key and message; the base is left as it was."""
+    import cosim.config as config
     base = config_from_dict({})
     before = base.to_dict()
     for change in ({"simulation__seed": 7}, {"simulation__stop_time": 3},
@@ -294,9 +295,16 @@ def test_replace_of_typed_keys_equals_the_full_merge_and_shares_the_rest():
                 d = d[p]
             d[name] = {**d[name], **value} if isinstance(value, dict) else value
         assert base.replace(**change).data == config_from_dict(data).data, change
-    fast = base.replace(simulation__seed=7)
-    assert fast["simulation"] is not base["simulation"] and fast["plant"] is base["plant"]
-    assert type(fast["simulation"]["stop_time"]) is float
+    merged = []
+    real = config._merge
+    monkeypatch.setattr(config, "_merge", lambda *a: merged.append(a[0]) or real(*a))
+    fast = base.replace(simulation__seed=7, simulation__stop_time=3)
+    assert merged == [] and type(fast["simulation"]["stop_time"]) is float
+    fast["trajectory"]["kind"] = "hover"  # its own tables
+    assert base["trajectory"]["kind"] == "spiral"
+    base.replace(plant__m=1.6)
+    assert merged[:1] == [""]
+    monkeypatch.undo()
     for change, given in (({"simulation__seed": 1.5}, {"seed": 1.5}),
                           ({"simulation__seed": -1}, {"seed": -1}),
                           ({"simulation__seed__x": 1}, {"seed": {"x": 1}}),

@@ -318,3 +318,43 @@ def test_controller_period_holds_the_commands(fmu_path, short):
     assert not np.array_equal(r["x"][1:6], np.full(5, r["x"][0]))  # the plant still moves every step
     rm, rm1 = r.rmse(), simulate(short, "fuzzy", "ideal", fmu_path=fmu_path).rmse()
     assert all(abs(rm[a] - rm1[a]) / rm1[a] < 0.1 for a in "xyz")
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_simulate_many_builds_the_controllers_once_while_only_seeds_change(fmu_path, monkeypatch,
+                                                                          engine):
+    """Runs that differ by their seed share the preset's blocks (built once,
+    reset by each run), a gain change builds them anew; every row equals
+    the same run made alone by ``simulate`` (its own blocks)."""
+    import cosim.simulation as simulation
+    from cosim.simulation import simulate_many, summary_row
+    built = []
+    real = simulation.controller_blocks
+    monkeypatch.setattr(simulation, "controller_blocks",
+                        lambda *a, **k: built.append(a[1]) or real(*a, **k))
+    base = default_config().replace(simulation__stop_time=1.0)
+    changes = [{"simulation.seed": 1}, {"simulation.seed": 2}, {"presets.pd.kp": 0.5},
+               {"simulation.seed": 2}]
+    rows = simulate_many(base=base, changes=changes, preset="pd", scenario="disturbed",
+                         fmu_path=fmu_path, engine=engine)
+    assert built == ["pd", "pd", "pd"]  # seeds 1, 2 share; kp = 0.5; back to the base's
+    for row, change in zip(rows, changes):
+        alone = summary_row(simulate(base.with_values(change), "pd", "disturbed",
+                                     fmu_path=fmu_path, engine=engine, record="summary"))
+        assert repr({k: v for k, v in row.items() if k not in ("run", "wall_s")}) == \
+            repr({k: v for k, v in alone.items() if k != "wall_s"}), change  # NaN too
+    assert rows[1]["rmse_x"] != rows[0]["rmse_x"] and rows[3]["rmse_x"] == rows[1]["rmse_x"]
+
+
+def test_simulate_many_of_a_policy_preset_builds_no_preset_blocks(fmu_path, tmp_path):
+    from cosim.simulation import simulate_many
+    rng = np.random.default_rng(0)
+    np.savez(tmp_path / "p.npz", W0=rng.normal(0, 0.3, (4, 21)), b0=np.zeros(4),
+             W1=rng.normal(0, 0.3, (3, 4)), b1=np.zeros(3), W2=rng.normal(0, 0.2, (3, 3)),
+             b2=[0.0, 0.0, -0.5], low=[-0.4, -0.4, 0.0], high=[0.4, 0.4, 50.0])
+    base = default_config().replace(simulation__stop_time=0.5, presets__learned__policy=str(
+        tmp_path / "p.npz"))
+    rows = simulate_many(base=base, changes=[{"simulation.seed": 1}], preset="learned",
+                         fmu_path=fmu_path)
+    alone = simulate(base, "learned", "ideal", fmu_path=fmu_path, record="summary")
+    assert rows[0]["status"] == alone.status and rows[0]["rmse_x"] == alone.rmse()["x"]

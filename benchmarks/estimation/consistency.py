@@ -46,7 +46,7 @@ def _replays():
     rows after every step and the NIS of every fix."""
     from numba import njit
 
-    from cosim.estimation.ekf import _P, N_STATE
+    from cosim.estimation.ekf import _P, ROW
 
     @njit
     def cloned(law, c, s, t, u, xs, ps, nis):
@@ -56,7 +56,7 @@ def _replays():
                          v[10], v[11], v[12], v[13], v[14])[12]
             xs[k] = s[:9]
             for i in range(9):
-                ps[k, i] = s[_P + N_STATE * i:_P + N_STATE * i + 9]
+                ps[k, i] = s[_P + ROW * i:_P + ROW * i + 9]
 
     @njit
     def exact(law, c, s, t, shifted, quiet, delay, xs, ps, nis):
@@ -76,7 +76,7 @@ def _replays():
                     v[10], v[11], v[12], v[13], v[14])
             xs[k] = now[:9]
             for i in range(9):
-                ps[k, i] = now[_P + N_STATE * i:_P + N_STATE * i + 9]
+                ps[k, i] = now[_P + ROW * i:_P + ROW * i + 9]
 
     return cloned, exact
 

@@ -46,7 +46,8 @@ sum of its three scalar updates' v^2 / S, chi-square with 3 degrees of
 freedom; 0 without a fix).
 
 The law keeps every matrix in its state (no allocation). At fixed offsets
-(the prediction's loops compile with them): x, P_xx (15 x 15, row major), a
+(the prediction's loops compile with them): x, P_xx (15 x 15, row major, its
+rows ``ROW`` = 16 apart: a column of padding), a
 scratch matrix (F P_xx's rows 0..8, or a correction's column of P), the gain,
 the previous IMU sample, cos and sin of phi and theta (computed with the
 outputs, the next prediction's), the measurements, the index of the last
@@ -65,19 +66,25 @@ from ..signals import ESTIMATED
 from .sensors import sample_index
 
 __all__ = ["ExtendedKalmanFilter", "N_STATE", "MAX_CLONES", "clones_needed", "imu_model",
-           "euler_rates"]
+           "euler_rates", "covariance_of"]
 
 #: the filter's state size
 N_STATE = 15
 N = N_STATE
+#: the row stride of P_xx and of its scratch in the state: 16, a column of
+#: padding (always 0), so that the prediction's loop over P's columns has an
+#: even count and the C compiler runs it two columns at a time (the same
+#: operations on each: the same bits)
+ROW = 16
+R = ROW
 #: the most clones of the position the filter keeps (a latency of 7 fix periods)
 MAX_CLONES = 8
 NA = N + 3 * MAX_CLONES  # the largest augmented state
 #: the offsets in the law's state of its fixed-size parts (constants: the
 #: prediction's loops over P_xx and its scratch compile with fixed offsets)
 _P = N                # P_xx, row major
-_T = _P + N * N       # scratch: F P_xx's rows 0..8, or a correction's column of P
-_K = _T + N * N       # the gain (at most NA)
+_T = _P + R * N       # scratch: F P_xx's rows 0..8, or a correction's column of P
+_K = _T + R * N       # the gain (at most NA)
 _U = _K + NA          # the newest IMU sample: gyro, accelerometer
 _HAVE = _U + 6        # 1.0 once an IMU sample is held
 _TRIG = _HAVE + 1     # cos phi, sin phi, cos theta, sin theta of the estimate now
@@ -92,6 +99,12 @@ def clones_needed(latency: float, rate: float) -> int:
     of), else ceil(latency rate) + 1 (those taken within the latency, and
     the one arriving)."""
     return 0 if latency == 0 else int(math.ceil(latency * rate - 1e-9)) + 1
+
+
+def covariance_of(state) -> list[list[float]]:
+    """P_xx (15 x 15, the state's order) in the law's ``state`` (a sequence:
+    the block's, or one recorded from a run)."""
+    return [[float(v) for v in state[_P + R * i:_P + R * i + N]] for i in range(N)]
 
 
 @compilable
@@ -168,22 +181,22 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         s[0], s[1], s[2] = s[0] + s[3] * dt, s[1] + s[4] * dt, s[2] + s[5] * dt
         s[3], s[4], s[5] = s[3] + a0 * dt, s[4] + a1 * dt, s[5] + a2 * dt
         s[6], s[7], s[8] = s[6] + e0 * dt, s[7] + e1 * dt, s[8] + e2 * dt
-        for j in range(N):  # T = F P on rows 0..8 (F's rows 9.. are the identity's)
+        for j in range(R):  # T = F P on rows 0..8 (F's rows 9.. are the identity's)
             o = _P + j
-            q0, q1, q2, q3, q4, q5, q6, q7 = (s[o], s[o + N], s[o + 2 * N], s[o + 3 * N],
-                                              s[o + 4 * N], s[o + 5 * N], s[o + 6 * N],
-                                              s[o + 7 * N])
-            q8, q9, q10, q11, q12, q13, q14 = (s[o + 8 * N], s[o + 9 * N], s[o + 10 * N],
-                                               s[o + 11 * N], s[o + 12 * N], s[o + 13 * N],
-                                               s[o + 14 * N])
+            q0, q1, q2, q3, q4, q5, q6, q7 = (s[o], s[o + R], s[o + 2 * R], s[o + 3 * R],
+                                              s[o + 4 * R], s[o + 5 * R], s[o + 6 * R],
+                                              s[o + 7 * R])
+            q8, q9, q10, q11, q12, q13, q14 = (s[o + 8 * R], s[o + 9 * R], s[o + 10 * R],
+                                               s[o + 11 * R], s[o + 12 * R], s[o + 13 * R],
+                                               s[o + 14 * R])
             o = _T + j
-            s[o], s[o + N], s[o + 2 * N] = q0 + dt * q3, q1 + dt * q4, q2 + dt * q5
-            s[o + 3 * N] = q3 + d00 * q6 + d01 * q7 + d02 * q8 + b00 * q12 + b01 * q13 + b02 * q14
-            s[o + 4 * N] = q4 + d10 * q6 + d11 * q7 + d12 * q8 + b10 * q12 + b11 * q13 + b12 * q14
-            s[o + 5 * N] = q5 + d20 * q6 + d21 * q7 + b20 * q12 + b21 * q13 + b22 * q14
-            s[o + 6 * N] = f66 * q6 + f67 * q7 - dt * q9 + c01 * q10 + c02 * q11
-            s[o + 7 * N] = f76 * q6 + q7 + c11 * q10 + c12 * q11
-            s[o + 8 * N] = f86 * q6 + f87 * q7 + q8 + c21 * q10 + c22 * q11
+            s[o], s[o + R], s[o + 2 * R] = q0 + dt * q3, q1 + dt * q4, q2 + dt * q5
+            s[o + 3 * R] = q3 + d00 * q6 + d01 * q7 + d02 * q8 + b00 * q12 + b01 * q13 + b02 * q14
+            s[o + 4 * R] = q4 + d10 * q6 + d11 * q7 + d12 * q8 + b10 * q12 + b11 * q13 + b12 * q14
+            s[o + 5 * R] = q5 + d20 * q6 + d21 * q7 + b20 * q12 + b21 * q13 + b22 * q14
+            s[o + 6 * R] = f66 * q6 + f67 * q7 - dt * q9 + c01 * q10 + c02 * q11
+            s[o + 7 * R] = f76 * q6 + q7 + c11 * q10 + c12 * q11
+            s[o + 8 * R] = f86 * q6 + f87 * q7 + q8 + c21 * q10 + c22 * q11
         for j in range(n3):  # T's clone part: F P_xc, the same rows of F (unrolled)
             o = xo + j
             q0, q1, q2, q3, q4, q5, q6, q7 = (s[o], s[o + n3], s[o + 2 * n3], s[o + 3 * n3],
@@ -203,7 +216,7 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         # P = T F^T, symmetric: its upper triangle on rows 0..8 (the same
         # terms, T's row for P's column), mirrored; its columns 9.. are T's
         for i in range(9):
-            o, p, col = _T + N * i, _P + N * i, _P + i
+            o, p, col = _T + R * i, _P + R * i, _P + i
             t0, t1, t2, t3, t4, t5, t6, t7 = (s[o], s[o + 1], s[o + 2], s[o + 3], s[o + 4],
                                               s[o + 5], s[o + 6], s[o + 7])
             t8, t9, t10, t11, t12, t13, t14 = (s[o + 8], s[o + 9], s[o + 10], s[o + 11],
@@ -211,25 +224,25 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             if i == 0:
                 s[p] = t0 + t3 * dt
             if i <= 1:
-                s[p + 1] = s[col + N] = t1 + t4 * dt
+                s[p + 1] = s[col + R] = t1 + t4 * dt
             if i <= 2:
-                s[p + 2] = s[col + 2 * N] = t2 + t5 * dt
+                s[p + 2] = s[col + 2 * R] = t2 + t5 * dt
             if i <= 3:
-                s[p + 3] = s[col + 3 * N] = (t3 + t6 * d00 + t7 * d01 + t8 * d02 + t12 * b00
+                s[p + 3] = s[col + 3 * R] = (t3 + t6 * d00 + t7 * d01 + t8 * d02 + t12 * b00
                                            + t13 * b01 + t14 * b02)
             if i <= 4:
-                s[p + 4] = s[col + 4 * N] = (t4 + t6 * d10 + t7 * d11 + t8 * d12 + t12 * b10
+                s[p + 4] = s[col + 4 * R] = (t4 + t6 * d10 + t7 * d11 + t8 * d12 + t12 * b10
                                            + t13 * b11 + t14 * b12)
             if i <= 5:
-                s[p + 5] = s[col + 5 * N] = (t5 + t6 * d20 + t7 * d21 + t12 * b20 + t13 * b21
+                s[p + 5] = s[col + 5 * R] = (t5 + t6 * d20 + t7 * d21 + t12 * b20 + t13 * b21
                                            + t14 * b22)
             if i <= 6:
-                s[p + 6] = s[col + 6 * N] = t6 * f66 + t7 * f67 - t9 * dt + t10 * c01 + t11 * c02
+                s[p + 6] = s[col + 6 * R] = t6 * f66 + t7 * f67 - t9 * dt + t10 * c01 + t11 * c02
             if i <= 7:
-                s[p + 7] = s[col + 7 * N] = t6 * f76 + t7 + t10 * c11 + t11 * c12
-            s[p + 8] = s[col + 8 * N] = t6 * f86 + t7 * f87 + t8 + t10 * c21 + t11 * c22
+                s[p + 7] = s[col + 7 * R] = t6 * f76 + t7 + t10 * c11 + t11 * c12
+            s[p + 8] = s[col + 8 * R] = t6 * f86 + t7 * f87 + t8 + t10 * c21 + t11 * c22
             for j in range(9, N):
-                s[p + j] = s[col + N * j] = s[o + j]
+                s[p + j] = s[col + R * j] = s[o + j]
             o, p = fo + n3 * i, xo + n3 * i
             for j in range(n3):  # P_xc's rows 0..8: F P_xc's (its rows 9.. stay, as P_cc)
                 s[p + j] = s[o + j]
@@ -237,19 +250,19 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         u00, u01, u02 = 1.0 + w01 * w01 + w02 * w02, w01 * cph + w02 * -sph, w01 * w21 + w02 * w22
         u11, u12, u22 = cph * cph + -sph * -sph, cph * w21 + -sph * w22, w21 * w21 + w22 * w22
         for i in range(3):
-            s[_P + N * (3 + i) + 3 + i] += qa * dt
-            s[_P + N * (9 + i) + 9 + i] += qbg * dt
-            s[_P + N * (12 + i) + 12 + i] += qba * dt
-        o = _P + 6 * N + 6
+            s[_P + R * (3 + i) + 3 + i] += qa * dt
+            s[_P + R * (9 + i) + 9 + i] += qbg * dt
+            s[_P + R * (12 + i) + 12 + i] += qba * dt
+        o = _P + 6 * R + 6
         s[o] += qgdt * u00
         s[o + 1] += qgdt * u01
-        s[o + N] += qgdt * u01
+        s[o + R] += qgdt * u01
         s[o + 2] += qgdt * u02
-        s[o + 2 * N] += qgdt * u02
-        s[o + N + 1] += qgdt * u11
-        s[o + N + 2] += qgdt * u12
-        s[o + 2 * N + 1] += qgdt * u12
-        s[o + 2 * N + 2] += qgdt * u22
+        s[o + 2 * R] += qgdt * u02
+        s[o + R + 1] += qgdt * u11
+        s[o + R + 2] += qgdt * u12
+        s[o + 2 * R + 1] += qgdt * u12
+        s[o + 2 * R + 2] += qgdt * u22
     if imu_new != 0.0:
         s[_U], s[_U + 1], s[_U + 2] = gyro_x, gyro_y, gyro_z
         s[_U + 3], s[_U + 4], s[_U + 5], s[_HAVE] = accel_x, accel_y, accel_z, 1.0
@@ -261,7 +274,7 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         s[_C + a], s[_C + a + 1], s[_C + a + 2] = s[0], s[1], s[2]
         for e in range(3):  # P_xc's columns of the clone: P_xx's of p
             for i in range(N):
-                s[xo + n3 * i + a + e] = s[_P + N * i + e]
+                s[xo + n3 * i + a + e] = s[_P + R * i + e]
         for e in range(3):  # P_cc's rows of the clone, P_xc's rows of p, and mirrored
             for j in range(n3):
                 s[co + n3 * (a + e) + j] = s[xo + n3 * e + j]
@@ -279,7 +292,7 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         r = rp if q < 3 else (rb if q == 3 else ry)
         for i in range(na):  # P's column h (= its row h), from its blocks
             if i < N:
-                s[_T + i] = s[_P + N * i + h] if h < N else s[xo + n3 * i + h - N]
+                s[_T + i] = s[_P + R * i + h] if h < N else s[xo + n3 * i + h - N]
             else:
                 s[_T + i] = s[xo + n3 * h + i - N] if h < N else s[co + n3 * (i - N) + h - N]
         S = s[_T + h] + r
@@ -294,10 +307,10 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
         # Joseph form (I - K H) P (I - K H)^T + K r K^T, block by block, symmetric
         for i in range(N):
             for j in range(i, N):
-                acc = (s[_P + N * i + j] - s[_K + i] * s[_T + j] - s[_T + NA + i] * s[_K + j]
+                acc = (s[_P + R * i + j] - s[_K + i] * s[_T + j] - s[_T + NA + i] * s[_K + j]
                        + r * s[_K + i] * s[_K + j])
-                s[_P + N * i + j] = acc
-                s[_P + N * j + i] = acc
+                s[_P + R * i + j] = acc
+                s[_P + R * j + i] = acc
             for j in range(N, na):
                 o = xo + n3 * i + j - N
                 s[o] = (s[o] - s[_K + i] * s[_T + j] - s[_T + NA + i] * s[_K + j]
@@ -390,7 +403,7 @@ class ExtendedKalmanFilter(LawBlock):
         n3 = 3 * self.clones
         state = x0 + [0.0] * (_C - N + n3 * (1 + N + n3 + 9))
         for i in range(N):
-            state[_P + N * i + i] = std0[i] ** 2
+            state[_P + R * i + i] = std0[i] ** 2
         state[_TRIG:_TRIG + 4] = (math.cos(x0[6]), math.sin(x0[6]), math.cos(x0[7]),
                                   math.sin(x0[7]))
         state[_TAKEN] = -1.0  # no fix taken yet
@@ -399,7 +412,7 @@ class ExtendedKalmanFilter(LawBlock):
 
     def covariance(self) -> list[list[float]]:
         """The filter's covariance now (15 x 15, the state's order)."""
-        return [list(self.state[_P + N * i:_P + N * (i + 1)]) for i in range(N)]
+        return covariance_of(self.state)
 
     def estimate(self) -> list[float]:
         """The filter's state now: p, v, eta, b_g, b_a (15)."""

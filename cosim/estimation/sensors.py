@@ -154,8 +154,9 @@ class Imu(LawBlock):
         self.scale_factors = tuple(float(v) for v in 1.0 + scale * rng.standard_normal(6))
         # the table: the bias (n x 6), then the white noise (n x 6), each drawn
         # in place (the walk's steps first, where the noise goes: no temporaries)
-        table = np.empty((2, n, 6))
-        bias, noise = table
+        # in the memory of the array the law reads (no copy)
+        held = array("d", [0.0]) * (12 * n)
+        bias, noise = np.frombuffer(held).reshape(2, n, 6)
         rng.standard_normal((n, 6), out=noise)
         np.cumsum(np.divide(np.multiply(noise, walk, out=noise), math.sqrt(bias_time * rate),
                             out=noise), 0, out=noise)
@@ -166,8 +167,6 @@ class Imu(LawBlock):
         rng.standard_normal((n, 6), out=noise)
         np.multiply(np.multiply(noise, white, out=noise), math.sqrt(rate), out=noise)
         self.rate = rate
-        held = array("d")
-        held.frombytes(memoryview(table).cast("B"))
         self.bind((float(start_time), 1.0 / rate, n, *self.scale_factors, held),
                   [-1.0] + [0.0] * 6)
 

@@ -14,7 +14,7 @@ import pytest
 from scipy.stats import chi2
 
 from cosim.compiled.laws import jit_law, numba_constants, numba_state
-from cosim.estimation.ekf import _P, N_STATE, ExtendedKalmanFilter
+from cosim.estimation.ekf import _P, N_STATE, ROW, ExtendedKalmanFilter
 from cosim.scenario import estimator_block, sensor_blocks
 
 SEEDS = 100
@@ -40,7 +40,7 @@ def monte_carlo(cfg, cols):
                 inputs += block.step(float(t), *(float(cols[k][row]) for k in block.inputs))
             out = law(constants, state, float(t), *inputs)
             e = truth[row] - state[:9]
-            p = state[_P:_P + N_STATE * N_STATE].reshape(N_STATE, N_STATE)[:9, :9]
+            p = state[_P:_P + ROW * N_STATE].reshape(N_STATE, ROW)[:9, :9]
             nees[seed, row] = e @ np.linalg.solve(p, e)
             if inputs[10]:  # pos_new
                 nis[seed, row] = out[-1]

@@ -83,8 +83,8 @@ NA = N + 3 * MAX_CLONES  # the largest augmented state
 #: the offsets in the law's state of its fixed-size parts (constants: the
 #: prediction's loops over P_xx and its scratch compile with fixed offsets)
 _P = N                # P_xx, row major
-_T = _P + R * N       # scratch: F P_xx's rows 0..8, or a correction's column of P
-_K = _T + R * N       # the gain (at most NA)
+_T = _P + R * N       # scratch: F P_xx's rows 0..8, or a correction's column of P and (I - K H)'s
+_K = _T + max(9 * R, 2 * NA)  # the gain (at most NA)
 _U = _K + NA          # the newest IMU sample: gyro, accelerometer
 _HAVE = _U + 6        # 1.0 once an IMU sample is held
 _TRIG = _HAVE + 1     # cos phi, sin phi, cos theta, sin theta of the estimate now

@@ -52,7 +52,8 @@ scratch matrix (F P_xx's rows 0..8, or a correction's column of P), the gain,
 the previous IMU sample, cos and sin of phi and theta (computed with the
 outputs, the next prediction's), the measurements, the index of the last
 fix taken; then, sized by the clones (3 m states), their values, P_xc (15 x
-3 m), P_cc (3 m x 3 m) and F P_xc's rows 0..8. F's entries that are not 0
+3 m), P_cc (3 m x 3 m) (F P_xc is computed in place, column by column: a
+column of the product needs only that column). F's entries that are not 0
 or 1 are locals, and the products leave F's zeros out: the sums are those
 of the dense product in its order, term for term.
 """
@@ -90,7 +91,7 @@ _HAVE = _U + 6        # 1.0 once an IMU sample is held
 _TRIG = _HAVE + 1     # cos phi, sin phi, cos theta, sin theta of the estimate now
 _Z = _TRIG + 4        # this step's measurements: position, baro, yaw
 _TAKEN = _Z + 5       # the index of the last fix taken
-_C = _TAKEN + 1       # the clones: their values, P_xc, P_cc, F P_xc's scratch
+_C = _TAKEN + 1       # the clones: their values, P_xc, P_cc
 
 
 def clones_needed(latency: float, rate: float) -> int:
@@ -151,9 +152,8 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
     dt, m, g, qa, qg, qbg, qba, rp, rb, ry, start, period, latency = c
     n3 = 3 * m  # the clones' states
     na = N + n3  # the augmented state: x, then the m clones of the position
-    xo = _C + n3  # P_xc (N x n3), P_cc (n3 x n3), F P_xc's rows 0..8 (9 x n3), row major
+    xo = _C + n3  # P_xc (N x n3), P_cc (n3 x n3), row major
     co = xo + N * n3
-    fo = co + n3 * n3
     if not math.isfinite(gyro_x + gyro_y + gyro_z + accel_x + accel_y + accel_z + imu_new + pos_x
                          + pos_y + pos_z + pos_new + baro_z + baro_new + yaw + yaw_new):
         raise NonFiniteInput("ExtendedKalmanFilter", gyro_x, gyro_y, gyro_z, accel_x, accel_y,
@@ -197,7 +197,7 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             s[o + 6 * R] = f66 * q6 + f67 * q7 - dt * q9 + c01 * q10 + c02 * q11
             s[o + 7 * R] = f76 * q6 + q7 + c11 * q10 + c12 * q11
             s[o + 8 * R] = f86 * q6 + f87 * q7 + q8 + c21 * q10 + c22 * q11
-        for j in range(n3):  # T's clone part: F P_xc, the same rows of F (unrolled)
+        for j in range(n3):  # P_xc = F P_xc in place, the same rows of F (unrolled)
             o = xo + j
             q0, q1, q2, q3, q4, q5, q6, q7 = (s[o], s[o + n3], s[o + 2 * n3], s[o + 3 * n3],
                                               s[o + 4 * n3], s[o + 5 * n3], s[o + 6 * n3],
@@ -205,7 +205,6 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             q8, q9, q10, q11, q12, q13, q14 = (s[o + 8 * n3], s[o + 9 * n3], s[o + 10 * n3],
                                                s[o + 11 * n3], s[o + 12 * n3], s[o + 13 * n3],
                                                s[o + 14 * n3])
-            o = fo + j
             s[o], s[o + n3], s[o + 2 * n3] = q0 + dt * q3, q1 + dt * q4, q2 + dt * q5
             s[o + 3 * n3] = q3 + d00 * q6 + d01 * q7 + d02 * q8 + b00 * q12 + b01 * q13 + b02 * q14
             s[o + 4 * n3] = q4 + d10 * q6 + d11 * q7 + d12 * q8 + b10 * q12 + b11 * q13 + b12 * q14
@@ -243,9 +242,6 @@ def ekf(c, s, t, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z, imu_new, pos
             s[p + 8] = s[col + 8 * R] = t6 * f86 + t7 * f87 + t8 + t10 * c21 + t11 * c22
             for j in range(9, N):
                 s[p + j] = s[col + R * j] = s[o + j]
-            o, p = fo + n3 * i, xo + n3 * i
-            for j in range(n3):  # P_xc's rows 0..8: F P_xc's (its rows 9.. stay, as P_cc)
-                s[p + j] = s[o + j]
         qgdt = qg * dt  # + Q; W^-1 W^-T's entries, its rows' products in order
         u00, u01, u02 = 1.0 + w01 * w01 + w02 * w02, w01 * cph + w02 * -sph, w01 * w21 + w02 * w22
         u11, u12, u22 = cph * cph + -sph * -sph, cph * w21 + -sph * w22, w21 * w21 + w22 * w22
@@ -401,7 +397,7 @@ class ExtendedKalmanFilter(LawBlock):
                 + [std_gyro_bias_0] * 3 + [std_accel_bias_0] * 3)
         self.x0, self.P0 = tuple(x0), tuple(v * v for v in std0)
         n3 = 3 * self.clones
-        state = x0 + [0.0] * (_C - N + n3 * (1 + N + n3 + 9))
+        state = x0 + [0.0] * (_C - N + n3 * (1 + N + n3))
         for i in range(N):
             state[_P + R * i + i] = std0[i] ** 2
         state[_TRIG:_TRIG + 4] = (math.cos(x0[6]), math.sin(x0[6]), math.cos(x0[7]),

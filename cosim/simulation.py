@@ -18,11 +18,11 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from .config import Config, config_from_dict, controller_inputs, load_config
-from .diagram import Diagram, paper_diagram
+from .diagram import CONTROLLER_SIDE, Diagram, paper_diagram
 from .master import DiagramError, run_diagram
 from .metrics import AXES, INPUTS, divergence, summarize
 from .recorder import SimulationResult
-from .scenario import Scenario, controller_blocks, plant_ports, scenario_of
+from .scenario import Scenario, controller_blocks, fmu_blocks, plant_ports, scenario_of
 from .schema import check_preset, check_scenario, policy_presets
 
 __all__ = ["simulate", "simulate_many", "as_config", "build_diagram", "choose_engine", "ENGINES",
@@ -272,8 +272,8 @@ def _controllers(built: dict[str, Any], cfg: Config, preset: str, sc: Scenario
     """The controller blocks of ``preset`` in ``cfg``: those of the previous
     run (``built``) while what they are built from stays the same (a seed
     changes, a trajectory: every engine resets the blocks before a run);
-    None for a policy preset (the diagram builds its own)."""
-    if preset in policy_presets(cfg["presets"]):
+    None for a policy preset or a controller-side FMU (no preset blocks)."""
+    if preset in policy_presets(cfg["presets"]) or CONTROLLER_SIDE in fmu_blocks(cfg, preset):
         return None
     key = controller_inputs(cfg.data)
     if key not in built:

@@ -33,10 +33,19 @@ def _early(signum: int, frame) -> None:  # noqa: ANN001
     _Early.signum = signum
 
 
-# Only in the program itself (the ``quadcosim`` script, ``python -m
-# cosim.commands.cli``), not in a process that imports this module (a test
-# run, a worker process started by multiprocessing, which imports it again).
-if os.path.basename(sys.argv[0]) in ("quadcosim", "cli.py") and "multiprocessing" not in sys.modules:
+def _the_program() -> bool:
+    """Is this the program itself (the ``quadcosim`` script, ``python -m
+    cosim.commands.cli``), not a process that imports this module (a test
+    run, a worker process started by multiprocessing, which imports it
+    again)? multiprocessing may be imported already without being a worker's
+    (coverage's measurement of subprocesses imports it to patch it)."""
+    if os.path.basename(sys.argv[0]) not in ("quadcosim", "cli.py"):
+        return False
+    mp = sys.modules.get("multiprocessing")
+    return mp is None or mp.parent_process() is None
+
+
+if _the_program():
     for _signum in (signal.SIGINT, signal.SIGTERM):  # pragma: no cover - a real process only
         signal.signal(_signum, _early)
 

@@ -248,6 +248,22 @@ def test_the_help_on_a_full_device_is_one_line_too(here, argv):
                                                  f"standard output: No space left on device\n")
 
 
+def test_the_parsers_own_messages_keep_argparses_rules(capsys):
+    """Only a failed write to standard output becomes the one line: nothing
+    is written for an empty message, and a failed standard error is raised as
+    it is (there is nowhere to say it)."""
+    class Failing:
+        def write(self, text):
+            raise OSError(28, "No space left on device")
+
+        def flush(self):
+            pass
+    parser = cli._Parser(prog="quadcosim")
+    parser._print_message("", Failing())  # nothing to write: no write at all
+    with pytest.raises(OSError, match="No space left"):
+        parser._print_message("usage: ...\n", Failing())
+
+
 def test_a_closed_pipe_is_one_line_too(here, capsys, monkeypatch):
     class Closed:
         def write(self, text):

@@ -161,6 +161,17 @@ def test_a_compiler_without_lto_builds_the_same_plant(monkeypatch, tmp_path):
     assert (a == b).all()
 
 
+def test_python_m_fmu_build_refuses_an_empty_out(tmp_path):
+    """``python -m fmu.build --out ''`` (Path('') would be the working folder)."""
+    result = subprocess.run([sys.executable, "-m", "fmu.build", "--out", ""], cwd=tmp_path,
+                            env=dict(os.environ, PYTHONPATH=str(Path(fmu.__file__).parents[1])),
+                            capture_output=True, text=True)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.strip().endswith("argument '--out': is empty; give the name of a "
+                                          "folder (got '')")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_missing_fmi_headers_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setattr(fmu_build.importlib.util, "find_spec", lambda name: None)
     with pytest.raises(fmu.BuildError, match="fmpy is not installed"):

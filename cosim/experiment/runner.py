@@ -121,14 +121,8 @@ def _call(send, function: Callable[..., Any], args: tuple, parent: int) -> None:
     ``("done", value)``, or ``("failed", exception)``. The process ends with
     the one that started it (``parent``, Linux's ``PR_SET_PDEATHSIG``), so
     that a child killed while it waits leaves none of its own drawing."""
-    import ctypes
-    import os
-    import signal
-    prctl = getattr(ctypes.CDLL(None), "prctl", None)
-    if prctl is not None:
-        prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-        if os.getppid() != parent:  # pragma: no cover - a race: the parent ended first
-            os._exit(1)
+    from ..fmi.isolation import die_with_parent
+    die_with_parent(parent)
     try:
         send.send(("done", function(*args)))
     except Exception as exc:  # noqa: BLE001 - the parent raises it

@@ -27,7 +27,7 @@ import time
 from multiprocessing.connection import Connection, Pipe
 from typing import Any, Callable
 
-__all__ = ["Isolated", "Crashed", "exit_text", "note", "run_isolated"]
+__all__ = ["Isolated", "Crashed", "die_with_parent", "exit_text", "note", "run_isolated"]
 
 
 class Crashed(RuntimeError):
@@ -43,12 +43,17 @@ def exit_text(status: int) -> str:
 
 # The child's side runs only in forked children, which end with os._exit:
 # coverage does not follow them (the tests check what they do from the caller).
-def _die_with_parent() -> None:  # pragma: no cover - in the child
-    """Linux: the kernel kills this process when the thread that forked it ends."""
+def die_with_parent(parent: int | None = None) -> None:  # pragma: no cover - in the child
+    """Linux: the kernel kills this process when the thread that forked it
+    ends; with ``parent`` (its pid), ended at once if that one is gone
+    already (it ended before this took effect). Elsewhere nothing: the pipe's
+    end is the bound."""
     try:
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # not Linux: the pipe's end is the bound
-        pass
+    except (OSError, AttributeError):
+        return
+    if parent is not None and os.getppid() != parent:
+        os._exit(1)
 
 
 def note(value: Any) -> None:  # pragma: no cover - called in the child
@@ -69,7 +74,7 @@ def _serve(conn: Connection) -> None:  # pragma: no cover - in the child
     until the pipe closes."""
     faulthandler.disable()  # a crash is the parent's to report, in one line
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the caller handles an interruption
-    _die_with_parent()
+    die_with_parent()
     _Child.conn = conn
     while True:
         try:

@@ -9,14 +9,12 @@ import socket
 import threading
 import time
 from pathlib import Path
-from types import SimpleNamespace
 
 import pytest
 
 from cosim.checks import ConfigError
 from cosim.commands import cli
-from tests.commands.test_bad_input import refused as refused_in
-from tests.commands.test_hostile import refusing_dask_setting
+from tests.commands.test_hostile import refused, refusing_dask_setting
 
 TINY = ('[simulation]\nstop_time = 0.5\n[tune]\nstructures = ["pd"]\nbudget = 1\n'
         '[tune.train]\nruns = 1\n[tune.train.vary]\n"simulation.seed" = {integers = [0, 9]}\n'
@@ -30,12 +28,6 @@ def here(tmp_path, monkeypatch) -> Path:
     monkeypatch.chdir(tmp_path)
     (tmp_path / "t.toml").write_text(TINY)
     return tmp_path
-
-
-def refused(here: Path, capsys, argv: list[str], *needles: str) -> str:
-    """Exit 2, one line naming every needle, nothing under ``here`` changed."""
-    snapshot = lambda: sorted(str(p.relative_to(here)) for p in here.rglob("*"))  # noqa: E731
-    return refused_in(SimpleNamespace(snapshot=snapshot), capsys, argv, *needles)
 
 
 # ------------------------------------------------------------------ secrets
